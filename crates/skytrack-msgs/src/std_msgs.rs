@@ -1,0 +1,19 @@
+use serde::{Deserialize, Serialize};
+
+use crate::builtin_interfaces::Time;
+use crate::{MessageDefinition, RosMessage, definition_of};
+
+/// std_msgs/msg/Header.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+impl RosMessage for Header {
+    const TYPE_NAME: &'static str = "std_msgs/msg/Header";
+    const DEFINITION: &'static str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+    fn dependencies() -> Vec<MessageDefinition> {
+        vec![definition_of::<Time>()]
+    }
+}
