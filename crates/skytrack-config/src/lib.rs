@@ -1,1 +1,426 @@
-//! skytrack-config
+//! The skytrack YAML configuration (see `shared/CONTRACT.md`, "Config").
+//!
+//! One schema, deserialized with serde and `deny_unknown_fields`, then validated, so that a typo in a
+//! key or a meaningless value is reported at load time with the key's path, not discovered mid-match.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("config {origin}: {key}: {message}")]
+    Invalid {
+        origin: String,
+        key: String,
+        message: String,
+    },
+}
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub field: FieldConfig,
+    pub camera: CameraConfig,
+    pub tags: TagsConfig,
+    #[serde(default)]
+    pub robots: Vec<RobotConfig>,
+    #[serde(default)]
+    pub balls: BallsConfig,
+}
+
+/// Field dimensions in metres (the playing area, lines included).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldConfig {
+    pub length: f64,
+    pub width: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    #[serde(default = "default_image_topic")]
+    pub image_topic: String,
+    #[serde(default = "default_info_topic")]
+    pub info_topic: String,
+    /// Name of the camera's optical frame on `/tf_static` and in outputs.
+    #[serde(default = "default_camera_frame")]
+    pub frame_id: String,
+    /// `field_from_camera`: the pose of the camera optical frame in the field frame.
+    pub pose_in_field: PoseConfig,
+    /// A ROS camera_calibration YAML file, used instead of CameraInfo messages when given
+    /// (relative paths are relative to the config file).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub calibration_file: Option<PathBuf>,
+    #[serde(default)]
+    pub undistort: UndistortConfig,
+}
+
+/// How images are undistorted before detection (see `skytrack-undistort`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct UndistortConfig {
+    #[serde(default)]
+    pub mode: UndistortModeConfig,
+    /// Only for `remap`: 0 keeps only valid pixels, 1 keeps every source pixel.
+    #[serde(default)]
+    pub alpha: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum UndistortModeConfig {
+    /// Detect on the raw image, undistort only the detected points (exact, no resampling).
+    #[default]
+    Points,
+    /// Resample each image through a precomputed table, detect on the rectified image.
+    Remap,
+}
+
+/// A rigid pose: translation in metres, rotation as a quaternion `[x, y, z, w]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    pub translation: [f64; 3],
+    pub rotation: [f64; 4],
+}
+
+impl Default for PoseConfig {
+    fn default() -> Self {
+        Self {
+            translation: [0.0; 3],
+            rotation: [0.0, 0.0, 0.0, 1.0],
+        }
+    }
+}
+
+impl PoseConfig {
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        let t = iso.translation.vector;
+        let q = iso.rotation.quaternion();
+        Self {
+            translation: [t.x, t.y, t.z],
+            rotation: [q.i, q.j, q.k, q.w],
+        }
+    }
+
+    /// The pose as an isometry; the quaternion is normalized (its norm was checked at load).
+    pub fn isometry(&self) -> Isometry3<f64> {
+        let [x, y, z, w] = self.rotation;
+        let [tx, ty, tz] = self.translation;
+        Isometry3::from_parts(
+            Translation3::new(tx, ty, tz),
+            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+        )
+    }
+
+    fn validate(&self, origin: &str, key: &str) -> Result<(), ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            origin: origin.into(),
+            key: key.into(),
+            message,
+        };
+        if self
+            .translation
+            .iter()
+            .chain(self.rotation.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(invalid("values must be finite numbers".into()));
+        }
+        let norm = self.rotation.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(invalid(format!(
+                "rotation {:?} is not a unit quaternion [x, y, z, w] (norm {norm:.6})",
+                self.rotation
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The tag section: the family every robot wears, the default size, and detector settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TagsConfig {
+    pub family: String,
+    /// Edge of the black border square in metres.
+    pub size: f64,
+}
+
+/// One robot: a single tag (`tag_id`, as in the contract).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    pub name: String,
+    pub tag_id: u32,
+    /// Overrides `tags.size` for this robot's tag.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<f64>,
+    /// `tag_from_robot`: the pose of the robot frame in the tag frame (identity when omitted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag_to_robot: Option<PoseConfig>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BallsConfig {
+    #[serde(default = "default_ball_radius")]
+    pub radius: f64,
+    /// Path to an ONNX model; the bundled `models/ball.onnx` when omitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<PathBuf>,
+}
+
+impl Default for BallsConfig {
+    fn default() -> Self {
+        Self {
+            radius: default_ball_radius(),
+            model: None,
+        }
+    }
+}
+
+fn default_image_topic() -> String {
+    "/camera/image_raw".into()
+}
+fn default_info_topic() -> String {
+    "/camera/camera_info".into()
+}
+fn default_camera_frame() -> String {
+    "ceiling_camera_optical".into()
+}
+fn default_ball_radius() -> f64 {
+    0.07
+}
+
+impl Config {
+    /// Loads and validates a config file; relative paths inside it are resolved against its folder.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut config = Self::from_yaml(&text, &path.display().to_string())?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        if let Some(file) = &config.camera.calibration_file {
+            if file.is_relative() {
+                config.camera.calibration_file = Some(base.join(file));
+            }
+        }
+        if let Some(model) = &config.balls.model {
+            if model.is_relative() {
+                config.balls.model = Some(base.join(model));
+            }
+        }
+        Ok(config)
+    }
+
+    /// Parses and validates YAML text; `origin` names it in errors.
+    pub fn from_yaml(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let config: Config = serde_yaml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.into(),
+            message: describe_yaml_error(&e),
+        })?;
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    pub fn to_yaml(&self) -> String {
+        // Serializing plain data structs to YAML cannot fail.
+        serde_yaml::to_string(self).unwrap_or_default()
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            origin: origin.into(),
+            key: key.into(),
+            message,
+        };
+        let positive = |key: &str, v: f64| -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(
+                    key,
+                    format!("must be a positive number of metres, got {v}"),
+                ))
+            }
+        };
+        positive("field.length", self.field.length)?;
+        positive("field.width", self.field.width)?;
+        positive("tags.size", self.tags.size)?;
+        positive("balls.radius", self.balls.radius)?;
+        self.camera
+            .pose_in_field
+            .validate(origin, "camera.pose_in_field")?;
+        for topic in [
+            ("camera.image_topic", &self.camera.image_topic),
+            ("camera.info_topic", &self.camera.info_topic),
+        ] {
+            if !topic.1.starts_with('/') || topic.1.contains(char::is_whitespace) {
+                return Err(invalid(
+                    topic.0,
+                    format!("{:?} is not an absolute ROS topic name", topic.1),
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.camera.undistort.alpha) {
+            return Err(invalid(
+                "camera.undistort.alpha",
+                format!("must be within 0..1, got {}", self.camera.undistort.alpha),
+            ));
+        }
+        for (i, robot) in self.robots.iter().enumerate() {
+            let key = format!("robots[{i}]");
+            if robot.name.is_empty()
+                || robot.name.contains(char::is_whitespace)
+                || robot.name == "field"
+            {
+                return Err(invalid(
+                    &format!("{key}.name"),
+                    format!("{:?} is not a usable frame name", robot.name),
+                ));
+            }
+            if let Some(size) = robot.size {
+                positive(&format!("{key}.size"), size)?;
+            }
+            if let Some(pose) = &robot.tag_to_robot {
+                pose.validate(origin, &format!("{key}.tag_to_robot"))?;
+            }
+            if let Some(other) = self.robots[..i].iter().position(|r| r.name == robot.name) {
+                return Err(invalid(
+                    &format!("{key}.name"),
+                    format!("{:?} is already used by robots[{other}]", robot.name),
+                ));
+            }
+            if let Some(other) = self.robots[..i]
+                .iter()
+                .position(|r| r.tag_id == robot.tag_id)
+            {
+                return Err(invalid(
+                    &format!("{key}.tag_id"),
+                    format!(
+                        "tag {} is already worn by robots[{other}] ({})",
+                        robot.tag_id, self.robots[other].name
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// `field_from_camera` as an isometry.
+    pub fn field_from_camera(&self) -> Isometry3<f64> {
+        self.camera.pose_in_field.isometry()
+    }
+}
+
+/// serde_yaml's messages already name the key path (`robots[1]: unknown field ...`) and position.
+fn describe_yaml_error(e: &serde_yaml::Error) -> String {
+    e.to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CONTRACT_EXAMPLE: &str = r#"
+field: {length: 9.0, width: 6.0}
+camera:
+  image_topic: /camera/image_raw
+  info_topic: /camera/camera_info
+  pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}
+tags: {family: tag25h9, size: 0.176}
+robots:
+  - {name: robot_1, tag_id: 0}
+  - name: robot_2
+    tag_id: 5
+    size: 0.16
+    tag_to_robot: {translation: [0.0, 0.0, -0.05], rotation: [0.0, 0.0, 0.0, 1.0]}
+balls: {radius: 0.07}
+"#;
+
+    #[test]
+    fn contract_example_loads() {
+        let c = Config::from_yaml(CONTRACT_EXAMPLE, "example").unwrap();
+        assert_eq!(c.robots.len(), 2);
+        assert_eq!(c.robots[1].size, Some(0.16));
+        assert_eq!(c.camera.frame_id, "ceiling_camera_optical");
+        // rotation [1,0,0,0] is 180 degrees about x: camera z (forward) points down the field's -z.
+        let down = c.field_from_camera().rotation * nalgebra::Vector3::z();
+        assert!((down - nalgebra::Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12);
+        let again = Config::from_yaml(&c.to_yaml(), "round trip").unwrap();
+        assert_eq!(again, c);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let text = CONTRACT_EXAMPLE.replace("tag_id: 5", "tag_id: 5\n    colour: red");
+        let err = Config::from_yaml(&text, "bad.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("colour") && err.contains("bad.yaml"), "{err}");
+    }
+
+    #[test]
+    fn invalid_values_are_named() {
+        let cases = [
+            (
+                CONTRACT_EXAMPLE.replace("length: 9.0", "length: -1"),
+                "field.length",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace("[1.0, 0.0, 0.0, 0.0]", "[2.0, 0.0, 0.0, 0.0]"),
+                "camera.pose_in_field",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace("tag_id: 5", "tag_id: 0"),
+                "robots[1].tag_id",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace("name: robot_2", "name: robot_1"),
+                "robots[1].name",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace("size: 0.16", "size: 0"),
+                "robots[1].size",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace("image_topic: /camera/image_raw", "image_topic: camera"),
+                "camera.image_topic",
+            ),
+        ];
+        for (text, key) in cases {
+            let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+            assert!(err.contains(key), "expected {key} in: {err}");
+        }
+    }
+
+    #[test]
+    fn relative_paths_resolve_against_the_config_folder() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = CONTRACT_EXAMPLE.replace(
+            "balls: {radius: 0.07}",
+            "balls: {radius: 0.07, model: m/ball.onnx}",
+        );
+        let path = dir.path().join("c.yaml");
+        std::fs::write(&path, text).unwrap();
+        let c = Config::load(&path).unwrap();
+        assert_eq!(c.balls.model.unwrap(), dir.path().join("m/ball.onnx"));
+        let missing = Config::load(&dir.path().join("nope.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains("nope.yaml"), "{missing}");
+    }
+}
