@@ -1,0 +1,12 @@
+//! The AprilTag stage of skytrack: tag detection, 6-DoF tag pose and multi-tag robots.
+//!
+//! Detection goes through the AprilTag 3 C library via `apriltag-sys` 0.4 (C 3.4.5, vendored and
+//! statically built). We bind `apriltag-sys` directly rather than the `apriltag` crate because that
+//! crate pins `apriltag-sys` 0.3 (C 3.2.0), copies every image, and hides the family tables we need
+//! for exact bitmaps.
+
+pub mod error;
+pub mod family;
+
+pub use error::TagError;
+pub use family::{TagBitmap, TagFamily};
