@@ -5,8 +5,15 @@
 //! crate pins `apriltag-sys` 0.3 (C 3.2.0), copies every image, and hides the family tables we need
 //! for exact bitmaps.
 
+pub mod camera;
+pub mod detector;
 pub mod error;
 pub mod family;
+pub mod image;
+pub mod render;
 
+pub use camera::{Pinhole, TagCamera};
+pub use detector::{Detection, DetectorConfig, TagDetector};
 pub use error::TagError;
 pub use family::{TagBitmap, TagFamily};
+pub use image::GrayView;
