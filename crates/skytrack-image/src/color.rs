@@ -1,0 +1,181 @@
+//! Channel shuffles and BT.601 luma, with OpenCV's fixed-point weights so `to_gray` agrees with
+//! `cvtColor(COLOR_BGR2GRAY)`.
+
+use crate::Image8;
+use crate::bayer::{B2Y, G2Y, R2Y, dispatch};
+
+/// Gray from BGR with `(b*1868 + g*9617 + r*4899 + 2^13) >> 14`, as OpenCV's `BGR2GRAY` for 8 bits.
+/// A gray image comes back as a cheap clone.
+pub fn to_gray(img: &Image8) -> Image8 {
+    if img.channels() == 1 {
+        return img.clone();
+    }
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut out = vec![0u8; w * h];
+    crate::par::for_each_band(&mut out, w, |y0, band| {
+        dispatch(|| {
+            for (i, out_row) in band.chunks_exact_mut(w).enumerate() {
+                let row = img.row((y0 + i) as u32);
+                bgr_to_gray_row(row, out_row);
+            }
+        })
+    });
+    Image8::from_packed(img.width(), img.height(), 1, out)
+}
+
+/// BGR from gray by replication; a BGR image comes back as a cheap clone.
+pub fn to_bgr(img: &Image8) -> Image8 {
+    if img.channels() == 3 {
+        return img.clone();
+    }
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let mut out = vec![0u8; w * h * 3];
+    for (row, out_row) in img.rows().zip(out.chunks_exact_mut((w * 3).max(1))) {
+        for (&g, px) in row.iter().zip(out_row.chunks_exact_mut(3)) {
+            px.copy_from_slice(&[g, g, g]);
+        }
+    }
+    Image8::from_packed(img.width(), img.height(), 3, out)
+}
+
+#[inline(always)]
+pub(crate) fn bgr_to_gray_row(row: &[u8], out: &mut [u8]) {
+    for (px, g) in row.chunks_exact(3).zip(out.iter_mut()) {
+        let acc = px[0] as u32 * B2Y + px[1] as u32 * G2Y + px[2] as u32 * R2Y;
+        *g = ((acc + (1 << 13)) >> 14) as u8;
+    }
+}
+
+/// Packed BGR bytes to packed gray.
+pub(crate) fn bgr_to_gray_packed(bgr: &[u8], width: usize, height: usize) -> Vec<u8> {
+    let mut out = vec![0u8; width * height];
+    dispatch(|| bgr_to_gray_row(bgr, &mut out));
+    out
+}
+
+/// Gray from rows of 3- or 4-byte pixels whose red byte is at `r` and blue at `b` (green at 1).
+pub(crate) fn gray_from_rows(
+    src: &[u8],
+    width: usize,
+    height: usize,
+    step: usize,
+    bpp: usize,
+    b: usize,
+    r: usize,
+) -> Vec<u8> {
+    let mut out = vec![0u8; width * height];
+    crate::par::for_each_band(&mut out, width, |y0, band| {
+        dispatch(|| {
+            for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
+                let s = (y0 + i) * step;
+                let row = &src[s..s + width * bpp];
+                for (px, g) in row.chunks_exact(bpp).zip(out_row.iter_mut()) {
+                    let acc = px[b] as u32 * B2Y + px[1] as u32 * G2Y + px[r] as u32 * R2Y;
+                    *g = ((acc + (1 << 13)) >> 14) as u8;
+                }
+            }
+        })
+    });
+    out
+}
+
+/// Packed BGR from rows of 3- or 4-byte pixels whose red byte is at `r` and blue at `b`.
+pub(crate) fn bgr_from_rows(
+    src: &[u8],
+    width: usize,
+    height: usize,
+    step: usize,
+    bpp: usize,
+    b: usize,
+    r: usize,
+) -> Vec<u8> {
+    let mut out = vec![0u8; width * height * 3];
+    crate::par::for_each_band(&mut out, width * 3, |y0, band| {
+        dispatch(|| {
+            for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+                let s = (y0 + i) * step;
+                let row = &src[s..s + width * bpp];
+                if bpp == 3 && b == 0 {
+                    out_row.copy_from_slice(row);
+                    continue;
+                }
+                for (px, o) in row.chunks_exact(bpp).zip(out_row.chunks_exact_mut(3)) {
+                    o[0] = px[b];
+                    o[1] = px[1];
+                    o[2] = px[r];
+                }
+            }
+        })
+    });
+    out
+}
+
+/// Rows of `width` bytes at `step` packed together.
+pub(crate) fn pack_rows(src: &[u8], row_bytes: usize, height: usize, step: usize) -> Vec<u8> {
+    if step == row_bytes {
+        return src[..row_bytes * height].to_vec();
+    }
+    let mut out = Vec::with_capacity(row_bytes * height);
+    for y in 0..height {
+        out.extend_from_slice(&src[y * step..y * step + row_bytes]);
+    }
+    out
+}
+
+/// 16-bit gray to 8 bits as `round(v / 257)`, so full scale maps to full scale and the 8-bit
+/// values encoded as `v * 257` come back exactly.
+pub(crate) fn mono16_to_gray(
+    src: &[u8],
+    width: usize,
+    height: usize,
+    step: usize,
+    big_endian: bool,
+) -> Vec<u8> {
+    let mut out = vec![0u8; width * height];
+    for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
+        let row = &src[y * step..y * step + width * 2];
+        for (px, o) in row.chunks_exact(2).zip(out_row.iter_mut()) {
+            let v = if big_endian {
+                u16::from_be_bytes([px[0], px[1]])
+            } else {
+                u16::from_le_bytes([px[0], px[1]])
+            };
+            *o = ((v as u32 + 128) / 257) as u8;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gray_weights_are_opencvs() {
+        let img = Image8::from_vec(
+            4,
+            1,
+            3,
+            vec![255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255],
+        )
+        .unwrap();
+        // 255*1868/16384 = 29.07, 255*9617/16384 = 149.68, 255*4899/16384 = 76.25.
+        assert_eq!(to_gray(&img).data(), &[29, 150, 76, 255]);
+    }
+
+    #[test]
+    fn mono16_scaling_round_trips_8_bit_values() {
+        for v in 0..=255u16 {
+            let x = v * 257;
+            assert_eq!(
+                mono16_to_gray(&x.to_le_bytes(), 1, 1, 2, false),
+                vec![v as u8]
+            );
+            assert_eq!(
+                mono16_to_gray(&x.to_be_bytes(), 1, 1, 2, true),
+                vec![v as u8]
+            );
+        }
+        assert_eq!(mono16_to_gray(&[0xff, 0xff], 1, 1, 2, false), vec![255]);
+    }
+}
