@@ -1,0 +1,784 @@
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, HashMap, HashSet};
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+
+use crate::metadata::BagMetadata;
+use crate::records::{self, op, Decoder, MAGIC, MESSAGE_HEADER, RECORD_PREFIX, RecordIter};
+use crate::{BagError, BagInfo};
+
+/// Reader settings; the defaults suit recorded bags.
+#[derive(Debug, Clone)]
+pub struct ReaderOptions {
+    /// Check each chunk's CRC (when its writer stored one) before yielding its messages.
+    pub verify_crc: bool,
+    /// Largest chunk (compressed or not) we agree to hold in memory; bounds what a corrupt
+    /// length field can make us allocate.
+    pub max_chunk_bytes: u64,
+}
+
+impl Default for ReaderOptions {
+    fn default() -> Self {
+        Self { verify_crc: true, max_chunk_bytes: 1 << 30 }
+    }
+}
+
+/// One topic of the bag, summed over its files.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicInfo {
+    pub name: String,
+    pub type_name: String,
+    pub message_count: u64,
+    pub serialization_format: String,
+}
+
+/// Where a file was found damaged and what was done about it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Damage {
+    pub path: PathBuf,
+    pub offset: u64,
+    pub reason: String,
+}
+
+impl std::fmt::Display for Damage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: byte {}: {}", self.path.display(), self.offset, self.reason)
+    }
+}
+
+/// One message as stored: CDR bytes (encapsulation header included) and where it came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawMessage {
+    pub topic: String,
+    pub type_name: String,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: Vec<u8>,
+}
+
+impl RawMessage {
+    /// Decodes the CDR payload as `T`, refusing a topic whose recorded type is not `T`.
+    pub fn decode<T: skytrack_msgs::RosMessage>(&self) -> Result<T, BagError> {
+        if self.type_name != T::TYPE_NAME {
+            return Err(BagError::TypeMismatch {
+                topic: self.topic.clone(),
+                bag_type: self.type_name.clone(),
+                requested: T::TYPE_NAME,
+            });
+        }
+        skytrack_msgs::decode::<T>(&self.data)
+            .map_err(|source| BagError::Decode { topic: self.topic.clone(), source })
+    }
+}
+
+#[derive(Debug, Clone)]
+struct ChannelInfo {
+    topic: String,
+    type_name: String,
+    encoding: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SpanKind {
+    /// A chunk record.
+    Chunk,
+    /// A run of records written outside chunks.
+    Loose,
+}
+
+/// A readable unit of a file: a chunk record, or a run of top-level message records.
+#[derive(Debug, Clone)]
+struct Span {
+    file: usize,
+    offset: u64,
+    len: u64,
+    start: u64,
+    end: u64,
+    kind: SpanKind,
+    /// Channels with messages in it, when the chunk index says.
+    channels: Option<Vec<u16>>,
+}
+
+#[derive(Debug, Clone)]
+struct FileState {
+    path: PathBuf,
+    size: u64,
+    schemas: HashMap<u16, String>,
+    channels: HashMap<u16, ChannelInfo>,
+    counts: BTreeMap<u16, u64>,
+    start: u64,
+    end: u64,
+    message_count: u64,
+}
+
+impl FileState {
+    fn add_record(&mut self, opcode: u8, body: &[u8], offset: u64) -> Result<(), BagError> {
+        match opcode {
+            op::SCHEMA | op::CHANNEL => {}
+            _ => return Ok(()),
+        }
+        match mcap::parse_record(opcode, body) {
+            Ok(mcap::records::Record::Schema { header, .. }) => {
+                self.schemas.insert(header.id, header.name);
+            }
+            Ok(mcap::records::Record::Channel(ch)) => {
+                let type_name = if ch.schema_id == 0 {
+                    String::new()
+                } else {
+                    self.schemas.get(&ch.schema_id).cloned().ok_or_else(|| {
+                        BagError::corrupt(&self.path, offset, format!("channel {} ({}) uses schema {}, which no schema record defines", ch.id, ch.topic, ch.schema_id))
+                    })?
+                };
+                self.channels.insert(ch.id, ChannelInfo { topic: ch.topic, type_name, encoding: ch.message_encoding });
+            }
+            Ok(_) => {}
+            Err(e) => return Err(BagError::corrupt(&self.path, offset, format!("bad record 0x{opcode:02x}: {e}"))),
+        }
+        Ok(())
+    }
+}
+
+/// A rosbag2 bag (directory or bare `.mcap`), opened for streaming.
+#[derive(Debug, Clone)]
+pub struct BagReader {
+    root: PathBuf,
+    options: ReaderOptions,
+    files: Vec<FileState>,
+    spans: Vec<Span>,
+    damage: Vec<Damage>,
+}
+
+impl BagReader {
+    /// Opens a rosbag2 directory or a bare `.mcap` file with default options.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, BagError> {
+        Self::open_with(path, ReaderOptions::default())
+    }
+
+    /// Opens with explicit options. Reads each file's summary; a file without a usable summary
+    /// is scanned once here, and what could not be recovered is listed by [`Self::damage`].
+    pub fn open_with(path: impl AsRef<Path>, options: ReaderOptions) -> Result<Self, BagError> {
+        let root = path.as_ref().to_path_buf();
+        let paths = bag_files(&root)?;
+        let mut reader = Self { root, options, files: Vec::new(), spans: Vec::new(), damage: Vec::new() };
+        for p in paths {
+            reader.add_file(p)?;
+        }
+        for d in &reader.damage {
+            tracing::warn!(damage = %d, "bag damaged; reading what could be recovered");
+        }
+        Ok(reader)
+    }
+
+    /// The path this reader was opened with.
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+
+    /// The `.mcap` files read, in order.
+    pub fn files(&self) -> Vec<PathBuf> {
+        self.files.iter().map(|f| f.path.clone()).collect()
+    }
+
+    /// Damage found at open; empty for an intact bag.
+    pub fn damage(&self) -> &[Damage] {
+        &self.damage
+    }
+
+    /// Topics over all files, sorted by name.
+    pub fn topics(&self) -> Vec<TopicInfo> {
+        let mut by_name: BTreeMap<String, TopicInfo> = BTreeMap::new();
+        for f in &self.files {
+            for (id, ch) in &f.channels {
+                let count = f.counts.get(id).copied().unwrap_or(0);
+                let entry = by_name.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
+                    name: ch.topic.clone(),
+                    type_name: ch.type_name.clone(),
+                    message_count: 0,
+                    serialization_format: ch.encoding.clone(),
+                });
+                if entry.type_name != ch.type_name {
+                    tracing::warn!(topic = %ch.topic, first = %entry.type_name, other = %ch.type_name, file = %f.path.display(), "topic recorded with two types");
+                }
+                entry.message_count += count;
+            }
+        }
+        by_name.into_values().collect()
+    }
+
+    /// Summary for `skytrack bag info`.
+    pub fn info(&self) -> Result<BagInfo, BagError> {
+        let message_count: u64 = self.files.iter().map(|f| f.message_count).sum();
+        let with_messages = self.files.iter().filter(|f| f.message_count > 0);
+        let start = with_messages.clone().map(|f| f.start).min().unwrap_or(0);
+        let end = with_messages.map(|f| f.end).max().unwrap_or(0);
+        Ok(BagInfo {
+            path: self.root.clone(),
+            files: self.files.iter().map(|f| (f.path.clone(), f.size)).collect(),
+            start,
+            end,
+            message_count,
+            topics: self.topics(),
+            damage: self.damage.clone(),
+        })
+    }
+
+    /// Streams messages in log-time order, all topics or only `topics`.
+    pub fn messages(&self, topics: Option<&[&str]>) -> Result<MessageIter, BagError> {
+        let filter: Option<HashSet<String>> = topics.map(|t| t.iter().map(|s| s.to_string()).collect());
+        if let Some(filter) = &filter {
+            let known: HashSet<String> = self.topics().into_iter().map(|t| t.name).collect();
+            for t in filter.iter().filter(|t| !known.contains(*t)) {
+                tracing::warn!(topic = %t, bag = %self.root.display(), "topic not in bag");
+            }
+        }
+        let mut handles = Vec::with_capacity(self.files.len());
+        for f in &self.files {
+            handles.push(File::open(&f.path).map_err(|e| BagError::io(&f.path, e))?);
+        }
+        let mut spans: Vec<Span> = self
+            .spans
+            .iter()
+            .filter(|s| match (&filter, &s.channels) {
+                (Some(filter), Some(ids)) => ids.iter().any(|id| {
+                    self.files[s.file].channels.get(id).is_some_and(|c| filter.contains(&c.topic))
+                }),
+                _ => true,
+            })
+            .cloned()
+            .collect();
+        spans.sort_by_key(|s| (s.start, s.file, s.offset));
+        Ok(MessageIter {
+            files: self.files.clone(),
+            handles,
+            options: self.options.clone(),
+            filter,
+            spans,
+            next_span: 0,
+            slots: Vec::new(),
+            free_slots: Vec::new(),
+            heap: BinaryHeap::new(),
+            decoder: Decoder::default(),
+        })
+    }
+
+    fn add_file(&mut self, path: PathBuf) -> Result<(), BagError> {
+        let mut file = File::open(&path).map_err(|e| BagError::io(&path, e))?;
+        let size = file.metadata().map_err(|e| BagError::io(&path, e))?.len();
+        if size == 0 {
+            return Err(BagError::Empty { path });
+        }
+        let mut magic = [0u8; 8];
+        if size < 8 || file.read_exact(&mut magic).is_err() || &magic != MAGIC {
+            return Err(BagError::NotMcap { path });
+        }
+        let index = self.files.len();
+        let mut state = FileState {
+            path: path.clone(),
+            size,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            counts: BTreeMap::new(),
+            start: u64::MAX,
+            end: 0,
+            message_count: 0,
+        };
+        match read_summary(&mut file, size, &self.options) {
+            Ok(Some(summary)) => match self.spans_from_summary(index, &mut state, &summary) {
+                Ok(spans) => {
+                    self.spans.extend(spans);
+                    self.files.push(state);
+                    return Ok(());
+                }
+                Err(reason) => {
+                    self.damage.push(Damage { path: path.clone(), offset: 0, reason: format!("summary unusable ({reason}); scanned the file instead") });
+                    state.schemas.clear();
+                    state.channels.clear();
+                    state.counts.clear();
+                }
+            },
+            Ok(None) => {}
+            Err(e) => {
+                self.damage.push(Damage { path: path.clone(), offset: size, reason: format!("no usable summary ({e}); scanned the file instead") });
+            }
+        }
+        let spans = scan(index, &mut state, &mut file, &self.options, &mut self.damage)?;
+        self.spans.extend(spans);
+        self.files.push(state);
+        Ok(())
+    }
+
+    fn spans_from_summary(&self, index: usize, state: &mut FileState, summary: &mcap::Summary) -> Result<Vec<Span>, String> {
+        let stats = summary.stats.as_ref().ok_or("no statistics record")?;
+        if stats.message_count > 0 && summary.chunk_indexes.is_empty() {
+            return Err("messages but no chunk indexes".into());
+        }
+        for (id, ch) in &summary.channels {
+            let type_name = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            state.channels.insert(*id, ChannelInfo { topic: ch.topic.clone(), type_name, encoding: ch.message_encoding.clone() });
+        }
+        for id in stats.channel_message_counts.keys() {
+            if !state.channels.contains_key(id) {
+                return Err(format!("statistics count channel {id}, which the summary does not define"));
+            }
+        }
+        state.counts = stats.channel_message_counts.clone();
+        state.message_count = stats.message_count;
+        state.start = stats.message_start_time;
+        state.end = stats.message_end_time;
+        let mut spans = Vec::with_capacity(summary.chunk_indexes.len());
+        for ci in &summary.chunk_indexes {
+            let end = ci.chunk_start_offset.checked_add(ci.chunk_length);
+            if ci.chunk_start_offset < 8 || end.is_none_or(|e| e > state.size) || ci.chunk_length < RECORD_PREFIX as u64 {
+                return Err(format!("chunk index points outside the file (offset {}, length {})", ci.chunk_start_offset, ci.chunk_length));
+            }
+            if ci.message_start_time > ci.message_end_time {
+                return Err(format!("chunk index at {} has start time after end time", ci.chunk_start_offset));
+            }
+            spans.push(Span {
+                file: index,
+                offset: ci.chunk_start_offset,
+                len: ci.chunk_length,
+                start: ci.message_start_time,
+                end: ci.message_end_time,
+                kind: SpanKind::Chunk,
+                channels: (!ci.message_index_offsets.is_empty()).then(|| ci.message_index_offsets.keys().copied().collect()),
+            });
+        }
+        Ok(spans)
+    }
+}
+
+/// The `.mcap` files of a bag path, in order.
+fn bag_files(root: &Path) -> Result<Vec<PathBuf>, BagError> {
+    let meta = std::fs::metadata(root).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => BagError::NotFound { path: root.to_path_buf() },
+        _ => BagError::io(root, e),
+    })?;
+    if !meta.is_dir() {
+        return Ok(vec![root.to_path_buf()]);
+    }
+    if let Some(m) = BagMetadata::read(root)? {
+        let mut out = Vec::new();
+        for rel in &m.relative_file_paths {
+            // rosbag2 stores paths relative to the bag directory; older versions prefixed the
+            // directory name, so only the file name counts (as in rosbag2 and rosbags).
+            let name = Path::new(rel).file_name().ok_or_else(|| BagError::Metadata { path: root.join("metadata.yaml"), reason: format!("relative_file_paths entry {rel:?} has no file name") })?;
+            let p = root.join(name);
+            if !p.is_file() {
+                return Err(BagError::Metadata { path: root.join("metadata.yaml"), reason: format!("lists {rel:?}, which does not exist") });
+            }
+            out.push(p);
+        }
+        if out.is_empty() {
+            return Err(BagError::Metadata { path: root.join("metadata.yaml"), reason: "relative_file_paths is empty".into() });
+        }
+        return Ok(out);
+    }
+    let mut out: Vec<PathBuf> = std::fs::read_dir(root)
+        .map_err(|e| BagError::io(root, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    if out.is_empty() {
+        return Err(BagError::NoBagFiles { path: root.to_path_buf() });
+    }
+    // rosbag2 names split files <bag>_0.mcap, <bag>_1.mcap, ...: order by that number.
+    out.sort_by_key(|p| {
+        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let n = stem.rsplit('_').next().and_then(|n| n.parse::<u64>().ok()).unwrap_or(u64::MAX);
+        (n, stem)
+    });
+    tracing::warn!(dir = %root.display(), files = out.len(), "no metadata.yaml (recording cut short?); reading the directory's .mcap files");
+    Ok(out)
+}
+
+fn read_summary(file: &mut File, size: u64, options: &ReaderOptions) -> Result<Option<mcap::Summary>, mcap::McapError> {
+    let limit = usize::try_from(options.max_chunk_bytes).unwrap_or(usize::MAX);
+    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size).with_record_length_limit(limit));
+    file.seek(SeekFrom::Start(0))?;
+    while let Some(event) = reader.next_event() {
+        match event? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let n = file.read(reader.insert(need))?;
+                reader.notify_read(n);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to)?;
+                reader.notify_seeked(pos);
+            }
+        }
+    }
+    let summary = reader.finish();
+    if summary.is_some() {
+        check_summary_crc(file, size)?;
+    }
+    Ok(summary)
+}
+
+/// The summary reader trusts the summary bytes; a flipped byte there would rename a topic or
+/// move a chunk, so check the footer's CRC over them (0 means the writer stored none).
+fn check_summary_crc(file: &mut File, size: u64) -> Result<(), mcap::McapError> {
+    // Footer: opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32.
+    const TAIL: u64 = 8 + 4;
+    let mut footer = [0u8; 20];
+    file.seek(SeekFrom::Start(size - 8 - 20))?;
+    file.read_exact(&mut footer)?;
+    let summary_start = u64::from_le_bytes(footer[0..8].try_into().unwrap_or([0; 8]));
+    let stored = u32::from_le_bytes(footer[16..20].try_into().unwrap_or([0; 4]));
+    if stored == 0 || summary_start == 0 {
+        return Ok(());
+    }
+    let end = size - TAIL;
+    if summary_start >= end {
+        return Err(mcap::McapError::BadFooter);
+    }
+    file.seek(SeekFrom::Start(summary_start))?;
+    let mut hasher = crc32fast::Hasher::new();
+    let mut take = (&mut *file).take(end - summary_start);
+    let mut buf = vec![0u8; 64 * 1024];
+    loop {
+        let n = take.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    let calculated = hasher.finalize();
+    if calculated != stored {
+        return Err(mcap::McapError::BadSummaryCrc { saved: stored, calculated });
+    }
+    Ok(())
+}
+
+fn read_at(file: &mut File, path: &Path, offset: u64, buf: &mut [u8]) -> Result<(), BagError> {
+    file.seek(SeekFrom::Start(offset)).map_err(|e| BagError::io(path, e))?;
+    file.read_exact(buf).map_err(|e| BagError::io(path, e))
+}
+
+/// Walks a file without a usable summary record by record, rebuilding its channel table,
+/// counts and chunk list. Stops at the first record that cannot be framed (a cut or garbled
+/// length); a chunk whose content is damaged is skipped and the walk goes on.
+fn scan(index: usize, state: &mut FileState, file: &mut File, options: &ReaderOptions, damage: &mut Vec<Damage>) -> Result<Vec<Span>, BagError> {
+    let path = state.path.clone();
+    let size = state.size;
+    let mut spans = Vec::new();
+    let mut loose: Option<Span> = None;
+    let mut pos = 8u64;
+    let mut body = Vec::new();
+    let mut decoded = Vec::new();
+    let mut decoder = Decoder::default();
+    let note = |damage: &mut Vec<Damage>, offset: u64, reason: String| damage.push(Damage { path: path.clone(), offset, reason });
+    let mut clean_end = false;
+    while pos < size {
+        if size - pos < RECORD_PREFIX as u64 {
+            note(damage, pos, format!("file ends {} bytes into a record header (cut short); recovered everything before", size - pos));
+            break;
+        }
+        let mut prefix = [0u8; RECORD_PREFIX];
+        read_at(file, &path, pos, &mut prefix)?;
+        let opcode = prefix[0];
+        let len = u64::from_le_bytes(prefix[1..9].try_into().unwrap_or([0; 8]));
+        let body_start = pos + RECORD_PREFIX as u64;
+        if opcode == 0 || (opcode > op::LAST_DEFINED && opcode < op::PRIVATE_START) {
+            note(damage, pos, format!("unknown record opcode 0x{opcode:02x}; stopped, recovered everything before"));
+            break;
+        }
+        if len > size - body_start {
+            note(damage, pos, format!("record 0x{opcode:02x} of {len} bytes runs past the end of the file (cut short); recovered everything before"));
+            break;
+        }
+        let next = body_start + len;
+        if opcode != op::MESSAGE && opcode != op::SCHEMA && opcode != op::CHANNEL {
+            if let Some(span) = loose.take() {
+                spans.push(span);
+            }
+        }
+        match opcode {
+            op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+                if len > options.max_chunk_bytes {
+                    note(damage, pos, format!("record of {len} bytes exceeds the {}-byte limit; stopped", options.max_chunk_bytes));
+                    break;
+                }
+                body.resize(len as usize, 0);
+                read_at(file, &path, body_start, &mut body)?;
+                if opcode == op::MESSAGE {
+                    let Some(h) = records::parse_message_header(&body) else {
+                        note(damage, pos, "message record shorter than its header; stopped".into());
+                        break;
+                    };
+                    if !state.channels.contains_key(&h.channel_id) {
+                        note(damage, pos, format!("message on undefined channel {}; stopped", h.channel_id));
+                        break;
+                    }
+                    count(state, h.channel_id, h.log_time);
+                    let span = loose.get_or_insert(Span { file: index, offset: pos, len: 0, start: h.log_time, end: h.log_time, kind: SpanKind::Loose, channels: None });
+                    span.start = span.start.min(h.log_time);
+                    span.end = span.end.max(h.log_time);
+                } else if let Err(e) = state.add_record(opcode, &body, pos) {
+                    note(damage, pos, format!("{e}; stopped"));
+                    break;
+                }
+                if let Some(span) = &mut loose {
+                    span.len = next - span.offset;
+                }
+            }
+            op::CHUNK => {
+                if len > options.max_chunk_bytes {
+                    note(damage, pos, format!("chunk of {len} bytes exceeds the {}-byte limit; skipped", options.max_chunk_bytes));
+                    pos = next;
+                    continue;
+                }
+                body.resize(len as usize, 0);
+                read_at(file, &path, body_start, &mut body)?;
+                match index_chunk(state, &body, pos, options, &mut decoder, &mut decoded) {
+                    Ok(Some((start, end))) => spans.push(Span { file: index, offset: pos, len: next - pos, start, end, kind: SpanKind::Chunk, channels: None }),
+                    Ok(None) => {}
+                    Err(reason) => note(damage, pos, format!("damaged chunk skipped: {reason}")),
+                }
+            }
+            op::DATA_END | op::FOOTER => {
+                clean_end = true;
+                break;
+            }
+            _ => {}
+        }
+        pos = next;
+    }
+    if let Some(span) = loose.take() {
+        spans.push(span);
+    }
+    if pos >= size && !clean_end {
+        note(damage, size, "file ends without a data-end record (recording cut short?); every complete record recovered".into());
+    }
+    Ok(spans)
+}
+
+fn count(state: &mut FileState, channel: u16, log_time: u64) {
+    *state.counts.entry(channel).or_insert(0) += 1;
+    state.message_count += 1;
+    state.start = state.start.min(log_time);
+    state.end = state.end.max(log_time);
+}
+
+/// Decodes and checks one chunk during a scan, registering its schemas and channels and
+/// counting its messages. Nothing is counted unless the whole chunk is sound. Returns the
+/// chunk's log-time range, `None` for a chunk without messages.
+fn index_chunk(state: &mut FileState, body: &[u8], pos: u64, options: &ReaderOptions, decoder: &mut Decoder, decoded: &mut Vec<u8>) -> Result<Option<(u64, u64)>, String> {
+    let chunk = records::parse_chunk(body)?;
+    let data = decode_chunk(&chunk, options, decoder, decoded)?;
+    let mut scratch = state.clone();
+    let mut seen = false;
+    let (mut lo, mut hi) = (u64::MAX, 0);
+    for item in RecordIter::new(data) {
+        let (opcode, off, rec) = item.map_err(|(at, reason)| format!("inside chunk at {at}: {reason}"))?;
+        if opcode == op::MESSAGE {
+            let h = records::parse_message_header(rec).ok_or_else(|| format!("inside chunk at {off}: message record shorter than its header"))?;
+            if !scratch.channels.contains_key(&h.channel_id) {
+                return Err(format!("message on undefined channel {}", h.channel_id));
+            }
+            count(&mut scratch, h.channel_id, h.log_time);
+            lo = lo.min(h.log_time);
+            hi = hi.max(h.log_time);
+            seen = true;
+        } else {
+            scratch.add_record(opcode, rec, pos).map_err(|e| e.to_string())?;
+        }
+    }
+    *state = scratch;
+    // The messages' own times, not the header's: in a file we must recover, the header is no
+    // more trustworthy than the records it describes, and the range only orders the merge.
+    Ok(seen.then_some((lo, hi)))
+}
+
+/// The chunk's records, decompressed into `out` when compressed, CRC-checked when asked.
+fn decode_chunk<'a>(chunk: &records::ChunkBody<'a>, options: &ReaderOptions, decoder: &mut Decoder, out: &'a mut Vec<u8>) -> Result<&'a [u8], String> {
+    if chunk.uncompressed_size > options.max_chunk_bytes {
+        return Err(format!("chunk of {} bytes uncompressed exceeds the {}-byte limit", chunk.uncompressed_size, options.max_chunk_bytes));
+    }
+    let data: &'a [u8] = if chunk.compression.is_empty() {
+        if chunk.data.len() as u64 != chunk.uncompressed_size {
+            return Err(format!("uncompressed chunk holds {} bytes, its header says {}", chunk.data.len(), chunk.uncompressed_size));
+        }
+        chunk.data
+    } else {
+        decoder.decompress(chunk.compression, chunk.data, chunk.uncompressed_size as usize, out)?;
+        out.as_slice()
+    };
+    if options.verify_crc && chunk.crc != 0 {
+        let actual = crc32fast::hash(data);
+        if actual != chunk.crc {
+            return Err(format!("chunk CRC mismatch (stored {:08x}, computed {actual:08x})", chunk.crc));
+        }
+    }
+    Ok(data)
+}
+
+struct Slot {
+    file: usize,
+    /// The raw record (or span) as read from the file.
+    raw: Vec<u8>,
+    /// Decompressed records, when the chunk was compressed.
+    decoded: Vec<u8>,
+    use_decoded: bool,
+    /// Records range within `raw` (uncompressed chunks and loose spans).
+    range: (usize, usize),
+    remaining: usize,
+}
+
+impl Slot {
+    fn records(&self) -> &[u8] {
+        if self.use_decoded { &self.decoded } else { &self.raw[self.range.0..self.range.1] }
+    }
+}
+
+#[derive(PartialEq, Eq, PartialOrd, Ord)]
+struct Pending {
+    log_time: u64,
+    span_order: usize,
+    position: usize,
+    slot: usize,
+    channel: u16,
+    body_len: usize,
+}
+
+/// Messages in log-time order; see [`BagReader::messages`]. After an error in one chunk the
+/// iterator goes on with the next one, so stop at the first `Err` if partial data is useless.
+pub struct MessageIter {
+    files: Vec<FileState>,
+    handles: Vec<File>,
+    options: ReaderOptions,
+    filter: Option<HashSet<String>>,
+    spans: Vec<Span>,
+    next_span: usize,
+    slots: Vec<Slot>,
+    free_slots: Vec<usize>,
+    heap: BinaryHeap<Reverse<Pending>>,
+    decoder: Decoder,
+}
+
+impl MessageIter {
+    fn load(&mut self, order: usize) -> Result<(), BagError> {
+        let span = self.spans[order].clone();
+        let path = self.files[span.file].path.clone();
+        if span.len > self.options.max_chunk_bytes.saturating_add(RECORD_PREFIX as u64) {
+            return Err(BagError::ChunkTooLarge { path, offset: span.offset, size: span.len, limit: self.options.max_chunk_bytes });
+        }
+        let slot_idx = match self.free_slots.pop() {
+            Some(i) => i,
+            None => {
+                self.slots.push(Slot { file: 0, raw: Vec::new(), decoded: Vec::new(), use_decoded: false, range: (0, 0), remaining: 0 });
+                self.slots.len() - 1
+            }
+        };
+        let result = self.fill_slot(slot_idx, &span, order, &path);
+        if result.is_err() || self.slots[slot_idx].remaining == 0 {
+            self.free_slots.push(slot_idx);
+        }
+        result
+    }
+
+    fn fill_slot(&mut self, slot_idx: usize, span: &Span, order: usize, path: &Path) -> Result<(), BagError> {
+        let len = span.len as usize;
+        let slot = &mut self.slots[slot_idx];
+        slot.file = span.file;
+        slot.remaining = 0;
+        if slot.raw.len() < len {
+            slot.raw.resize(len, 0);
+        }
+        read_at(&mut self.handles[span.file], path, span.offset, &mut slot.raw[..len])?;
+        match span.kind {
+            SpanKind::Loose => {
+                slot.use_decoded = false;
+                slot.range = (0, len);
+            }
+            SpanKind::Chunk => {
+                let raw = &slot.raw[..len];
+                let body_len = u64::from_le_bytes(raw[1..9].try_into().unwrap_or([0; 8]));
+                if raw[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
+                    return Err(BagError::corrupt(path, span.offset, "chunk index points at something that is not that chunk"));
+                }
+                let chunk = records::parse_chunk(&raw[RECORD_PREFIX..]).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                if chunk.compression.is_empty() {
+                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut Vec::new()).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                    slot.use_decoded = false;
+                    let start = RECORD_PREFIX + chunk.data_offset;
+                    slot.range = (start, len);
+                } else if !matches!(chunk.compression, "zstd" | "lz4") {
+                    return Err(BagError::UnsupportedCompression { path: path.to_path_buf(), offset: span.offset, compression: chunk.compression.to_string() });
+                } else {
+                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut slot.decoded).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                    slot.use_decoded = true;
+                }
+            }
+        }
+        // Index the messages; register schemas and channels defined inside.
+        let file = &mut self.files[span.file];
+        let slot = &self.slots[slot_idx];
+        let mut pending = Vec::new();
+        for item in RecordIter::new(slot.records()) {
+            let (opcode, off, rec) = item.map_err(|(at, reason)| BagError::corrupt(path, span.offset, format!("inside chunk at {at}: {reason}")))?;
+            if opcode != op::MESSAGE {
+                file.add_record(opcode, rec, span.offset)?;
+                continue;
+            }
+            let h = records::parse_message_header(rec).ok_or_else(|| BagError::corrupt(path, span.offset, format!("inside chunk at {off}: message record shorter than its header")))?;
+            let Some(ch) = file.channels.get(&h.channel_id) else {
+                return Err(BagError::UnknownChannel { path: path.to_path_buf(), offset: span.offset, channel_id: h.channel_id });
+            };
+            if self.filter.as_ref().is_some_and(|f| !f.contains(&ch.topic)) {
+                continue;
+            }
+            pending.push(Pending { log_time: h.log_time, span_order: order, position: off, slot: slot_idx, channel: h.channel_id, body_len: rec.len() });
+        }
+        self.slots[slot_idx].remaining = pending.len();
+        self.heap.extend(pending.into_iter().map(Reverse));
+        Ok(())
+    }
+
+    fn take(&mut self, p: Pending) -> Result<RawMessage, BagError> {
+        let slot = &mut self.slots[p.slot];
+        let file = &self.files[slot.file];
+        let body = slot.records().get(p.position..p.position + p.body_len).unwrap_or(&[]);
+        let h = records::parse_message_header(body).ok_or_else(|| BagError::corrupt(&file.path, 0, "message vanished from its chunk"))?;
+        let ch = file.channels.get(&p.channel).ok_or_else(|| BagError::UnknownChannel { path: file.path.clone(), offset: 0, channel_id: p.channel })?;
+        let msg = RawMessage {
+            topic: ch.topic.clone(),
+            type_name: ch.type_name.clone(),
+            log_time: h.log_time,
+            publish_time: h.publish_time,
+            data: body[MESSAGE_HEADER..].to_vec(),
+        };
+        slot.remaining -= 1;
+        if slot.remaining == 0 {
+            self.free_slots.push(p.slot);
+        }
+        Ok(msg)
+    }
+}
+
+impl Iterator for MessageIter {
+    type Item = Result<RawMessage, BagError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let must_load = self.next_span < self.spans.len()
+                && self.heap.peek().is_none_or(|Reverse(top)| self.spans[self.next_span].start <= top.log_time);
+            if must_load {
+                let order = self.next_span;
+                self.next_span += 1;
+                if let Err(e) = self.load(order) {
+                    return Some(Err(e));
+                }
+                continue;
+            }
+            let Reverse(p) = self.heap.pop()?;
+            return Some(self.take(p));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
