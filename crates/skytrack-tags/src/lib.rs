@@ -10,6 +10,7 @@ pub mod detector;
 pub mod error;
 pub mod family;
 pub mod image;
+pub mod pose;
 pub mod render;
 
 pub use camera::{Pinhole, TagCamera};
