@@ -2,9 +2,19 @@
 //! `cvtColor(COLOR_BGR2GRAY)`.
 
 use crate::Image8;
-use crate::bayer::{B2Y, G2Y, R2Y, dispatch};
+use crate::bayer::dispatch;
 
-/// Gray from BGR with `(b*1868 + g*9617 + r*4899 + 2^13) >> 14`, as OpenCV's `BGR2GRAY` for 8 bits.
+/// OpenCV's 15-bit BT.601 weights of `BGR2GRAY` for 8 bits (sum 2^15; its Bayer path uses 14).
+const R2Y15: u32 = 9798;
+const G2Y15: u32 = 19235;
+const B2Y15: u32 = 3735;
+
+#[inline(always)]
+fn luma(b: u8, g: u8, r: u8) -> u8 {
+    ((b as u32 * B2Y15 + g as u32 * G2Y15 + r as u32 * R2Y15 + (1 << 14)) >> 15) as u8
+}
+
+/// Gray from BGR with `(b*3735 + g*19235 + r*9798 + 2^14) >> 15`, as OpenCV's `BGR2GRAY` for 8 bits.
 /// A gray image comes back as a cheap clone.
 pub fn to_gray(img: &Image8) -> Image8 {
     if img.channels() == 1 {
@@ -41,8 +51,7 @@ pub fn to_bgr(img: &Image8) -> Image8 {
 #[inline(always)]
 pub(crate) fn bgr_to_gray_row(row: &[u8], out: &mut [u8]) {
     for (px, g) in row.chunks_exact(3).zip(out.iter_mut()) {
-        let acc = px[0] as u32 * B2Y + px[1] as u32 * G2Y + px[2] as u32 * R2Y;
-        *g = ((acc + (1 << 13)) >> 14) as u8;
+        *g = luma(px[0], px[1], px[2]);
     }
 }
 
@@ -70,8 +79,7 @@ pub(crate) fn gray_from_rows(
                 let s = (y0 + i) * step;
                 let row = &src[s..s + width * bpp];
                 for (px, g) in row.chunks_exact(bpp).zip(out_row.iter_mut()) {
-                    let acc = px[b] as u32 * B2Y + px[1] as u32 * G2Y + px[r] as u32 * R2Y;
-                    *g = ((acc + (1 << 13)) >> 14) as u8;
+                    *g = luma(px[b], px[1], px[r]);
                 }
             }
         })
@@ -159,7 +167,7 @@ mod tests {
             vec![255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255],
         )
         .unwrap();
-        // 255*1868/16384 = 29.07, 255*9617/16384 = 149.68, 255*4899/16384 = 76.25.
+        // 255*3735/32768 = 29.07, 255*19235/32768 = 149.69, 255*9798/32768 = 76.25.
         assert_eq!(to_gray(&img).data(), &[29, 150, 76, 255]);
     }
 
