@@ -1,0 +1,439 @@
+//! Fixed-point bilinear remapping on plain byte slices.
+//!
+//! The table is OpenCV's `CV_16SC2` + `CV_16UC1` layout in spirit: per output pixel the
+//! integer source position and a 5-bit fraction in x and y (`INTER_BITS = 5`), rounded from
+//! the float map the way `cv::convertMaps` rounds (to nearest, ties to even), and the same
+//! 10-bit weights, so the output equals `cv2.remap(..., INTER_LINEAR, BORDER_CONSTANT, 0)` on
+//! `convertMaps` maps bit for bit. Taps outside the source read 0, as OpenCV's constant border.
+
+use std::ops::Range;
+
+use skytrack_camera::RectifyMap;
+
+use crate::UndistortError;
+
+const INTER_BITS: u32 = 5;
+const INTER_TAB_SIZE: i32 = 1 << INTER_BITS;
+/// The output pixel reads only zeros (its taps are all outside the source, or the map is NaN).
+const OUTSIDE: u16 = 1 << 15;
+/// Some taps are outside the source: `xy` holds `(x0 + 1, y0 + 1)` and taps are checked.
+const PARTIAL: u16 = 1 << 14;
+const FRACTION_MASK: u16 = (1 << (2 * INTER_BITS)) - 1;
+
+/// Bilinear weights for each 10-bit `(fy << 5) | fx`, summing to 1024.
+const WEIGHTS: [[u16; 4]; 1024] = {
+    let mut table = [[0u16; 4]; 1024];
+    let mut i = 0;
+    while i < 1024 {
+        let fx = (i & 31) as u16;
+        let fy = (i >> 5) as u16;
+        table[i] = [
+            (32 - fx) * (32 - fy),
+            fx * (32 - fy),
+            (32 - fx) * fy,
+            fx * fy,
+        ];
+        i += 1;
+    }
+    table
+};
+
+/// A precomputed remap: for every output pixel, where to sample the source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RemapTable {
+    width: u32,
+    height: u32,
+    src_width: u32,
+    src_height: u32,
+    /// Top-left tap `(x0, y0)` (interior pixels) or `(x0 + 1, y0 + 1)` ([`PARTIAL`] pixels).
+    xy: Vec<[u16; 2]>,
+    /// `(fy << 5) | fx`, or'ed with [`OUTSIDE`] / [`PARTIAL`].
+    code: Vec<u16>,
+}
+
+impl RemapTable {
+    /// Converts a float map (raw pixel per output pixel, NaN where there is none) for a source
+    /// image of `src_width` x `src_height`.
+    pub fn from_map(
+        map: &RectifyMap,
+        src_width: u32,
+        src_height: u32,
+    ) -> Result<Self, UndistortError> {
+        let n = map.width as usize * map.height as usize;
+        if map.map_x.len() != n || map.map_y.len() != n {
+            return Err(UndistortError::MapSize {
+                width: map.width,
+                height: map.height,
+                x: map.map_x.len(),
+                y: map.map_y.len(),
+            });
+        }
+        // positions are stored as u16 (plus one for partial pixels)
+        for (what, value) in [
+            ("source width", src_width),
+            ("source height", src_height),
+            ("width", map.width),
+            ("height", map.height),
+        ] {
+            if value == 0 || value >= u32::from(u16::MAX) {
+                return Err(UndistortError::Size { what, value });
+            }
+        }
+        let (sw, sh) = (src_width as i32, src_height as i32);
+        let mut xy = Vec::with_capacity(n);
+        let mut code = Vec::with_capacity(n);
+        for (&mx, &my) in map.map_x.iter().zip(&map.map_y) {
+            // cv::convertMaps: saturate_cast<int>(m * INTER_TAB_SIZE), i.e. round half to even
+            let (ix, iy) = (fixed(mx), fixed(my));
+            let (Some(ix), Some(iy)) = (ix, iy) else {
+                xy.push([0, 0]);
+                code.push(OUTSIDE);
+                continue;
+            };
+            let (x0, y0) = (ix >> INTER_BITS, iy >> INTER_BITS);
+            let fraction =
+                (((iy & (INTER_TAB_SIZE - 1)) << INTER_BITS) | (ix & (INTER_TAB_SIZE - 1))) as u16;
+            if x0 >= 0 && y0 >= 0 && x0 < sw - 1 && y0 < sh - 1 {
+                xy.push([x0 as u16, y0 as u16]);
+                code.push(fraction);
+            } else if x0 >= sw || x0 + 1 < 0 || y0 >= sh || y0 + 1 < 0 {
+                xy.push([0, 0]);
+                code.push(OUTSIDE);
+            } else {
+                xy.push([(x0 + 1) as u16, (y0 + 1) as u16]);
+                code.push(fraction | PARTIAL);
+            }
+        }
+        Ok(Self {
+            width: map.width,
+            height: map.height,
+            src_width,
+            src_height,
+            xy,
+            code,
+        })
+    }
+
+    /// Output width.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Output height.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The source size the table was built for.
+    pub fn source_size(&self) -> (u32, u32) {
+        (self.src_width, self.src_height)
+    }
+
+    /// Whether the table maps every pixel onto itself (an undistorted camera), so remapping
+    /// would only copy.
+    pub fn is_identity(&self) -> bool {
+        self.width == self.src_width
+            && self.height == self.src_height
+            && self.code.iter().enumerate().all(|(i, &c)| {
+                let (x, y) = (i % self.width as usize, i / self.width as usize);
+                let [sx, sy] = self.xy[i];
+                if c == 0 {
+                    usize::from(sx) == x && usize::from(sy) == y
+                } else {
+                    // the last row and column are partial with a zero fraction
+                    c == PARTIAL && usize::from(sx) == x + 1 && usize::from(sy) == y + 1
+                }
+            })
+    }
+
+    fn check(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        channels: usize,
+        dst: &[u8],
+        dst_stride: usize,
+    ) -> Result<(), UndistortError> {
+        if channels != 1 && channels != 3 {
+            return Err(UndistortError::Channels { channels });
+        }
+        let (sw, sh) = (self.src_width as usize, self.src_height as usize);
+        let (w, h) = (self.width as usize, self.height as usize);
+        let src_needed = (sh - 1) * src_stride + sw * channels;
+        if src_stride < sw * channels || src.len() < src_needed {
+            return Err(UndistortError::Buffer {
+                what: "source",
+                stride: src_stride,
+                len: src.len(),
+                needed: src_needed.max(sw * channels),
+            });
+        }
+        let dst_needed = (h - 1) * dst_stride + w * channels;
+        if dst_stride < w * channels || dst.len() < dst_needed {
+            return Err(UndistortError::Buffer {
+                what: "destination",
+                stride: dst_stride,
+                len: dst.len(),
+                needed: dst_needed.max(w * channels),
+            });
+        }
+        Ok(())
+    }
+
+    /// Remaps `src` (`channels` 1 or 3, rows every `src_stride` bytes) into `dst`.
+    pub fn remap(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        channels: usize,
+        dst: &mut [u8],
+        dst_stride: usize,
+    ) -> Result<(), UndistortError> {
+        self.check(src, src_stride, channels, dst, dst_stride)?;
+        let rows = 0..self.height as usize;
+        match channels {
+            1 => self.remap_rows::<1>(src, src_stride, dst, dst_stride, rows),
+            _ => self.remap_rows::<3>(src, src_stride, dst, dst_stride, rows),
+        }
+        Ok(())
+    }
+
+    /// [`RemapTable::remap`] over row bands on the rayon thread pool.
+    pub fn remap_parallel(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        channels: usize,
+        dst: &mut [u8],
+        dst_stride: usize,
+    ) -> Result<(), UndistortError> {
+        use rayon::prelude::*;
+        self.check(src, src_stride, channels, dst, dst_stride)?;
+        const BAND: usize = 32;
+        let band_bytes = BAND * dst_stride;
+        let h = self.height as usize;
+        dst.par_chunks_mut(band_bytes)
+            .enumerate()
+            .for_each(|(band, chunk)| {
+                let start = band * BAND;
+                let rows = start..(start + BAND).min(h);
+                match channels {
+                    1 => self.remap_rows::<1>(src, src_stride, chunk, dst_stride, rows),
+                    _ => self.remap_rows::<3>(src, src_stride, chunk, dst_stride, rows),
+                }
+            });
+        Ok(())
+    }
+
+    /// Output rows `rows` into `dst`, whose first row is `rows.start`. Callers have checked the
+    /// buffer sizes, and interior entries have all four taps inside the source by construction,
+    /// so the indexing below cannot go out of bounds.
+    fn remap_rows<const C: usize>(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        dst: &mut [u8],
+        dst_stride: usize,
+        rows: Range<usize>,
+    ) {
+        let w = self.width as usize;
+        for (i, y) in rows.enumerate() {
+            let Some(out) = dst.get_mut(i * dst_stride..i * dst_stride + w * C) else {
+                return;
+            };
+            let xy = &self.xy[y * w..(y + 1) * w];
+            let code = &self.code[y * w..(y + 1) * w];
+            for ((px, &[sx, sy]), &c) in out.chunks_exact_mut(C).zip(xy).zip(code) {
+                if c & (OUTSIDE | PARTIAL) == 0 {
+                    let [w00, w01, w10, w11] = WEIGHTS[usize::from(c)];
+                    let (w00, w01, w10, w11) = (
+                        u32::from(w00),
+                        u32::from(w01),
+                        u32::from(w10),
+                        u32::from(w11),
+                    );
+                    let o = usize::from(sy) * src_stride + usize::from(sx) * C;
+                    let top = &src[o..o + 2 * C];
+                    let bottom = &src[o + src_stride..o + src_stride + 2 * C];
+                    for k in 0..C {
+                        let v = w00 * u32::from(top[k])
+                            + w01 * u32::from(top[C + k])
+                            + w10 * u32::from(bottom[k])
+                            + w11 * u32::from(bottom[C + k]);
+                        px[k] = ((v + 512) >> 10) as u8;
+                    }
+                } else if c & OUTSIDE != 0 {
+                    px.fill(0);
+                } else {
+                    self.partial::<C>(src, src_stride, px, sx, sy, c);
+                }
+            }
+        }
+    }
+
+    /// A pixel at the source border: each tap outside reads 0 (OpenCV's BORDER_CONSTANT).
+    #[cold]
+    fn partial<const C: usize>(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        px: &mut [u8],
+        sx: u16,
+        sy: u16,
+        c: u16,
+    ) {
+        let weights = WEIGHTS[usize::from(c & FRACTION_MASK)];
+        let (x0, y0) = (i64::from(sx) - 1, i64::from(sy) - 1);
+        let (sw, sh) = (i64::from(self.src_width), i64::from(self.src_height));
+        for (k, out) in px.iter_mut().enumerate() {
+            let mut v = 0u32;
+            for (t, (dx, dy)) in [(0, 0), (1, 0), (0, 1), (1, 1)].into_iter().enumerate() {
+                let (x, y) = (x0 + dx, y0 + dy);
+                if x >= 0 && y >= 0 && x < sw && y < sh {
+                    let o = y as usize * src_stride + x as usize * C + k;
+                    v += u32::from(weights[t]) * u32::from(src.get(o).copied().unwrap_or(0));
+                }
+            }
+            *out = ((v + 512) >> 10) as u8;
+        }
+    }
+}
+
+/// `saturate_cast<int>(m * 32)` on a float map value; `None` for NaN, and values far outside
+/// any image saturate as in OpenCV (they end up [`OUTSIDE`]).
+fn fixed(m: f32) -> Option<i32> {
+    if m.is_nan() {
+        return None;
+    }
+    let scaled = (m * INTER_TAB_SIZE as f32).round_ties_even();
+    Some(scaled.clamp(i32::MIN as f32, i32::MAX as f32) as i32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(width: u32, height: u32, f: impl Fn(u32, u32) -> (f32, f32)) -> RectifyMap {
+        let mut map_x = Vec::new();
+        let mut map_y = Vec::new();
+        for y in 0..height {
+            for x in 0..width {
+                let (mx, my) = f(x, y);
+                map_x.push(mx);
+                map_y.push(my);
+            }
+        }
+        RectifyMap {
+            width,
+            height,
+            map_x,
+            map_y,
+        }
+    }
+
+    /// Plain float bilinear with the same quantization, as an independent reference.
+    fn reference(src: &[u8], sw: usize, sh: usize, c: usize, mx: f32, my: f32) -> Vec<u8> {
+        let (ix, iy) = (
+            (mx * 32.0).round_ties_even() as i64,
+            (my * 32.0).round_ties_even() as i64,
+        );
+        let (x0, y0) = (ix.div_euclid(32), iy.div_euclid(32));
+        let (fx, fy) = (
+            (ix.rem_euclid(32)) as f64 / 32.0,
+            (iy.rem_euclid(32)) as f64 / 32.0,
+        );
+        let tap = |x: i64, y: i64, k: usize| {
+            if x >= 0 && y >= 0 && (x as usize) < sw && (y as usize) < sh {
+                f64::from(src[(y as usize * sw + x as usize) * c + k])
+            } else {
+                0.0
+            }
+        };
+        (0..c)
+            .map(|k| {
+                let v = (1.0 - fx) * (1.0 - fy) * tap(x0, y0, k)
+                    + fx * (1.0 - fy) * tap(x0 + 1, y0, k)
+                    + (1.0 - fx) * fy * tap(x0, y0 + 1, k)
+                    + fx * fy * tap(x0 + 1, y0 + 1, k);
+                (v + 0.5).floor().min(255.0) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn matches_float_bilinear_including_borders() {
+        let (sw, sh) = (37usize, 23usize);
+        for c in [1usize, 3] {
+            let src: Vec<u8> = (0..sw * sh * c).map(|i| ((i * 7919) % 251) as u8).collect();
+            let m = map(41, 29, |x, y| {
+                (
+                    x as f32 * 0.93 - 1.7 + (y as f32 * 0.37).sin(),
+                    y as f32 * 0.87 - 1.3 + (x as f32 * 0.21).cos(),
+                )
+            });
+            let table = RemapTable::from_map(&m, sw as u32, sh as u32).expect("table");
+            let mut dst = vec![0u8; 41 * 29 * c];
+            table
+                .remap(&src, sw * c, c, &mut dst, 41 * c)
+                .expect("remap");
+            let mut parallel = vec![0u8; 41 * 29 * c];
+            table
+                .remap_parallel(&src, sw * c, c, &mut parallel, 41 * c)
+                .expect("remap");
+            assert_eq!(dst, parallel);
+            for y in 0..29 {
+                for x in 0..41 {
+                    let i = y * 41 + x;
+                    let expected = reference(&src, sw, sh, c, m.map_x[i], m.map_y[i]);
+                    assert_eq!(
+                        &dst[i * c..(i + 1) * c],
+                        &expected[..],
+                        "pixel ({x}, {y}) map ({}, {})",
+                        m.map_x[i],
+                        m.map_y[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn nan_and_far_entries_are_black_and_identity_is_detected() {
+        let m = map(4, 3, |x, y| {
+            if x == 0 {
+                (f32::NAN, 0.0)
+            } else if x == 1 {
+                (1e30, 5.0)
+            } else {
+                (x as f32, y as f32)
+            }
+        });
+        let table = RemapTable::from_map(&m, 4, 3).expect("table");
+        assert!(!table.is_identity());
+        let src = vec![200u8; 12];
+        let mut dst = vec![1u8; 12];
+        table.remap(&src, 4, 1, &mut dst, 4).expect("remap");
+        assert_eq!(dst, vec![0, 0, 200, 200, 0, 0, 200, 200, 0, 0, 200, 200]);
+        let identity =
+            RemapTable::from_map(&map(4, 3, |x, y| (x as f32, y as f32)), 4, 3).expect("table");
+        assert!(identity.is_identity());
+    }
+
+    #[test]
+    fn bad_buffers_are_errors() {
+        let table =
+            RemapTable::from_map(&map(4, 3, |x, y| (x as f32, y as f32)), 4, 3).expect("table");
+        let mut dst = vec![0u8; 12];
+        assert!(table.remap(&[0u8; 11], 4, 1, &mut dst, 4).is_err());
+        assert!(table.remap(&[0u8; 12], 3, 1, &mut dst, 4).is_err());
+        assert!(table.remap(&[0u8; 12], 4, 2, &mut dst, 4).is_err());
+        assert!(table.remap(&[0u8; 12], 4, 1, &mut dst[..10], 4).is_err());
+        let short = RectifyMap {
+            width: 2,
+            height: 2,
+            map_x: vec![0.0; 3],
+            map_y: vec![0.0; 4],
+        };
+        assert!(RemapTable::from_map(&short, 4, 3).is_err());
+    }
+}
