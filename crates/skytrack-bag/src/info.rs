@@ -31,13 +31,19 @@ fn human_size(bytes: u64) -> String {
         v /= 1024.0;
         unit += 1;
     }
-    if unit == 0 { format!("{bytes} B") } else { format!("{v:.1} {}", UNITS[unit]) }
+    if unit == 0 {
+        format!("{bytes} B")
+    } else {
+        format!("{v:.1} {}", UNITS[unit])
+    }
 }
 
 /// `Mon DD YYYY HH:MM:SS.nnnnnnnnn (secs.nanos)` in UTC, as ros2 bag info shows it (which uses
 /// local time; UTC keeps output reproducible).
 fn stamp(ns: u64) -> String {
-    const MONTHS: [&str; 12] = ["Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec"];
+    const MONTHS: [&str; 12] = [
+        "Jan", "Feb", "Mar", "Apr", "May", "Jun", "Jul", "Aug", "Sep", "Oct", "Nov", "Dec",
+    ];
     let secs = ns / 1_000_000_000;
     let nanos = ns % 1_000_000_000;
     let days = (secs / 86_400) as i64;
@@ -66,18 +72,39 @@ impl fmt::Display for BagInfo {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let pad = " ".repeat(19);
         for (i, (p, _)) in self.files.iter().enumerate() {
-            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-            if i == 0 { writeln!(f, "Files:             {name}")? } else { writeln!(f, "{pad}{name}")? }
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            if i == 0 {
+                writeln!(f, "Files:             {name}")?
+            } else {
+                writeln!(f, "{pad}{name}")?
+            }
         }
-        writeln!(f, "Bag size:          {}", human_size(self.files.iter().map(|(_, s)| s).sum()))?;
+        writeln!(
+            f,
+            "Bag size:          {}",
+            human_size(self.files.iter().map(|(_, s)| s).sum())
+        )?;
         writeln!(f, "Storage id:        mcap")?;
         let d = self.duration_ns();
-        writeln!(f, "Duration:          {}.{:09}s", d / 1_000_000_000, d % 1_000_000_000)?;
+        writeln!(
+            f,
+            "Duration:          {}.{:09}s",
+            d / 1_000_000_000,
+            d % 1_000_000_000
+        )?;
         writeln!(f, "Start:             {}", stamp(self.start))?;
         writeln!(f, "End:               {}", stamp(self.end))?;
         writeln!(f, "Messages:          {}", self.message_count)?;
         let width = self.topics.iter().map(|t| t.name.len()).max().unwrap_or(0);
-        let type_width = self.topics.iter().map(|t| t.type_name.len()).max().unwrap_or(0);
+        let type_width = self
+            .topics
+            .iter()
+            .map(|t| t.type_name.len())
+            .max()
+            .unwrap_or(0);
         for (i, t) in self.topics.iter().enumerate() {
             let lead = if i == 0 { "Topic information: " } else { &pad };
             writeln!(
@@ -104,7 +131,10 @@ mod tests {
     fn stamps_are_civil_utc() {
         assert_eq!(stamp(0), "Jan  1 1970 00:00:00.000000000 (0.000000000)");
         // 2024-02-29T12:34:56.5Z, a leap day.
-        assert_eq!(stamp(1_709_210_096_500_000_000), "Feb 29 2024 12:34:56.500000000 (1709210096.500000000)");
+        assert_eq!(
+            stamp(1_709_210_096_500_000_000),
+            "Feb 29 2024 12:34:56.500000000 (1709210096.500000000)"
+        );
         assert_eq!(human_size(1536), "1.5 KiB");
         assert_eq!(human_size(10), "10 B");
     }

@@ -102,13 +102,20 @@ impl Qos {
     /// topics such as `/tf_static`, so `ros2 bag play` re-offers them to late subscribers.
     pub fn for_topic(topic: &str) -> Self {
         // rosbag2 writes "infinite" durations as the max signed 32-bit seconds and u32 nsec.
-        let infinite = QosTime { sec: 2_147_483_647, nsec: 4_294_967_295 };
+        let infinite = QosTime {
+            sec: 2_147_483_647,
+            nsec: 4_294_967_295,
+        };
         let latched = topic == "/tf_static";
         Self {
             history: "keep_last".into(),
             depth: if latched { 1 } else { 10 },
             reliability: "reliable".into(),
-            durability: if latched { "transient_local".into() } else { "volatile".into() },
+            durability: if latched {
+                "transient_local".into()
+            } else {
+                "volatile".into()
+            },
             deadline: infinite,
             lifespan: infinite,
             liveliness: "automatic".into(),
@@ -127,20 +134,28 @@ impl BagMetadata {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(BagError::io(path, e)),
         };
-        let file: MetadataFile = serde_yaml::from_str(&text)
-            .map_err(|e| BagError::Metadata { path: path.clone(), reason: e.to_string() })?;
+        let file: MetadataFile = serde_yaml::from_str(&text).map_err(|e| BagError::Metadata {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
         let meta = file.rosbag2_bagfile_information;
         if meta.storage_identifier != "mcap" {
             return Err(BagError::Metadata {
                 path,
-                reason: format!("storage_identifier is {:?}; only \"mcap\" is supported", meta.storage_identifier),
+                reason: format!(
+                    "storage_identifier is {:?}; only \"mcap\" is supported",
+                    meta.storage_identifier
+                ),
             });
         }
         let mode = meta.compression_mode.to_ascii_lowercase();
         if !(mode.is_empty() || mode == "none") {
             return Err(BagError::Metadata {
                 path,
-                reason: format!("compression_mode {:?} (whole-file or per-message compression) is not supported", meta.compression_mode),
+                reason: format!(
+                    "compression_mode {:?} (whole-file or per-message compression) is not supported",
+                    meta.compression_mode
+                ),
             });
         }
         if meta.version > METADATA_VERSION {
@@ -154,8 +169,13 @@ impl BagMetadata {
     pub fn write(&self, dir: &Path) -> Result<(), BagError> {
         let path = dir.join("metadata.yaml");
         let tmp = dir.join("metadata.yaml.tmp");
-        let text = serde_yaml::to_string(&MetadataFile { rosbag2_bagfile_information: self.clone() })
-            .map_err(|e| BagError::Metadata { path: path.clone(), reason: e.to_string() })?;
+        let text = serde_yaml::to_string(&MetadataFile {
+            rosbag2_bagfile_information: self.clone(),
+        })
+        .map_err(|e| BagError::Metadata {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
         std::fs::write(&tmp, text).map_err(|e| BagError::io(&tmp, e))?;
         std::fs::rename(&tmp, &path).map_err(|e| BagError::io(&path, e))
     }
@@ -168,13 +188,19 @@ mod tests {
     #[test]
     fn round_trips_and_rejects_other_storage() {
         let dir = tempfile::tempdir().expect("tempdir");
-        assert!(BagMetadata::read(dir.path()).expect("no file is not an error").is_none());
+        assert!(
+            BagMetadata::read(dir.path())
+                .expect("no file is not an error")
+                .is_none()
+        );
         let meta = BagMetadata {
             version: 9,
             storage_identifier: "mcap".into(),
             relative_file_paths: vec!["a_0.mcap".into()],
             duration: Nanoseconds { nanoseconds: 5 },
-            starting_time: NanosecondsSinceEpoch { nanoseconds_since_epoch: 7 },
+            starting_time: NanosecondsSinceEpoch {
+                nanoseconds_since_epoch: 7,
+            },
             message_count: 1,
             topics_with_message_count: vec![TopicWithCount {
                 message_count: 1,
@@ -182,7 +208,8 @@ mod tests {
                     name: "/tf".into(),
                     type_name: "tf2_msgs/msg/TFMessage".into(),
                     serialization_format: "cdr".into(),
-                    offered_qos_profiles: serde_yaml::to_value(vec![Qos::for_topic("/tf")]).expect("qos"),
+                    offered_qos_profiles: serde_yaml::to_value(vec![Qos::for_topic("/tf")])
+                        .expect("qos"),
                     type_description_hash: String::new(),
                 },
             }],
@@ -193,14 +220,28 @@ mod tests {
             ros_distro: String::new(),
         };
         meta.write(dir.path()).expect("write");
-        assert_eq!(BagMetadata::read(dir.path()).expect("read"), Some(meta.clone()));
+        assert_eq!(
+            BagMetadata::read(dir.path()).expect("read"),
+            Some(meta.clone())
+        );
         let mut sqlite = meta;
         sqlite.storage_identifier = "sqlite3".into();
         sqlite.write(dir.path()).expect("write");
-        let err = BagMetadata::read(dir.path()).expect_err("sqlite3 refused").to_string();
-        assert!(err.contains("sqlite3") && err.contains("metadata.yaml"), "{err}");
-        std::fs::write(dir.path().join("metadata.yaml"), "rosbag2_bagfile_information: {version: 9}\n").expect("write");
-        let err = BagMetadata::read(dir.path()).expect_err("missing key").to_string();
+        let err = BagMetadata::read(dir.path())
+            .expect_err("sqlite3 refused")
+            .to_string();
+        assert!(
+            err.contains("sqlite3") && err.contains("metadata.yaml"),
+            "{err}"
+        );
+        std::fs::write(
+            dir.path().join("metadata.yaml"),
+            "rosbag2_bagfile_information: {version: 9}\n",
+        )
+        .expect("write");
+        let err = BagMetadata::read(dir.path())
+            .expect_err("missing key")
+            .to_string();
         assert!(err.contains("storage_identifier"), "{err}");
     }
 }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
 use crate::metadata::BagMetadata;
-use crate::records::{self, op, Decoder, MAGIC, MESSAGE_HEADER, RECORD_PREFIX, RecordIter};
+use crate::records::{self, Decoder, MAGIC, MESSAGE_HEADER, RECORD_PREFIX, RecordIter, op};
 use crate::{BagError, BagInfo};
 
 /// Reader settings; the defaults suit recorded bags.
@@ -22,7 +22,10 @@ pub struct ReaderOptions {
 
 impl Default for ReaderOptions {
     fn default() -> Self {
-        Self { verify_crc: true, max_chunk_bytes: 1 << 30 }
+        Self {
+            verify_crc: true,
+            max_chunk_bytes: 1 << 30,
+        }
     }
 }
 
@@ -45,7 +48,13 @@ pub struct Damage {
 
 impl std::fmt::Display for Damage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: byte {}: {}", self.path.display(), self.offset, self.reason)
+        write!(
+            f,
+            "{}: byte {}: {}",
+            self.path.display(),
+            self.offset,
+            self.reason
+        )
     }
 }
 
@@ -69,8 +78,10 @@ impl RawMessage {
                 requested: T::TYPE_NAME,
             });
         }
-        skytrack_msgs::decode::<T>(&self.data)
-            .map_err(|source| BagError::Decode { topic: self.topic.clone(), source })
+        skytrack_msgs::decode::<T>(&self.data).map_err(|source| BagError::Decode {
+            topic: self.topic.clone(),
+            source,
+        })
     }
 }
 
@@ -129,13 +140,33 @@ impl FileState {
                     String::new()
                 } else {
                     self.schemas.get(&ch.schema_id).cloned().ok_or_else(|| {
-                        BagError::corrupt(&self.path, offset, format!("channel {} ({}) uses schema {}, which no schema record defines", ch.id, ch.topic, ch.schema_id))
+                        BagError::corrupt(
+                            &self.path,
+                            offset,
+                            format!(
+                                "channel {} ({}) uses schema {}, which no schema record defines",
+                                ch.id, ch.topic, ch.schema_id
+                            ),
+                        )
                     })?
                 };
-                self.channels.insert(ch.id, ChannelInfo { topic: ch.topic, type_name, encoding: ch.message_encoding });
+                self.channels.insert(
+                    ch.id,
+                    ChannelInfo {
+                        topic: ch.topic,
+                        type_name,
+                        encoding: ch.message_encoding,
+                    },
+                );
             }
             Ok(_) => {}
-            Err(e) => return Err(BagError::corrupt(&self.path, offset, format!("bad record 0x{opcode:02x}: {e}"))),
+            Err(e) => {
+                return Err(BagError::corrupt(
+                    &self.path,
+                    offset,
+                    format!("bad record 0x{opcode:02x}: {e}"),
+                ));
+            }
         }
         Ok(())
     }
@@ -162,7 +193,13 @@ impl BagReader {
     pub fn open_with(path: impl AsRef<Path>, options: ReaderOptions) -> Result<Self, BagError> {
         let root = path.as_ref().to_path_buf();
         let paths = bag_files(&root)?;
-        let mut reader = Self { root, options, files: Vec::new(), spans: Vec::new(), damage: Vec::new() };
+        let mut reader = Self {
+            root,
+            options,
+            files: Vec::new(),
+            spans: Vec::new(),
+            damage: Vec::new(),
+        };
         for p in paths {
             reader.add_file(p)?;
         }
@@ -193,12 +230,14 @@ impl BagReader {
         for f in &self.files {
             for (id, ch) in &f.channels {
                 let count = f.counts.get(id).copied().unwrap_or(0);
-                let entry = by_name.entry(ch.topic.clone()).or_insert_with(|| TopicInfo {
-                    name: ch.topic.clone(),
-                    type_name: ch.type_name.clone(),
-                    message_count: 0,
-                    serialization_format: ch.encoding.clone(),
-                });
+                let entry = by_name
+                    .entry(ch.topic.clone())
+                    .or_insert_with(|| TopicInfo {
+                        name: ch.topic.clone(),
+                        type_name: ch.type_name.clone(),
+                        message_count: 0,
+                        serialization_format: ch.encoding.clone(),
+                    });
                 if entry.type_name != ch.type_name {
                     tracing::warn!(topic = %ch.topic, first = %entry.type_name, other = %ch.type_name, file = %f.path.display(), "topic recorded with two types");
                 }
@@ -216,7 +255,11 @@ impl BagReader {
         let end = with_messages.map(|f| f.end).max().unwrap_or(0);
         Ok(BagInfo {
             path: self.root.clone(),
-            files: self.files.iter().map(|f| (f.path.clone(), f.size)).collect(),
+            files: self
+                .files
+                .iter()
+                .map(|f| (f.path.clone(), f.size))
+                .collect(),
             start,
             end,
             message_count,
@@ -227,7 +270,8 @@ impl BagReader {
 
     /// Streams messages in log-time order, all topics or only `topics`.
     pub fn messages(&self, topics: Option<&[&str]>) -> Result<MessageIter, BagError> {
-        let filter: Option<HashSet<String>> = topics.map(|t| t.iter().map(|s| s.to_string()).collect());
+        let filter: Option<HashSet<String>> =
+            topics.map(|t| t.iter().map(|s| s.to_string()).collect());
         if let Some(filter) = &filter {
             let known: HashSet<String> = self.topics().into_iter().map(|t| t.name).collect();
             for t in filter.iter().filter(|t| !known.contains(*t)) {
@@ -243,7 +287,10 @@ impl BagReader {
             .iter()
             .filter(|s| match (&filter, &s.channels) {
                 (Some(filter), Some(ids)) => ids.iter().any(|id| {
-                    self.files[s.file].channels.get(id).is_some_and(|c| filter.contains(&c.topic))
+                    self.files[s.file]
+                        .channels
+                        .get(id)
+                        .is_some_and(|c| filter.contains(&c.topic))
                 }),
                 _ => true,
             })
@@ -293,7 +340,11 @@ impl BagReader {
                     return Ok(());
                 }
                 Err(reason) => {
-                    self.damage.push(Damage { path: path.clone(), offset: 0, reason: format!("summary unusable ({reason}); scanned the file instead") });
+                    self.damage.push(Damage {
+                        path: path.clone(),
+                        offset: 0,
+                        reason: format!("summary unusable ({reason}); scanned the file instead"),
+                    });
                     state.schemas.clear();
                     state.channels.clear();
                     state.counts.clear();
@@ -301,27 +352,55 @@ impl BagReader {
             },
             Ok(None) => {}
             Err(e) => {
-                self.damage.push(Damage { path: path.clone(), offset: size, reason: format!("no usable summary ({e}); scanned the file instead") });
+                self.damage.push(Damage {
+                    path: path.clone(),
+                    offset: size,
+                    reason: format!("no usable summary ({e}); scanned the file instead"),
+                });
             }
         }
-        let spans = scan(index, &mut state, &mut file, &self.options, &mut self.damage)?;
+        let spans = scan(
+            index,
+            &mut state,
+            &mut file,
+            &self.options,
+            &mut self.damage,
+        )?;
         self.spans.extend(spans);
         self.files.push(state);
         Ok(())
     }
 
-    fn spans_from_summary(&self, index: usize, state: &mut FileState, summary: &mcap::Summary) -> Result<Vec<Span>, String> {
+    fn spans_from_summary(
+        &self,
+        index: usize,
+        state: &mut FileState,
+        summary: &mcap::Summary,
+    ) -> Result<Vec<Span>, String> {
         let stats = summary.stats.as_ref().ok_or("no statistics record")?;
         if stats.message_count > 0 && summary.chunk_indexes.is_empty() {
             return Err("messages but no chunk indexes".into());
         }
         for (id, ch) in &summary.channels {
-            let type_name = ch.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-            state.channels.insert(*id, ChannelInfo { topic: ch.topic.clone(), type_name, encoding: ch.message_encoding.clone() });
+            let type_name = ch
+                .schema
+                .as_ref()
+                .map(|s| s.name.clone())
+                .unwrap_or_default();
+            state.channels.insert(
+                *id,
+                ChannelInfo {
+                    topic: ch.topic.clone(),
+                    type_name,
+                    encoding: ch.message_encoding.clone(),
+                },
+            );
         }
         for id in stats.channel_message_counts.keys() {
             if !state.channels.contains_key(id) {
-                return Err(format!("statistics count channel {id}, which the summary does not define"));
+                return Err(format!(
+                    "statistics count channel {id}, which the summary does not define"
+                ));
             }
         }
         state.counts = stats.channel_message_counts.clone();
@@ -331,11 +410,20 @@ impl BagReader {
         let mut spans = Vec::with_capacity(summary.chunk_indexes.len());
         for ci in &summary.chunk_indexes {
             let end = ci.chunk_start_offset.checked_add(ci.chunk_length);
-            if ci.chunk_start_offset < 8 || end.is_none_or(|e| e > state.size) || ci.chunk_length < RECORD_PREFIX as u64 {
-                return Err(format!("chunk index points outside the file (offset {}, length {})", ci.chunk_start_offset, ci.chunk_length));
+            if ci.chunk_start_offset < 8
+                || end.is_none_or(|e| e > state.size)
+                || ci.chunk_length < RECORD_PREFIX as u64
+            {
+                return Err(format!(
+                    "chunk index points outside the file (offset {}, length {})",
+                    ci.chunk_start_offset, ci.chunk_length
+                ));
             }
             if ci.message_start_time > ci.message_end_time {
-                return Err(format!("chunk index at {} has start time after end time", ci.chunk_start_offset));
+                return Err(format!(
+                    "chunk index at {} has start time after end time",
+                    ci.chunk_start_offset
+                ));
             }
             spans.push(Span {
                 file: index,
@@ -344,7 +432,8 @@ impl BagReader {
                 start: ci.message_start_time,
                 end: ci.message_end_time,
                 kind: SpanKind::Chunk,
-                channels: (!ci.message_index_offsets.is_empty()).then(|| ci.message_index_offsets.keys().copied().collect()),
+                channels: (!ci.message_index_offsets.is_empty())
+                    .then(|| ci.message_index_offsets.keys().copied().collect()),
             });
         }
         Ok(spans)
@@ -354,7 +443,9 @@ impl BagReader {
 /// The `.mcap` files of a bag path, in order.
 fn bag_files(root: &Path) -> Result<Vec<PathBuf>, BagError> {
     let meta = std::fs::metadata(root).map_err(|e| match e.kind() {
-        std::io::ErrorKind::NotFound => BagError::NotFound { path: root.to_path_buf() },
+        std::io::ErrorKind::NotFound => BagError::NotFound {
+            path: root.to_path_buf(),
+        },
         _ => BagError::io(root, e),
     })?;
     if !meta.is_dir() {
@@ -365,15 +456,26 @@ fn bag_files(root: &Path) -> Result<Vec<PathBuf>, BagError> {
         for rel in &m.relative_file_paths {
             // rosbag2 stores paths relative to the bag directory; older versions prefixed the
             // directory name, so only the file name counts (as in rosbag2 and rosbags).
-            let name = Path::new(rel).file_name().ok_or_else(|| BagError::Metadata { path: root.join("metadata.yaml"), reason: format!("relative_file_paths entry {rel:?} has no file name") })?;
+            let name = Path::new(rel)
+                .file_name()
+                .ok_or_else(|| BagError::Metadata {
+                    path: root.join("metadata.yaml"),
+                    reason: format!("relative_file_paths entry {rel:?} has no file name"),
+                })?;
             let p = root.join(name);
             if !p.is_file() {
-                return Err(BagError::Metadata { path: root.join("metadata.yaml"), reason: format!("lists {rel:?}, which does not exist") });
+                return Err(BagError::Metadata {
+                    path: root.join("metadata.yaml"),
+                    reason: format!("lists {rel:?}, which does not exist"),
+                });
             }
             out.push(p);
         }
         if out.is_empty() {
-            return Err(BagError::Metadata { path: root.join("metadata.yaml"), reason: "relative_file_paths is empty".into() });
+            return Err(BagError::Metadata {
+                path: root.join("metadata.yaml"),
+                reason: "relative_file_paths is empty".into(),
+            });
         }
         return Ok(out);
     }
@@ -383,21 +485,38 @@ fn bag_files(root: &Path) -> Result<Vec<PathBuf>, BagError> {
         .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "mcap"))
         .collect();
     if out.is_empty() {
-        return Err(BagError::NoBagFiles { path: root.to_path_buf() });
+        return Err(BagError::NoBagFiles {
+            path: root.to_path_buf(),
+        });
     }
     // rosbag2 names split files <bag>_0.mcap, <bag>_1.mcap, ...: order by that number.
     out.sort_by_key(|p| {
-        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        let n = stem.rsplit('_').next().and_then(|n| n.parse::<u64>().ok()).unwrap_or(u64::MAX);
+        let stem = p
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let n = stem
+            .rsplit('_')
+            .next()
+            .and_then(|n| n.parse::<u64>().ok())
+            .unwrap_or(u64::MAX);
         (n, stem)
     });
     tracing::warn!(dir = %root.display(), files = out.len(), "no metadata.yaml (recording cut short?); reading the directory's .mcap files");
     Ok(out)
 }
 
-fn read_summary(file: &mut File, size: u64, options: &ReaderOptions) -> Result<Option<mcap::Summary>, mcap::McapError> {
+fn read_summary(
+    file: &mut File,
+    size: u64,
+    options: &ReaderOptions,
+) -> Result<Option<mcap::Summary>, mcap::McapError> {
     let limit = usize::try_from(options.max_chunk_bytes).unwrap_or(usize::MAX);
-    let mut reader = SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size).with_record_length_limit(limit));
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default()
+            .with_file_size(size)
+            .with_record_length_limit(limit),
+    );
     file.seek(SeekFrom::Start(0))?;
     while let Some(event) = reader.next_event() {
         match event? {
@@ -448,20 +567,30 @@ fn check_summary_crc(file: &mut File, size: u64) -> Result<(), mcap::McapError> 
     }
     let calculated = hasher.finalize();
     if calculated != stored {
-        return Err(mcap::McapError::BadSummaryCrc { saved: stored, calculated });
+        return Err(mcap::McapError::BadSummaryCrc {
+            saved: stored,
+            calculated,
+        });
     }
     Ok(())
 }
 
 fn read_at(file: &mut File, path: &Path, offset: u64, buf: &mut [u8]) -> Result<(), BagError> {
-    file.seek(SeekFrom::Start(offset)).map_err(|e| BagError::io(path, e))?;
+    file.seek(SeekFrom::Start(offset))
+        .map_err(|e| BagError::io(path, e))?;
     file.read_exact(buf).map_err(|e| BagError::io(path, e))
 }
 
 /// Walks a file without a usable summary record by record, rebuilding its channel table,
 /// counts and chunk list. Stops at the first record that cannot be framed (a cut or garbled
 /// length); a chunk whose content is damaged is skipped and the walk goes on.
-fn scan(index: usize, state: &mut FileState, file: &mut File, options: &ReaderOptions, damage: &mut Vec<Damage>) -> Result<Vec<Span>, BagError> {
+fn scan(
+    index: usize,
+    state: &mut FileState,
+    file: &mut File,
+    options: &ReaderOptions,
+    damage: &mut Vec<Damage>,
+) -> Result<Vec<Span>, BagError> {
     let path = state.path.clone();
     let size = state.size;
     let mut spans = Vec::new();
@@ -470,11 +599,24 @@ fn scan(index: usize, state: &mut FileState, file: &mut File, options: &ReaderOp
     let mut body = Vec::new();
     let mut decoded = Vec::new();
     let mut decoder = Decoder::default();
-    let note = |damage: &mut Vec<Damage>, offset: u64, reason: String| damage.push(Damage { path: path.clone(), offset, reason });
+    let note = |damage: &mut Vec<Damage>, offset: u64, reason: String| {
+        damage.push(Damage {
+            path: path.clone(),
+            offset,
+            reason,
+        })
+    };
     let mut clean_end = false;
     while pos < size {
         if size - pos < RECORD_PREFIX as u64 {
-            note(damage, pos, format!("file ends {} bytes into a record header (cut short); recovered everything before", size - pos));
+            note(
+                damage,
+                pos,
+                format!(
+                    "file ends {} bytes into a record header (cut short); recovered everything before",
+                    size - pos
+                ),
+            );
             break;
         }
         let mut prefix = [0u8; RECORD_PREFIX];
@@ -483,38 +625,75 @@ fn scan(index: usize, state: &mut FileState, file: &mut File, options: &ReaderOp
         let len = u64::from_le_bytes(prefix[1..9].try_into().unwrap_or([0; 8]));
         let body_start = pos + RECORD_PREFIX as u64;
         if opcode == 0 || (opcode > op::LAST_DEFINED && opcode < op::PRIVATE_START) {
-            note(damage, pos, format!("unknown record opcode 0x{opcode:02x}; stopped, recovered everything before"));
+            note(
+                damage,
+                pos,
+                format!(
+                    "unknown record opcode 0x{opcode:02x}; stopped, recovered everything before"
+                ),
+            );
             break;
         }
         if len > size - body_start {
-            note(damage, pos, format!("record 0x{opcode:02x} of {len} bytes runs past the end of the file (cut short); recovered everything before"));
+            note(
+                damage,
+                pos,
+                format!(
+                    "record 0x{opcode:02x} of {len} bytes runs past the end of the file (cut short); recovered everything before"
+                ),
+            );
             break;
         }
         let next = body_start + len;
-        if opcode != op::MESSAGE && opcode != op::SCHEMA && opcode != op::CHANNEL {
-            if let Some(span) = loose.take() {
-                spans.push(span);
-            }
+        if opcode != op::MESSAGE
+            && opcode != op::SCHEMA
+            && opcode != op::CHANNEL
+            && let Some(span) = loose.take()
+        {
+            spans.push(span);
         }
         match opcode {
             op::SCHEMA | op::CHANNEL | op::MESSAGE => {
                 if len > options.max_chunk_bytes {
-                    note(damage, pos, format!("record of {len} bytes exceeds the {}-byte limit; stopped", options.max_chunk_bytes));
+                    note(
+                        damage,
+                        pos,
+                        format!(
+                            "record of {len} bytes exceeds the {}-byte limit; stopped",
+                            options.max_chunk_bytes
+                        ),
+                    );
                     break;
                 }
                 body.resize(len as usize, 0);
                 read_at(file, &path, body_start, &mut body)?;
                 if opcode == op::MESSAGE {
                     let Some(h) = records::parse_message_header(&body) else {
-                        note(damage, pos, "message record shorter than its header; stopped".into());
+                        note(
+                            damage,
+                            pos,
+                            "message record shorter than its header; stopped".into(),
+                        );
                         break;
                     };
                     if !state.channels.contains_key(&h.channel_id) {
-                        note(damage, pos, format!("message on undefined channel {}; stopped", h.channel_id));
+                        note(
+                            damage,
+                            pos,
+                            format!("message on undefined channel {}; stopped", h.channel_id),
+                        );
                         break;
                     }
                     count(state, h.channel_id, h.log_time);
-                    let span = loose.get_or_insert(Span { file: index, offset: pos, len: 0, start: h.log_time, end: h.log_time, kind: SpanKind::Loose, channels: None });
+                    let span = loose.get_or_insert(Span {
+                        file: index,
+                        offset: pos,
+                        len: 0,
+                        start: h.log_time,
+                        end: h.log_time,
+                        kind: SpanKind::Loose,
+                        channels: None,
+                    });
                     span.start = span.start.min(h.log_time);
                     span.end = span.end.max(h.log_time);
                 } else if let Err(e) = state.add_record(opcode, &body, pos) {
@@ -527,14 +706,29 @@ fn scan(index: usize, state: &mut FileState, file: &mut File, options: &ReaderOp
             }
             op::CHUNK => {
                 if len > options.max_chunk_bytes {
-                    note(damage, pos, format!("chunk of {len} bytes exceeds the {}-byte limit; skipped", options.max_chunk_bytes));
+                    note(
+                        damage,
+                        pos,
+                        format!(
+                            "chunk of {len} bytes exceeds the {}-byte limit; skipped",
+                            options.max_chunk_bytes
+                        ),
+                    );
                     pos = next;
                     continue;
                 }
                 body.resize(len as usize, 0);
                 read_at(file, &path, body_start, &mut body)?;
                 match index_chunk(state, &body, pos, options, &mut decoder, &mut decoded) {
-                    Ok(Some((start, end))) => spans.push(Span { file: index, offset: pos, len: next - pos, start, end, kind: SpanKind::Chunk, channels: None }),
+                    Ok(Some((start, end))) => spans.push(Span {
+                        file: index,
+                        offset: pos,
+                        len: next - pos,
+                        start,
+                        end,
+                        kind: SpanKind::Chunk,
+                        channels: None,
+                    }),
                     Ok(None) => {}
                     Err(reason) => note(damage, pos, format!("damaged chunk skipped: {reason}")),
                 }
@@ -566,16 +760,26 @@ fn count(state: &mut FileState, channel: u16, log_time: u64) {
 /// Decodes and checks one chunk during a scan, registering its schemas and channels and
 /// counting its messages. Nothing is counted unless the whole chunk is sound. Returns the
 /// chunk's log-time range, `None` for a chunk without messages.
-fn index_chunk(state: &mut FileState, body: &[u8], pos: u64, options: &ReaderOptions, decoder: &mut Decoder, decoded: &mut Vec<u8>) -> Result<Option<(u64, u64)>, String> {
+fn index_chunk(
+    state: &mut FileState,
+    body: &[u8],
+    pos: u64,
+    options: &ReaderOptions,
+    decoder: &mut Decoder,
+    decoded: &mut Vec<u8>,
+) -> Result<Option<(u64, u64)>, String> {
     let chunk = records::parse_chunk(body)?;
     let data = decode_chunk(&chunk, options, decoder, decoded)?;
     let mut scratch = state.clone();
     let mut seen = false;
     let (mut lo, mut hi) = (u64::MAX, 0);
     for item in RecordIter::new(data) {
-        let (opcode, off, rec) = item.map_err(|(at, reason)| format!("inside chunk at {at}: {reason}"))?;
+        let (opcode, off, rec) =
+            item.map_err(|(at, reason)| format!("inside chunk at {at}: {reason}"))?;
         if opcode == op::MESSAGE {
-            let h = records::parse_message_header(rec).ok_or_else(|| format!("inside chunk at {off}: message record shorter than its header"))?;
+            let h = records::parse_message_header(rec).ok_or_else(|| {
+                format!("inside chunk at {off}: message record shorter than its header")
+            })?;
             if !scratch.channels.contains_key(&h.channel_id) {
                 return Err(format!("message on undefined channel {}", h.channel_id));
             }
@@ -584,7 +788,9 @@ fn index_chunk(state: &mut FileState, body: &[u8], pos: u64, options: &ReaderOpt
             hi = hi.max(h.log_time);
             seen = true;
         } else {
-            scratch.add_record(opcode, rec, pos).map_err(|e| e.to_string())?;
+            scratch
+                .add_record(opcode, rec, pos)
+                .map_err(|e| e.to_string())?;
         }
     }
     *state = scratch;
@@ -594,23 +800,43 @@ fn index_chunk(state: &mut FileState, body: &[u8], pos: u64, options: &ReaderOpt
 }
 
 /// The chunk's records, decompressed into `out` when compressed, CRC-checked when asked.
-fn decode_chunk<'a>(chunk: &records::ChunkBody<'a>, options: &ReaderOptions, decoder: &mut Decoder, out: &'a mut Vec<u8>) -> Result<&'a [u8], String> {
+fn decode_chunk<'a>(
+    chunk: &records::ChunkBody<'a>,
+    options: &ReaderOptions,
+    decoder: &mut Decoder,
+    out: &'a mut Vec<u8>,
+) -> Result<&'a [u8], String> {
     if chunk.uncompressed_size > options.max_chunk_bytes {
-        return Err(format!("chunk of {} bytes uncompressed exceeds the {}-byte limit", chunk.uncompressed_size, options.max_chunk_bytes));
+        return Err(format!(
+            "chunk of {} bytes uncompressed exceeds the {}-byte limit",
+            chunk.uncompressed_size, options.max_chunk_bytes
+        ));
     }
     let data: &'a [u8] = if chunk.compression.is_empty() {
         if chunk.data.len() as u64 != chunk.uncompressed_size {
-            return Err(format!("uncompressed chunk holds {} bytes, its header says {}", chunk.data.len(), chunk.uncompressed_size));
+            return Err(format!(
+                "uncompressed chunk holds {} bytes, its header says {}",
+                chunk.data.len(),
+                chunk.uncompressed_size
+            ));
         }
         chunk.data
     } else {
-        decoder.decompress(chunk.compression, chunk.data, chunk.uncompressed_size as usize, out)?;
+        decoder.decompress(
+            chunk.compression,
+            chunk.data,
+            chunk.uncompressed_size as usize,
+            out,
+        )?;
         out.as_slice()
     };
     if options.verify_crc && chunk.crc != 0 {
         let actual = crc32fast::hash(data);
         if actual != chunk.crc {
-            return Err(format!("chunk CRC mismatch (stored {:08x}, computed {actual:08x})", chunk.crc));
+            return Err(format!(
+                "chunk CRC mismatch (stored {:08x}, computed {actual:08x})",
+                chunk.crc
+            ));
         }
     }
     Ok(data)
@@ -630,7 +856,11 @@ struct Slot {
 
 impl Slot {
     fn records(&self) -> &[u8] {
-        if self.use_decoded { &self.decoded } else { &self.raw[self.range.0..self.range.1] }
+        if self.use_decoded {
+            &self.decoded
+        } else {
+            &self.raw[self.range.0..self.range.1]
+        }
     }
 }
 
@@ -663,13 +893,30 @@ impl MessageIter {
     fn load(&mut self, order: usize) -> Result<(), BagError> {
         let span = self.spans[order].clone();
         let path = self.files[span.file].path.clone();
-        if span.len > self.options.max_chunk_bytes.saturating_add(RECORD_PREFIX as u64) {
-            return Err(BagError::ChunkTooLarge { path, offset: span.offset, size: span.len, limit: self.options.max_chunk_bytes });
+        if span.len
+            > self
+                .options
+                .max_chunk_bytes
+                .saturating_add(RECORD_PREFIX as u64)
+        {
+            return Err(BagError::ChunkTooLarge {
+                path,
+                offset: span.offset,
+                size: span.len,
+                limit: self.options.max_chunk_bytes,
+            });
         }
         let slot_idx = match self.free_slots.pop() {
             Some(i) => i,
             None => {
-                self.slots.push(Slot { file: 0, raw: Vec::new(), decoded: Vec::new(), use_decoded: false, range: (0, 0), remaining: 0 });
+                self.slots.push(Slot {
+                    file: 0,
+                    raw: Vec::new(),
+                    decoded: Vec::new(),
+                    use_decoded: false,
+                    range: (0, 0),
+                    remaining: 0,
+                });
                 self.slots.len() - 1
             }
         };
@@ -680,7 +927,13 @@ impl MessageIter {
         result
     }
 
-    fn fill_slot(&mut self, slot_idx: usize, span: &Span, order: usize, path: &Path) -> Result<(), BagError> {
+    fn fill_slot(
+        &mut self,
+        slot_idx: usize,
+        span: &Span,
+        order: usize,
+        path: &Path,
+    ) -> Result<(), BagError> {
         let len = span.len as usize;
         let slot = &mut self.slots[slot_idx];
         slot.file = span.file;
@@ -688,7 +941,12 @@ impl MessageIter {
         if slot.raw.len() < len {
             slot.raw.resize(len, 0);
         }
-        read_at(&mut self.handles[span.file], path, span.offset, &mut slot.raw[..len])?;
+        read_at(
+            &mut self.handles[span.file],
+            path,
+            span.offset,
+            &mut slot.raw[..len],
+        )?;
         match span.kind {
             SpanKind::Loose => {
                 slot.use_decoded = false;
@@ -698,18 +956,29 @@ impl MessageIter {
                 let raw = &slot.raw[..len];
                 let body_len = u64::from_le_bytes(raw[1..9].try_into().unwrap_or([0; 8]));
                 if raw[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
-                    return Err(BagError::corrupt(path, span.offset, "chunk index points at something that is not that chunk"));
+                    return Err(BagError::corrupt(
+                        path,
+                        span.offset,
+                        "chunk index points at something that is not that chunk",
+                    ));
                 }
-                let chunk = records::parse_chunk(&raw[RECORD_PREFIX..]).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                let chunk = records::parse_chunk(&raw[RECORD_PREFIX..])
+                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
                 if chunk.compression.is_empty() {
-                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut Vec::new()).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut Vec::new())
+                        .map_err(|r| BagError::corrupt(path, span.offset, r))?;
                     slot.use_decoded = false;
                     let start = RECORD_PREFIX + chunk.data_offset;
                     slot.range = (start, len);
                 } else if !matches!(chunk.compression, "zstd" | "lz4") {
-                    return Err(BagError::UnsupportedCompression { path: path.to_path_buf(), offset: span.offset, compression: chunk.compression.to_string() });
+                    return Err(BagError::UnsupportedCompression {
+                        path: path.to_path_buf(),
+                        offset: span.offset,
+                        compression: chunk.compression.to_string(),
+                    });
                 } else {
-                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut slot.decoded).map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut slot.decoded)
+                        .map_err(|r| BagError::corrupt(path, span.offset, r))?;
                     slot.use_decoded = true;
                 }
             }
@@ -719,19 +988,38 @@ impl MessageIter {
         let slot = &self.slots[slot_idx];
         let mut pending = Vec::new();
         for item in RecordIter::new(slot.records()) {
-            let (opcode, off, rec) = item.map_err(|(at, reason)| BagError::corrupt(path, span.offset, format!("inside chunk at {at}: {reason}")))?;
+            let (opcode, off, rec) = item.map_err(|(at, reason)| {
+                BagError::corrupt(path, span.offset, format!("inside chunk at {at}: {reason}"))
+            })?;
             if opcode != op::MESSAGE {
                 file.add_record(opcode, rec, span.offset)?;
                 continue;
             }
-            let h = records::parse_message_header(rec).ok_or_else(|| BagError::corrupt(path, span.offset, format!("inside chunk at {off}: message record shorter than its header")))?;
+            let h = records::parse_message_header(rec).ok_or_else(|| {
+                BagError::corrupt(
+                    path,
+                    span.offset,
+                    format!("inside chunk at {off}: message record shorter than its header"),
+                )
+            })?;
             let Some(ch) = file.channels.get(&h.channel_id) else {
-                return Err(BagError::UnknownChannel { path: path.to_path_buf(), offset: span.offset, channel_id: h.channel_id });
+                return Err(BagError::UnknownChannel {
+                    path: path.to_path_buf(),
+                    offset: span.offset,
+                    channel_id: h.channel_id,
+                });
             };
             if self.filter.as_ref().is_some_and(|f| !f.contains(&ch.topic)) {
                 continue;
             }
-            pending.push(Pending { log_time: h.log_time, span_order: order, position: off, slot: slot_idx, channel: h.channel_id, body_len: rec.len() });
+            pending.push(Pending {
+                log_time: h.log_time,
+                span_order: order,
+                position: off,
+                slot: slot_idx,
+                channel: h.channel_id,
+                body_len: rec.len(),
+            });
         }
         self.slots[slot_idx].remaining = pending.len();
         self.heap.extend(pending.into_iter().map(Reverse));
@@ -741,9 +1029,20 @@ impl MessageIter {
     fn take(&mut self, p: Pending) -> Result<RawMessage, BagError> {
         let slot = &mut self.slots[p.slot];
         let file = &self.files[slot.file];
-        let body = slot.records().get(p.position..p.position + p.body_len).unwrap_or(&[]);
-        let h = records::parse_message_header(body).ok_or_else(|| BagError::corrupt(&file.path, 0, "message vanished from its chunk"))?;
-        let ch = file.channels.get(&p.channel).ok_or_else(|| BagError::UnknownChannel { path: file.path.clone(), offset: 0, channel_id: p.channel })?;
+        let body = slot
+            .records()
+            .get(p.position..p.position + p.body_len)
+            .unwrap_or(&[]);
+        let h = records::parse_message_header(body)
+            .ok_or_else(|| BagError::corrupt(&file.path, 0, "message vanished from its chunk"))?;
+        let ch = file
+            .channels
+            .get(&p.channel)
+            .ok_or_else(|| BagError::UnknownChannel {
+                path: file.path.clone(),
+                offset: 0,
+                channel_id: p.channel,
+            })?;
         let msg = RawMessage {
             topic: ch.topic.clone(),
             type_name: ch.type_name.clone(),
@@ -765,7 +1064,10 @@ impl Iterator for MessageIter {
     fn next(&mut self) -> Option<Self::Item> {
         loop {
             let must_load = self.next_span < self.spans.len()
-                && self.heap.peek().is_none_or(|Reverse(top)| self.spans[self.next_span].start <= top.log_time);
+                && self
+                    .heap
+                    .peek()
+                    .is_none_or(|Reverse(top)| self.spans[self.next_span].start <= top.log_time);
             if must_load {
                 let order = self.next_span;
                 self.next_span += 1;

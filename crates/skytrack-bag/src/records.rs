@@ -22,11 +22,13 @@ pub(crate) mod op {
 }
 
 fn u64_at(buf: &[u8], at: usize) -> Option<u64> {
-    buf.get(at..at.checked_add(8)?).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
+    buf.get(at..at.checked_add(8)?)
+        .map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])))
 }
 
 fn u32_at(buf: &[u8], at: usize) -> Option<u32> {
-    buf.get(at..at.checked_add(4)?).map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])))
+    buf.get(at..at.checked_add(4)?)
+        .map(|b| u32::from_le_bytes(b.try_into().unwrap_or([0; 4])))
 }
 
 /// A chunk record's header fields and its (possibly compressed) records.
@@ -56,12 +58,22 @@ pub(crate) fn parse_chunk(body: &[u8]) -> Result<ChunkBody<'_>, String> {
     let data_offset = name_end + 8;
     let available = (body.len() - data_offset) as u64;
     if data_len != available {
-        return Err(format!("chunk says {data_len} bytes of records, its record holds {available}"));
+        return Err(format!(
+            "chunk says {data_len} bytes of records, its record holds {available}"
+        ));
     }
     if start > end {
-        return Err(format!("chunk start time {start} is after its end time {end}"));
+        return Err(format!(
+            "chunk start time {start} is after its end time {end}"
+        ));
     }
-    Ok(ChunkBody { uncompressed_size, crc, compression, data_offset, data: &body[data_offset..] })
+    Ok(ChunkBody {
+        uncompressed_size,
+        crc,
+        compression,
+        data_offset,
+        data: &body[data_offset..],
+    })
 }
 
 /// The fixed fields of a message record body; the payload follows at [`MESSAGE_HEADER`].
@@ -74,7 +86,11 @@ pub(crate) struct MessageHeader {
 
 pub(crate) fn parse_message_header(body: &[u8]) -> Option<MessageHeader> {
     let channel_id = u16::from_le_bytes(body.get(0..2)?.try_into().ok()?);
-    Some(MessageHeader { channel_id, log_time: u64_at(body, 6)?, publish_time: u64_at(body, 14)? })
+    Some(MessageHeader {
+        channel_id,
+        log_time: u64_at(body, 6)?,
+        publish_time: u64_at(body, 14)?,
+    })
 }
 
 /// Walks the records of an in-memory buffer (a decompressed chunk or a span of the file).
@@ -103,14 +119,20 @@ impl<'a> Iterator for RecordIter<'a> {
         let rest = &self.buf[at..];
         if rest.len() < RECORD_PREFIX {
             self.pos = self.buf.len();
-            return Some(Err((at, format!("record header cut short ({} bytes left)", rest.len()))));
+            return Some(Err((
+                at,
+                format!("record header cut short ({} bytes left)", rest.len()),
+            )));
         }
         let opcode = rest[0];
         let len = u64_at(rest, 1).unwrap_or(u64::MAX);
         let available = (rest.len() - RECORD_PREFIX) as u64;
         if len > available {
             self.pos = self.buf.len();
-            return Some(Err((at, format!("record 0x{opcode:02x} says {len} bytes, only {available} remain"))));
+            return Some(Err((
+                at,
+                format!("record 0x{opcode:02x} says {len} bytes, only {available} remain"),
+            )));
         }
         let body_start = at + RECORD_PREFIX;
         let body_end = body_start + len as usize;
@@ -145,7 +167,8 @@ impl Decoder {
                     ),
                 };
                 out.reserve_exact(uncompressed_size);
-                zstd.decompress_to_buffer(src, out).map_err(|e| format!("zstd: {e}"))?;
+                zstd.decompress_to_buffer(src, out)
+                    .map_err(|e| format!("zstd: {e}"))?;
             }
             "lz4" => {
                 out.reserve_exact(uncompressed_size);
@@ -192,7 +215,11 @@ mod tests {
         body.extend_from_slice(&0u32.to_le_bytes());
         body.extend_from_slice(&5u64.to_le_bytes());
         body.extend_from_slice(&[1, 2, 3]);
-        assert!(parse_chunk(&body).expect_err("length mismatch").contains("5 bytes"));
+        assert!(
+            parse_chunk(&body)
+                .expect_err("length mismatch")
+                .contains("5 bytes")
+        );
         body.truncate(body.len() - 11);
         assert!(parse_chunk(&body).is_err());
     }
@@ -203,7 +230,8 @@ mod tests {
         let packed = zstd::bulk::compress(&data, 3).expect("compress");
         let mut out = Vec::new();
         let mut d = Decoder::default();
-        d.decompress("zstd", &packed, 1000, &mut out).expect("round trip");
+        d.decompress("zstd", &packed, 1000, &mut out)
+            .expect("round trip");
         assert_eq!(out, data);
         assert!(d.decompress("zstd", &packed, 999, &mut out).is_err());
         assert!(d.decompress("brotli", &packed, 1000, &mut out).is_err());

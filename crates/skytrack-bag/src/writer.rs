@@ -8,8 +8,11 @@ use std::time::{Duration, Instant};
 
 use skytrack_msgs::RosMessage;
 
-use crate::metadata::{BagMetadata, FileMetadata, Nanoseconds, NanosecondsSinceEpoch, Qos, TopicMetadata, TopicWithCount, METADATA_VERSION};
 use crate::BagError;
+use crate::metadata::{
+    BagMetadata, FileMetadata, METADATA_VERSION, Nanoseconds, NanosecondsSinceEpoch, Qos,
+    TopicMetadata, TopicWithCount,
+};
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,11 +100,23 @@ impl BagWriter {
             (path.to_path_buf(), None)
         } else {
             if path.exists() {
-                return Err(BagError::io(path, std::io::Error::new(std::io::ErrorKind::AlreadyExists, "bag directory already exists")));
+                return Err(BagError::io(
+                    path,
+                    std::io::Error::new(
+                        std::io::ErrorKind::AlreadyExists,
+                        "bag directory already exists",
+                    ),
+                ));
             }
             std::fs::create_dir_all(path).map_err(|e| BagError::io(path, e))?;
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "bag".into());
-            (path.join(format!("{name}_0.mcap")), Some(path.to_path_buf()))
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "bag".into());
+            (
+                path.join(format!("{name}_0.mcap")),
+                Some(path.to_path_buf()),
+            )
         };
         let file = File::create(&mcap_path).map_err(|e| BagError::io(&mcap_path, e))?;
         let compression = match options.compression {
@@ -119,7 +134,10 @@ impl BagWriter {
             // followed by at most one cut record, never a chunk with a placeholder header.
             .disable_seeking(true)
             .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|source| BagError::Mcap { path: mcap_path.clone(), source })?;
+            .map_err(|source| BagError::Mcap {
+                path: mcap_path.clone(),
+                source,
+            })?;
         let shared = Arc::new(Shared {
             state: Mutex::new(State {
                 mcap: Some(mcap),
@@ -143,13 +161,18 @@ impl BagWriter {
             // The header must reach the file now, so even a bag killed before its first flush
             // is recognisable as MCAP.
             if let Some(m) = state.mcap.as_mut() {
-                m.flush().map_err(|source| BagError::Mcap { path: shared.mcap_path.clone(), source })?;
+                m.flush().map_err(|source| BagError::Mcap {
+                    path: shared.mcap_path.clone(),
+                    source,
+                })?;
             }
             shared.write_metadata(&mut state)?;
         }
         let flusher = {
             let shared = Arc::clone(&shared);
-            std::thread::Builder::new().name("bag-flush".into()).spawn(move || shared.flush_loop())
+            std::thread::Builder::new()
+                .name("bag-flush".into())
+                .spawn(move || shared.flush_loop())
         };
         let flusher = match flusher {
             Ok(h) => Some(h),
@@ -158,7 +181,12 @@ impl BagWriter {
                 None
             }
         };
-        Ok(Self { shared, flusher, encode_buf: Vec::new(), finished: false })
+        Ok(Self {
+            shared,
+            flusher,
+            encode_buf: Vec::new(),
+            finished: false,
+        })
     }
 
     /// The `.mcap` file being written.
@@ -167,38 +195,81 @@ impl BagWriter {
     }
 
     /// Serializes `msg` as CDR and writes it on `topic`.
-    pub fn write<T: RosMessage>(&mut self, topic: &str, log_time_ns: u64, msg: &T) -> Result<(), BagError> {
-        skytrack_msgs::encode_into(msg, &mut self.encode_buf).map_err(|source| BagError::Encode { topic: topic.to_string(), source })?;
+    pub fn write<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        msg: &T,
+    ) -> Result<(), BagError> {
+        skytrack_msgs::encode_into(msg, &mut self.encode_buf).map_err(|source| {
+            BagError::Encode {
+                topic: topic.to_string(),
+                source,
+            }
+        })?;
         let cdr = std::mem::take(&mut self.encode_buf);
         let known = lock(&self.shared.state).topics.contains_key(topic);
-        let schema = if known { String::new() } else { T::schema_text() };
-        let result = self.write_raw_with_times(topic, T::TYPE_NAME, &schema, log_time_ns, log_time_ns, &cdr);
+        let schema = if known {
+            String::new()
+        } else {
+            T::schema_text()
+        };
+        let result =
+            self.write_raw_with_times(topic, T::TYPE_NAME, &schema, log_time_ns, log_time_ns, &cdr);
         self.encode_buf = cdr;
         result
     }
 
     /// Writes an already-serialized CDR message; `schema_text` is only used the first time
     /// `topic` is seen. Publish time is the log time.
-    pub fn write_raw(&mut self, topic: &str, type_name: &str, schema_text: &str, log_time_ns: u64, cdr: &[u8]) -> Result<(), BagError> {
+    pub fn write_raw(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema_text: &str,
+        log_time_ns: u64,
+        cdr: &[u8],
+    ) -> Result<(), BagError> {
         self.write_raw_with_times(topic, type_name, schema_text, log_time_ns, log_time_ns, cdr)
     }
 
     /// Like [`Self::write_raw`] with a separate publish time (to copy messages through).
-    pub fn write_raw_with_times(&mut self, topic: &str, type_name: &str, schema_text: &str, log_time_ns: u64, publish_time_ns: u64, cdr: &[u8]) -> Result<(), BagError> {
+    pub fn write_raw_with_times(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema_text: &str,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        cdr: &[u8],
+    ) -> Result<(), BagError> {
         let shared = &self.shared;
         let mut state = lock(&shared.state);
         if let Some(reason) = state.flush_error.take() {
-            return Err(BagError::FlushFailed { path: shared.mcap_path.clone(), reason });
+            return Err(BagError::FlushFailed {
+                path: shared.mcap_path.clone(),
+                reason,
+            });
         }
         let st = &mut *state;
         let Some(mcap) = st.mcap.as_mut() else {
-            return Err(BagError::FlushFailed { path: shared.mcap_path.clone(), reason: "writer already closed".into() });
+            return Err(BagError::FlushFailed {
+                path: shared.mcap_path.clone(),
+                reason: "writer already closed".into(),
+            });
         };
-        let map_err = |source| BagError::Mcap { path: shared.mcap_path.clone(), source };
+        let map_err = |source| BagError::Mcap {
+            path: shared.mcap_path.clone(),
+            source,
+        };
         let topic_entry = match st.topics.get_mut(topic) {
             Some(t) => {
                 if t.type_name != type_name {
-                    return Err(BagError::TopicTypeConflict { topic: topic.to_string(), existing: t.type_name.clone(), new: type_name.to_string() });
+                    return Err(BagError::TopicTypeConflict {
+                        topic: topic.to_string(),
+                        existing: t.type_name.clone(),
+                        new: type_name.to_string(),
+                    });
                 }
                 t
             }
@@ -206,20 +277,34 @@ impl BagWriter {
                 let schema_id = match st.schemas.get(type_name) {
                     Some(id) => *id,
                     None => {
-                        let id = mcap.add_schema(type_name, "ros2msg", schema_text.as_bytes()).map_err(map_err)?;
+                        let id = mcap
+                            .add_schema(type_name, "ros2msg", schema_text.as_bytes())
+                            .map_err(map_err)?;
                         st.schemas.insert(type_name.to_string(), id);
                         id
                     }
                 };
                 let qos = serde_yaml::to_string(&vec![Qos::for_topic(topic)]).unwrap_or_default();
                 let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos)]);
-                let channel_id = mcap.add_channel(schema_id, topic, "cdr", &metadata).map_err(map_err)?;
+                let channel_id = mcap
+                    .add_channel(schema_id, topic, "cdr", &metadata)
+                    .map_err(map_err)?;
                 st.metadata_dirty = true;
-                st.topics.entry(topic.to_string()).or_insert(Topic { channel_id, type_name: type_name.to_string(), count: 0, sequence: 0 })
+                st.topics.entry(topic.to_string()).or_insert(Topic {
+                    channel_id,
+                    type_name: type_name.to_string(),
+                    count: 0,
+                    sequence: 0,
+                })
             }
         };
         topic_entry.sequence = topic_entry.sequence.wrapping_add(1);
-        let header = mcap::records::MessageHeader { channel_id: topic_entry.channel_id, sequence: topic_entry.sequence, log_time: log_time_ns, publish_time: publish_time_ns };
+        let header = mcap::records::MessageHeader {
+            channel_id: topic_entry.channel_id,
+            sequence: topic_entry.sequence,
+            log_time: log_time_ns,
+            publish_time: publish_time_ns,
+        };
         mcap.write_to_known_channel(&header, cdr).map_err(map_err)?;
         topic_entry.count += 1;
         st.count += 1;
@@ -261,10 +346,15 @@ impl BagWriter {
             return Ok(());
         };
         let path = shared.mcap_path.clone();
-        mcap.finish().map_err(|source| BagError::Mcap { path: path.clone(), source })?;
+        mcap.finish().map_err(|source| BagError::Mcap {
+            path: path.clone(),
+            source,
+        })?;
         let mut out = mcap.into_inner();
         std::io::Write::flush(&mut out).map_err(|e| BagError::io(&path, e))?;
-        out.get_ref().sync_all().map_err(|e| BagError::io(&path, e))?;
+        out.get_ref()
+            .sync_all()
+            .map_err(|e| BagError::io(&path, e))?;
         drop(out);
         state.metadata_dirty = true;
         shared.write_metadata(&mut state)
@@ -276,42 +366,67 @@ impl Shared {
         let tick = (self.options.flush_interval / 4).max(Duration::from_millis(10));
         let mut stop = self.stop.lock().unwrap_or_else(|p| p.into_inner());
         while !*stop {
-            let (guard, _) = self.wake.wait_timeout(stop, tick).unwrap_or_else(|p| p.into_inner());
+            let (guard, _) = self
+                .wake
+                .wait_timeout(stop, tick)
+                .unwrap_or_else(|p| p.into_inner());
             stop = guard;
             if *stop {
                 break;
             }
             let mut state = lock(&self.state);
-            let due = state.oldest_unflushed.is_some_and(|t| t.elapsed() >= self.options.flush_interval / 2);
-            if due && state.flush_error.is_none() {
-                if let Err(e) = self.flush_locked(&mut state) {
-                    tracing::error!(path = %self.mcap_path.display(), error = %e, "bag flush failed");
-                    state.flush_error = Some(e.to_string());
-                }
+            let due = state
+                .oldest_unflushed
+                .is_some_and(|t| t.elapsed() >= self.options.flush_interval / 2);
+            if due
+                && state.flush_error.is_none()
+                && let Err(e) = self.flush_locked(&mut state)
+            {
+                tracing::error!(path = %self.mcap_path.display(), error = %e, "bag flush failed");
+                state.flush_error = Some(e.to_string());
             }
         }
     }
 
     fn flush_locked(&self, state: &mut State) -> Result<(), BagError> {
         if let Some(mcap) = state.mcap.as_mut() {
-            mcap.flush().map_err(|source| BagError::Mcap { path: self.mcap_path.clone(), source })?;
+            mcap.flush().map_err(|source| BagError::Mcap {
+                path: self.mcap_path.clone(),
+                source,
+            })?;
         }
         state.oldest_unflushed = None;
-        if state.metadata_dirty { self.write_metadata(state) } else { Ok(()) }
+        if state.metadata_dirty {
+            self.write_metadata(state)
+        } else {
+            Ok(())
+        }
     }
 
     fn write_metadata(&self, state: &mut State) -> Result<(), BagError> {
         let Some(dir) = &self.dir else {
             return Ok(());
         };
-        let file_name = self.mcap_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let (start, duration) = if state.count > 0 { (state.start, state.end - state.start) } else { (0, 0) };
+        let file_name = self
+            .mcap_path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let (start, duration) = if state.count > 0 {
+            (state.start, state.end - state.start)
+        } else {
+            (0, 0)
+        };
         let meta = BagMetadata {
             version: METADATA_VERSION,
             storage_identifier: "mcap".into(),
             relative_file_paths: vec![file_name.clone()],
-            duration: Nanoseconds { nanoseconds: duration },
-            starting_time: NanosecondsSinceEpoch { nanoseconds_since_epoch: start },
+            duration: Nanoseconds {
+                nanoseconds: duration,
+            },
+            starting_time: NanosecondsSinceEpoch {
+                nanoseconds_since_epoch: start,
+            },
             message_count: state.count,
             topics_with_message_count: state
                 .topics
@@ -322,7 +437,8 @@ impl Shared {
                         name: name.clone(),
                         type_name: t.type_name.clone(),
                         serialization_format: "cdr".into(),
-                        offered_qos_profiles: serde_yaml::to_value(vec![Qos::for_topic(name)]).unwrap_or_default(),
+                        offered_qos_profiles: serde_yaml::to_value(vec![Qos::for_topic(name)])
+                            .unwrap_or_default(),
                         type_description_hash: String::new(),
                     },
                 })
@@ -331,8 +447,12 @@ impl Shared {
             compression_mode: String::new(),
             files: vec![FileMetadata {
                 path: file_name,
-                starting_time: NanosecondsSinceEpoch { nanoseconds_since_epoch: start },
-                duration: Nanoseconds { nanoseconds: duration },
+                starting_time: NanosecondsSinceEpoch {
+                    nanoseconds_since_epoch: start,
+                },
+                duration: Nanoseconds {
+                    nanoseconds: duration,
+                },
                 message_count: state.count,
             }],
             custom_data: None,

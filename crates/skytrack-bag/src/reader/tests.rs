@@ -10,7 +10,10 @@ use crate::{BagError, BagReader, BagWriter, Compression, ReaderOptions, WriterOp
 
 fn image(i: u64) -> Image {
     Image {
-        header: Header { stamp: skytrack_msgs::builtin_interfaces::Time::from_nanos(i * 1000), frame_id: "cam".into() },
+        header: Header {
+            stamp: skytrack_msgs::builtin_interfaces::Time::from_nanos(i * 1000),
+            frame_id: "cam".into(),
+        },
         height: 2,
         width: 3,
         encoding: "rgb8".into(),
@@ -23,22 +26,38 @@ fn image(i: u64) -> Image {
 fn tf(i: u64) -> TFMessage {
     TFMessage {
         transforms: vec![TransformStamped {
-            header: Header { stamp: skytrack_msgs::builtin_interfaces::Time::from_nanos(i), frame_id: "field".into() },
+            header: Header {
+                stamp: skytrack_msgs::builtin_interfaces::Time::from_nanos(i),
+                frame_id: "field".into(),
+            },
             child_frame_id: format!("robot_{i}"),
-            transform: Transform { translation: Vector3 { x: i as f64, y: 0.5, z: -1.0 }, ..Default::default() },
+            transform: Transform {
+                translation: Vector3 {
+                    x: i as f64,
+                    y: 0.5,
+                    z: -1.0,
+                },
+                ..Default::default()
+            },
         }],
     }
 }
 
 fn opts(compression: Compression, chunk_size: u64) -> WriterOptions {
-    WriterOptions { compression, chunk_size, flush_interval: Duration::from_secs(3600), ..Default::default() }
+    WriterOptions {
+        compression,
+        chunk_size,
+        flush_interval: Duration::from_secs(3600),
+        ..Default::default()
+    }
 }
 
 /// Writes `n` images and `n` transforms, interleaved, at log times 1000*i and 1000*i+1.
 fn write_sample(path: &std::path::Path, n: u64, options: WriterOptions) {
     let mut w = BagWriter::create(path, options).expect("create");
     for i in 0..n {
-        w.write("/camera/image_raw", 1000 * i, &image(i)).expect("write image");
+        w.write("/camera/image_raw", 1000 * i, &image(i))
+            .expect("write image");
         w.write("/tf", 1000 * i + 1, &tf(i)).expect("write tf");
     }
     w.finish().expect("finish");
@@ -47,9 +66,16 @@ fn write_sample(path: &std::path::Path, n: u64, options: WriterOptions) {
 #[test]
 fn round_trips_every_compression_as_file_and_directory() {
     let dir = tempfile::tempdir().expect("tempdir");
-    for (k, compression) in [Compression::Zstd, Compression::Lz4, Compression::None].into_iter().enumerate() {
+    for (k, compression) in [Compression::Zstd, Compression::Lz4, Compression::None]
+        .into_iter()
+        .enumerate()
+    {
         for bare in [true, false] {
-            let path = if bare { dir.path().join(format!("b{k}.mcap")) } else { dir.path().join(format!("d{k}")) };
+            let path = if bare {
+                dir.path().join(format!("b{k}.mcap"))
+            } else {
+                dir.path().join(format!("d{k}"))
+            };
             write_sample(&path, 50, opts(compression, 700));
             let bag = BagReader::open(&path).expect("open");
             assert!(bag.damage().is_empty(), "{:?}", bag.damage());
@@ -59,7 +85,11 @@ fn round_trips_every_compression_as_file_and_directory() {
             assert_eq!(topics[0].type_name, "sensor_msgs/msg/Image");
             assert_eq!(topics[0].message_count, 50);
             assert_eq!(topics[1].serialization_format, "cdr");
-            let msgs: Vec<_> = bag.messages(None).expect("messages").collect::<Result<_, _>>().expect("read");
+            let msgs: Vec<_> = bag
+                .messages(None)
+                .expect("messages")
+                .collect::<Result<_, _>>()
+                .expect("read");
             assert_eq!(msgs.len(), 100);
             for (j, m) in msgs.iter().enumerate() {
                 let i = j as u64 / 2;
@@ -71,13 +101,22 @@ fn round_trips_every_compression_as_file_and_directory() {
                     assert_eq!(m.publish_time, 1000 * i + 1);
                 }
             }
-            let only_tf: Vec<_> = bag.messages(Some(&["/tf"])).expect("messages").collect::<Result<_, _>>().expect("read");
+            let only_tf: Vec<_> = bag
+                .messages(Some(&["/tf"]))
+                .expect("messages")
+                .collect::<Result<_, _>>()
+                .expect("read");
             assert_eq!(only_tf.len(), 50);
             assert!(only_tf.iter().all(|m| m.topic == "/tf"));
             let info = bag.info().expect("info");
             assert_eq!((info.start, info.end, info.message_count), (0, 49_001, 100));
             let text = info.to_string();
-            assert!(text.contains("Topic: /tf") && text.contains("Count: 50") && text.contains("Messages:          100"), "{text}");
+            assert!(
+                text.contains("Topic: /tf")
+                    && text.contains("Count: 50")
+                    && text.contains("Messages:          100"),
+                "{text}"
+            );
         }
     }
 }
@@ -95,17 +134,33 @@ fn overlapping_chunks_come_out_in_log_time_order() {
         w.flush().expect("flush");
     }
     w.finish().expect("finish");
-    let times: Vec<u64> = BagReader::open(&path).expect("open").messages(None).expect("iter").map(|m| m.expect("msg").log_time).collect();
+    let times: Vec<u64> = BagReader::open(&path)
+        .expect("open")
+        .messages(None)
+        .expect("iter")
+        .map(|m| m.expect("msg").log_time)
+        .collect();
     assert_eq!(times, vec![5, 10, 20, 30, 50, 60]);
 
     // The same without a summary: cut the file right after the data section.
     let bytes = std::fs::read(&path).expect("read");
-    let footer_summary_start = u64::from_le_bytes(bytes[bytes.len() - 8 - 20..bytes.len() - 8 - 12].try_into().expect("8 bytes"));
+    let footer_summary_start = u64::from_le_bytes(
+        bytes[bytes.len() - 8 - 20..bytes.len() - 8 - 12]
+            .try_into()
+            .expect("8 bytes"),
+    );
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..footer_summary_start as usize]).expect("write");
     let bag = BagReader::open(&cut).expect("open cut");
-    assert!(!bag.damage().is_empty(), "a file without summary is reported");
-    let times: Vec<u64> = bag.messages(None).expect("iter").map(|m| m.expect("msg").log_time).collect();
+    assert!(
+        !bag.damage().is_empty(),
+        "a file without summary is reported"
+    );
+    let times: Vec<u64> = bag
+        .messages(None)
+        .expect("iter")
+        .map(|m| m.expect("msg").log_time)
+        .collect();
     assert_eq!(times, vec![5, 10, 20, 30, 50, 60]);
 }
 
@@ -115,7 +170,11 @@ fn directory_files_are_merged_by_log_time() {
     let bag_dir = dir.path().join("split");
     std::fs::create_dir(&bag_dir).expect("mkdir");
     for (k, times) in [[0u64, 20, 40], [10, 30, 50]].into_iter().enumerate() {
-        let mut w = BagWriter::create(bag_dir.join(format!("split_{k}.mcap")), opts(Compression::Zstd, 1 << 20)).expect("create");
+        let mut w = BagWriter::create(
+            bag_dir.join(format!("split_{k}.mcap")),
+            opts(Compression::Zstd, 1 << 20),
+        )
+        .expect("create");
         for t in times {
             w.write("/tf", t, &tf(t)).expect("write");
         }
@@ -124,7 +183,11 @@ fn directory_files_are_merged_by_log_time() {
     // No metadata.yaml: the directory's files are read, in name order, and merged.
     let bag = BagReader::open(&bag_dir).expect("open");
     assert_eq!(bag.files().len(), 2);
-    let times: Vec<u64> = bag.messages(None).expect("iter").map(|m| m.expect("msg").log_time).collect();
+    let times: Vec<u64> = bag
+        .messages(None)
+        .expect("iter")
+        .map(|m| m.expect("msg").log_time)
+        .collect();
     assert_eq!(times, vec![0, 10, 20, 30, 40, 50]);
     assert_eq!(bag.topics()[0].message_count, 6);
 }
@@ -133,23 +196,38 @@ fn directory_files_are_merged_by_log_time() {
 fn bad_paths_and_files_give_named_errors() {
     let dir = tempfile::tempdir().expect("tempdir");
     let missing = dir.path().join("nope");
-    assert!(matches!(BagReader::open(&missing), Err(BagError::NotFound { .. })));
+    assert!(matches!(
+        BagReader::open(&missing),
+        Err(BagError::NotFound { .. })
+    ));
     let empty = dir.path().join("empty.mcap");
     std::fs::write(&empty, b"").expect("write");
     let err = BagReader::open(&empty).expect_err("empty");
-    assert!(matches!(err, BagError::Empty { .. }) && err.to_string().contains("empty.mcap"), "{err}");
+    assert!(
+        matches!(err, BagError::Empty { .. }) && err.to_string().contains("empty.mcap"),
+        "{err}"
+    );
     let junk = dir.path().join("junk.mcap");
     std::fs::write(&junk, b"not an mcap file at all").expect("write");
-    assert!(matches!(BagReader::open(&junk), Err(BagError::NotMcap { .. })));
+    assert!(matches!(
+        BagReader::open(&junk),
+        Err(BagError::NotMcap { .. })
+    ));
     let empty_dir = dir.path().join("emptydir");
     std::fs::create_dir(&empty_dir).expect("mkdir");
-    assert!(matches!(BagReader::open(&empty_dir), Err(BagError::NoBagFiles { .. })));
+    assert!(matches!(
+        BagReader::open(&empty_dir),
+        Err(BagError::NoBagFiles { .. })
+    ));
     // metadata.yaml naming a file that is not there.
     let bag = dir.path().join("bag");
     write_sample(&bag, 3, opts(Compression::Zstd, 1 << 20));
     std::fs::remove_file(bag.join("bag_0.mcap")).expect("rm");
     let err = BagReader::open(&bag).expect_err("missing file").to_string();
-    assert!(err.contains("bag_0.mcap") && err.contains("metadata.yaml"), "{err}");
+    assert!(
+        err.contains("bag_0.mcap") && err.contains("metadata.yaml"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -158,7 +236,11 @@ fn missing_metadata_yaml_falls_back_to_the_mcap_files() {
     let bag = dir.path().join("bag");
     write_sample(&bag, 4, opts(Compression::Zstd, 1 << 20));
     std::fs::remove_file(bag.join("metadata.yaml")).expect("rm");
-    let n = BagReader::open(&bag).expect("open").messages(None).expect("iter").count();
+    let n = BagReader::open(&bag)
+        .expect("open")
+        .messages(None)
+        .expect("iter")
+        .count();
     assert_eq!(n, 8);
 }
 
@@ -169,16 +251,41 @@ fn wrong_type_and_wrong_schema_are_errors() {
     let mut w = BagWriter::create(&path, opts(Compression::Zstd, 1 << 20)).expect("create");
     // A topic that claims to be an Image but carries a TFMessage's bytes.
     let tf_bytes = skytrack_msgs::encode(&tf(1)).expect("encode");
-    w.write_raw("/liar", "sensor_msgs/msg/Image", "garbage schema", 1, &tf_bytes).expect("raw");
+    w.write_raw(
+        "/liar",
+        "sensor_msgs/msg/Image",
+        "garbage schema",
+        1,
+        &tf_bytes,
+    )
+    .expect("raw");
     w.write("/tf", 2, &tf(2)).expect("write");
-    let err = w.write("/tf", 3, &image(3)).expect_err("type conflict").to_string();
-    assert!(err.contains("/tf") && err.contains("sensor_msgs/msg/Image"), "{err}");
+    let err = w
+        .write("/tf", 3, &image(3))
+        .expect_err("type conflict")
+        .to_string();
+    assert!(
+        err.contains("/tf") && err.contains("sensor_msgs/msg/Image"),
+        "{err}"
+    );
     w.finish().expect("finish");
-    let msgs: Vec<_> = BagReader::open(&path).expect("open").messages(None).expect("iter").collect::<Result<_, _>>().expect("read");
-    let err = msgs[0].decode::<Image>().expect_err("tf bytes are no image").to_string();
+    let msgs: Vec<_> = BagReader::open(&path)
+        .expect("open")
+        .messages(None)
+        .expect("iter")
+        .collect::<Result<_, _>>()
+        .expect("read");
+    let err = msgs[0]
+        .decode::<Image>()
+        .expect_err("tf bytes are no image")
+        .to_string();
     assert!(err.contains("/liar"), "{err}");
     let err = msgs[1].decode::<Image>().expect_err("type mismatch");
-    assert!(matches!(err, BagError::TypeMismatch { .. }) && err.to_string().contains("tf2_msgs/msg/TFMessage"), "{err}");
+    assert!(
+        matches!(err, BagError::TypeMismatch { .. })
+            && err.to_string().contains("tf2_msgs/msg/TFMessage"),
+        "{err}"
+    );
 }
 
 /// Messages recovered from a damaged copy are a prefix of the originals (truncation) or a
@@ -190,7 +297,12 @@ fn truncation_and_byte_flips_recover_or_fail_cleanly() {
         let path = dir.path().join("orig.mcap");
         write_sample(&path, 40, opts(compression, 400));
         let bytes = std::fs::read(&path).expect("read");
-        let originals: Vec<_> = BagReader::open(&path).expect("open").messages(None).expect("iter").collect::<Result<Vec<_>, _>>().expect("read");
+        let originals: Vec<_> = BagReader::open(&path)
+            .expect("open")
+            .messages(None)
+            .expect("iter")
+            .collect::<Result<Vec<_>, _>>()
+            .expect("read");
         let mut rng = rand_chacha_free_rng(7);
         let damaged = dir.path().join("damaged.mcap");
         for round in 0..40 {
@@ -205,16 +317,27 @@ fn truncation_and_byte_flips_recover_or_fail_cleanly() {
                 }
             }
             std::fs::write(&damaged, &copy).expect("write");
-            let Ok(bag) = BagReader::open(&damaged) else { continue };
+            let Ok(bag) = BagReader::open(&damaged) else {
+                continue;
+            };
             let _ = bag.info().expect("info").to_string();
-            let Ok(iter) = bag.messages(None) else { continue };
+            let Ok(iter) = bag.messages(None) else {
+                continue;
+            };
             let got: Vec<_> = iter.filter_map(Result::ok).collect();
             if truncate {
                 assert!(got.len() <= originals.len());
-                assert_eq!(&originals[..got.len()], &got[..], "round {round}: recovered messages are the original prefix");
+                assert_eq!(
+                    &originals[..got.len()],
+                    &got[..],
+                    "round {round}: recovered messages are the original prefix"
+                );
             } else {
                 for m in &got {
-                    assert!(originals.contains(m), "round {round}: altered message {m:?}");
+                    assert!(
+                        originals.contains(m),
+                        "round {round}: altered message {m:?}"
+                    );
                 }
             }
         }
@@ -241,7 +364,12 @@ fn a_cut_file_keeps_every_complete_chunk() {
             std::fs::write(&cut, &bytes[..(size + extra) as usize]).expect("write");
             let bag = BagReader::open(&cut).expect("open");
             assert!(!bag.damage().is_empty());
-            let n = bag.messages(None).expect("iter").collect::<Result<Vec<_>, _>>().expect("read").len();
+            let n = bag
+                .messages(None)
+                .expect("iter")
+                .collect::<Result<Vec<_>, _>>()
+                .expect("read")
+                .len();
             assert_eq!(n, k + 1, "cut at {size}+{extra}");
             assert_eq!(bag.topics()[0].message_count, k as u64 + 1);
         }
@@ -253,10 +381,23 @@ fn chunk_size_limit_is_enforced() {
     let dir = tempfile::tempdir().expect("tempdir");
     let path = dir.path().join("big.mcap");
     write_sample(&path, 3, opts(Compression::Zstd, 1 << 20));
-    let bag = BagReader::open_with(&path, ReaderOptions { max_chunk_bytes: 64, ..Default::default() }).expect("open");
+    let bag = BagReader::open_with(
+        &path,
+        ReaderOptions {
+            max_chunk_bytes: 64,
+            ..Default::default()
+        },
+    )
+    .expect("open");
     let results: Vec<_> = bag.messages(None).expect("iter").collect();
-    assert!(results.iter().all(|r| r.is_err()), "no message of an oversized chunk is read");
-    assert!(!bag.damage().is_empty() || !results.is_empty(), "the refusal is reported");
+    assert!(
+        results.iter().all(|r| r.is_err()),
+        "no message of an oversized chunk is read"
+    );
+    assert!(
+        !bag.damage().is_empty() || !results.is_empty(),
+        "the refusal is reported"
+    );
 }
 
 fn rand_chacha_free_rng(seed: u64) -> rand::rngs::StdRng {
