@@ -6,15 +6,25 @@
 //! for exact bitmaps.
 
 pub mod camera;
+pub mod config;
 pub mod detector;
 pub mod error;
 pub mod family;
 pub mod image;
 pub mod pose;
 pub mod render;
+pub mod ros;
+pub mod stage;
 
 pub use camera::{Pinhole, TagCamera};
+pub use config::{
+    NormalPrior, PoseConfig, RobotConfig, RobotTagConfig, TagsConfig, TrackingConfig,
+};
 pub use detector::{Detection, DetectorConfig, TagDetector};
 pub use error::TagError;
 pub use family::{TagBitmap, TagFamily};
 pub use image::GrayView;
+pub use stage::{
+    Choice, ChoiceReason, CostTerms, DuplicateReport, RobotObservation, Solution, TagFrame,
+    TagObservation, TagStage,
+};

@@ -1,0 +1,685 @@
+//! The tag stage: detection (full frame or tracking windows), acceptance rules, per-tag pose with
+//! disambiguation, and joint poses of multi-tag robots.
+
+use std::collections::{BTreeSet, HashMap};
+
+use nalgebra::{Isometry3, Matrix3, Matrix6, Point2, Vector2, Vector3};
+use tracing::{debug, warn};
+
+use crate::config::{RobotConfig, TagsConfig};
+use crate::pose::{PoseCandidate, ippe_square, refine, reprojection_rms};
+use crate::render::tag_corners;
+use crate::{Detection, GrayView, TagCamera, TagDetector, TagError, TagFamily};
+
+/// Why one of two pose solutions was chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChoiceReason {
+    /// Only one distinct solution exists (both starts converged to it, or several tags fixed it).
+    Unambiguous,
+    /// The reprojection error separated them most.
+    Reprojection,
+    /// The prior on which way the tag (robot) faces separated them most.
+    NormalPrior,
+    /// Closeness to the previous pose of the same tag (robot) separated them most.
+    PreviousPose,
+}
+
+/// Negative log-likelihood terms of one candidate (lower is better).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CostTerms {
+    pub reprojection: f64,
+    pub normal_prior: f64,
+    pub previous_pose: f64,
+}
+
+impl CostTerms {
+    pub fn total(&self) -> f64 {
+        self.reprojection + self.normal_prior + self.previous_pose
+    }
+}
+
+/// The disambiguation outcome: which candidate, why, and by how much (difference of total costs;
+/// about 2 means e^2 = 7 times likelier).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choice {
+    pub index: usize,
+    pub reason: ChoiceReason,
+    pub margin: f64,
+    pub costs: Vec<CostTerms>,
+}
+
+/// One pose solution: the IPPE start, what LM made of it, and its covariance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Solution {
+    pub ippe: PoseCandidate,
+    pub refined: PoseCandidate,
+    /// See [`crate::pose::Refined::covariance`].
+    pub covariance: Matrix6<f64>,
+}
+
+/// A detected tag with its pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TagObservation {
+    pub family: TagFamily,
+    pub id: u32,
+    pub hamming: u32,
+    pub decision_margin: f32,
+    pub size: f64,
+    /// Corners in the image's pixels (OpenCV convention), order as [`Detection::corners`].
+    pub corners: [Point2<f64>; 4],
+    /// The same corners undistorted to normalized image coordinates.
+    pub normalized: [Point2<f64>; 4],
+    pub centre: Point2<f64>,
+    pub homography: Matrix3<f64>,
+    /// The two solutions of the planar ambiguity, lower refined error first.
+    pub solutions: Vec<Solution>,
+    /// Refined error of the best over the second solution (0 when only one exists).
+    pub ambiguity_ratio: f64,
+    pub choice: Choice,
+    pub camera_from_tag: Isometry3<f64>,
+    pub covariance: Matrix6<f64>,
+    /// The robot this tag belongs to, if any.
+    pub robot: Option<String>,
+}
+
+/// A robot's pose solved from all visible corners of its tags.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotObservation {
+    pub name: String,
+    pub tag_ids: Vec<u32>,
+    pub camera_from_robot: Isometry3<f64>,
+    pub reprojection_rms_px: f64,
+    pub covariance: Matrix6<f64>,
+    /// Distinct local minima found, best fit first.
+    pub candidates: Vec<PoseCandidate>,
+    pub choice: Choice,
+}
+
+/// Two detections of one id in one frame: the one with the higher decision margin is kept.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DuplicateReport {
+    pub family: TagFamily,
+    pub id: u32,
+    pub kept_decision_margin: f32,
+    pub kept_centre: Point2<f64>,
+    pub dropped_decision_margin: f32,
+    pub dropped_centre: Point2<f64>,
+}
+
+/// Everything the stage found in one image.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TagFrame {
+    pub observations: Vec<TagObservation>,
+    pub robots: Vec<RobotObservation>,
+    pub duplicates: Vec<DuplicateReport>,
+    /// Ids rejected because they are not configured (`reject_unconfigured_ids`).
+    pub unconfigured: Vec<u32>,
+    /// Detections whose pose could not be computed, with the reason.
+    pub pose_failures: Vec<(u32, String)>,
+    /// Whether the whole frame was scanned (otherwise only tracking windows).
+    pub full_scan: bool,
+    /// Windows searched (tracking mode).
+    pub windows: Vec<(usize, usize, usize, usize)>,
+}
+
+struct RobotModel {
+    name: String,
+    /// (id, size, robot_from_tag)
+    tags: Vec<(u32, f64, Isometry3<f64>)>,
+}
+
+#[derive(Debug, Clone)]
+struct Track {
+    corners: [Point2<f64>; 4],
+    velocity: Vector2<f64>,
+}
+
+/// Runs the tag stage on successive frames of one camera, keeping the state that tracking and
+/// disambiguation by the previous pose need.
+pub struct TagStage {
+    detector: TagDetector,
+    config: TagsConfig,
+    robots: Vec<RobotModel>,
+    /// id -> (robot index, size)
+    owner: HashMap<u32, (usize, f64)>,
+    field_from_camera: Isometry3<f64>,
+    previous_tag: HashMap<u32, Isometry3<f64>>,
+    previous_robot: HashMap<String, Isometry3<f64>>,
+    tracks: HashMap<u32, Track>,
+    frame: u64,
+    force_full_scan: bool,
+}
+
+impl TagStage {
+    pub fn new(
+        config: TagsConfig,
+        robots: &[RobotConfig],
+        field_from_camera: Isometry3<f64>,
+    ) -> Result<Self, TagError> {
+        config.validate()?;
+        let count = config.family.code_count();
+        let mut models = Vec::new();
+        let mut owner = HashMap::new();
+        let mut names = BTreeSet::new();
+        for (ri, r) in robots.iter().enumerate() {
+            let robot_err = |reason: String| TagError::Robot {
+                robot: r.name.clone(),
+                reason,
+            };
+            if r.name.is_empty() || !names.insert(r.name.clone()) {
+                return Err(robot_err(format!(
+                    "robots[{ri}].name must be non-empty and unique"
+                )));
+            }
+            if r.tags.is_empty() {
+                return Err(robot_err(format!("robots[{ri}] has no tags")));
+            }
+            let mut tags = Vec::new();
+            for (ti, t) in r.tags.iter().enumerate() {
+                if t.id >= count {
+                    return Err(robot_err(format!(
+                        "robots[{ri}].tags[{ti}].id = {} but {} has ids 0..{count}",
+                        t.id, config.family
+                    )));
+                }
+                let size = t.size.unwrap_or(config.size);
+                if !(size.is_finite() && size > 0.0) {
+                    return Err(robot_err(format!(
+                        "robots[{ri}].tags[{ti}].size = {size} must be > 0"
+                    )));
+                }
+                let pose = t
+                    .robot_from_tag
+                    .to_isometry(&format!("robots[{ri}].tags[{ti}].robot_from_tag"))?;
+                if owner.insert(t.id, (ri, size)).is_some() {
+                    return Err(robot_err(format!(
+                        "robots[{ri}].tags[{ti}].id = {} is already used by a robot",
+                        t.id
+                    )));
+                }
+                tags.push((t.id, size, pose));
+            }
+            models.push(RobotModel {
+                name: r.name.clone(),
+                tags,
+            });
+        }
+        Ok(Self {
+            detector: TagDetector::new(config.detector_config())?,
+            config,
+            robots: models,
+            owner,
+            field_from_camera,
+            previous_tag: HashMap::new(),
+            previous_robot: HashMap::new(),
+            tracks: HashMap::new(),
+            frame: 0,
+            force_full_scan: true,
+        })
+    }
+
+    pub fn config(&self) -> &TagsConfig {
+        &self.config
+    }
+
+    pub fn field_from_camera(&self) -> &Isometry3<f64> {
+        &self.field_from_camera
+    }
+
+    /// Forgets tracks and previous poses (after a seek, or a camera change).
+    pub fn reset(&mut self) {
+        self.previous_tag.clear();
+        self.previous_robot.clear();
+        self.tracks.clear();
+        self.force_full_scan = true;
+    }
+
+    /// Processes one frame; `camera` is the model of these pixels (raw or rectified).
+    pub fn process(
+        &mut self,
+        image: &GrayView<'_>,
+        camera: &dyn TagCamera,
+    ) -> Result<TagFrame, TagError> {
+        let mut frame = TagFrame::default();
+        let tracking = &self.config.tracking;
+        let full = !tracking.enabled
+            || self.force_full_scan
+            || self.tracks.is_empty()
+            || self.frame.is_multiple_of(u64::from(tracking.full_scan_interval));
+        self.frame += 1;
+        frame.full_scan = full;
+        let mut detections = if full {
+            self.detector.detect(image)?
+        } else {
+            let windows = self.windows(image.width(), image.height());
+            let mut all = Vec::new();
+            for &(x, y, w, h) in &windows {
+                let (view, origin) = image.window(x, y, w, h);
+                all.extend(self.detector.detect_window(&view, origin)?);
+            }
+            frame.windows = windows;
+            all
+        };
+        // Acceptance: configured ids, then one detection per id.
+        if self.config.reject_unconfigured_ids {
+            detections.retain(|d| {
+                let ok = self.owner.contains_key(&d.id) || self.config.ids.contains(&d.id);
+                if !ok {
+                    frame.unconfigured.push(d.id);
+                }
+                ok
+            });
+        }
+        let (kept, duplicates) = resolve_duplicates(detections);
+        for dup in &duplicates {
+            warn!(
+                family = %dup.family, id = dup.id, kept_margin = dup.kept_decision_margin,
+                dropped_margin = dup.dropped_decision_margin,
+                "tag id seen twice in one frame; kept the one with the higher decision margin"
+            );
+        }
+        frame.duplicates = duplicates;
+
+        for d in kept {
+            let (size, robot) = match self.owner.get(&d.id) {
+                Some(&(ri, size)) => (size, Some(self.robots[ri].name.clone())),
+                None => (self.config.size, None),
+            };
+            match self.tag_pose(&d, size, camera) {
+                Ok(mut obs) => {
+                    obs.robot = robot;
+                    frame.observations.push(obs);
+                }
+                Err(reason) => {
+                    debug!(id = d.id, %reason, "no pose for tag");
+                    frame.pose_failures.push((d.id, reason));
+                }
+            }
+        }
+        for ri in 0..self.robots.len() {
+            if let Some(r) = self.robot_pose(ri, &frame.observations, camera) {
+                frame.robots.push(r);
+            }
+        }
+        self.update_state(&frame);
+        Ok(frame)
+    }
+
+    fn prior_in_camera(&self) -> Option<(Vector3<f64>, f64)> {
+        self.config.normal_prior.as_ref().map(|p| {
+            let dir = Vector3::from(p.direction_in_field).normalize();
+            (
+                self.field_from_camera.rotation.inverse() * dir,
+                p.sigma_deg.to_radians(),
+            )
+        })
+    }
+
+    fn tag_pose(
+        &self,
+        d: &Detection,
+        size: f64,
+        camera: &dyn TagCamera,
+    ) -> Result<TagObservation, String> {
+        let mut normalized = [Point2::origin(); 4];
+        for (n, c) in normalized.iter_mut().zip(&d.corners) {
+            *n = camera
+                .pixel_to_normalized(c)
+                .ok_or_else(|| format!("corner {c:?} cannot be undistorted by the camera model"))?;
+        }
+        let model = tag_corners(size);
+        let starts =
+            ippe_square(&normalized, size).ok_or("IPPE found no pose (degenerate quad)")?;
+        let sigma = self.config.corner_sigma_px;
+        let mut solutions: Vec<Solution> = Vec::new();
+        for s in starts {
+            let Some(ippe_rms) = reprojection_rms(camera, &model, &d.corners, &s) else {
+                continue;
+            };
+            let Some(r) = refine(camera, &model, &d.corners, &s, sigma) else {
+                continue;
+            };
+            solutions.push(Solution {
+                ippe: PoseCandidate {
+                    camera_from_tag: s,
+                    reprojection_rms_px: ippe_rms,
+                },
+                refined: PoseCandidate {
+                    camera_from_tag: r.camera_from_model,
+                    reprojection_rms_px: r.reprojection_rms_px,
+                },
+                covariance: r.covariance,
+            });
+        }
+        solutions.sort_by(|a, b| {
+            a.refined
+                .reprojection_rms_px
+                .total_cmp(&b.refined.reprojection_rms_px)
+        });
+        if solutions.len() == 2
+            && same_pose(
+                &solutions[0].refined.camera_from_tag,
+                &solutions[1].refined.camera_from_tag,
+            )
+        {
+            solutions.truncate(1);
+        }
+        if solutions.is_empty() {
+            return Err("no pose solution projects into the camera".into());
+        }
+        let ambiguity_ratio = match solutions.as_slice() {
+            [a, b] if b.refined.reprojection_rms_px > 0.0 => {
+                a.refined.reprojection_rms_px / b.refined.reprojection_rms_px
+            }
+            [_, _] => 1.0,
+            _ => 0.0,
+        };
+        let poses: Vec<(Isometry3<f64>, f64)> = solutions
+            .iter()
+            .map(|s| (s.refined.camera_from_tag, s.refined.reprojection_rms_px))
+            .collect();
+        let choice = choose(
+            &poses,
+            4,
+            sigma,
+            self.prior_in_camera(),
+            self.previous_tag
+                .get(&d.id)
+                .map(|p| (p, self.config.previous_pose_sigma_deg.to_radians())),
+        );
+        let chosen = &solutions[choice.index];
+        Ok(TagObservation {
+            family: d.family,
+            id: d.id,
+            hamming: d.hamming,
+            decision_margin: d.decision_margin,
+            size,
+            corners: d.corners,
+            normalized,
+            centre: d.centre,
+            homography: d.homography,
+            camera_from_tag: chosen.refined.camera_from_tag,
+            covariance: chosen.covariance,
+            solutions,
+            ambiguity_ratio,
+            choice,
+            robot: None,
+        })
+    }
+
+    fn robot_pose(
+        &self,
+        ri: usize,
+        obs: &[TagObservation],
+        camera: &dyn TagCamera,
+    ) -> Option<RobotObservation> {
+        let robot = &self.robots[ri];
+        let mut model = Vec::new();
+        let mut pixels = Vec::new();
+        let mut starts = Vec::new();
+        let mut ids = Vec::new();
+        for (id, size, robot_from_tag) in &robot.tags {
+            let Some(o) = obs.iter().find(|o| o.id == *id) else {
+                continue;
+            };
+            ids.push(*id);
+            for c in tag_corners(*size) {
+                model.push(robot_from_tag * c);
+            }
+            pixels.extend_from_slice(&o.corners);
+            let tag_from_robot = robot_from_tag.inverse();
+            starts.extend(
+                o.solutions
+                    .iter()
+                    .map(|s| s.refined.camera_from_tag * tag_from_robot),
+            );
+        }
+        if ids.is_empty() {
+            return None;
+        }
+        let sigma = self.config.corner_sigma_px;
+        let mut found: Vec<crate::pose::Refined> = Vec::new();
+        for s in &starts {
+            if let Some(r) = refine(camera, &model, &pixels, s, sigma)
+                && !found
+                    .iter()
+                    .any(|f| same_pose(&f.camera_from_model, &r.camera_from_model))
+            {
+                found.push(r);
+            }
+        }
+        found.sort_by(|a, b| a.reprojection_rms_px.total_cmp(&b.reprojection_rms_px));
+        // With several tags the wrong minima fit far worse; keep those within reach of the best.
+        if found.is_empty() {
+            warn!(robot = %robot.name, "joint pose refinement failed");
+            return None;
+        }
+        let poses: Vec<(Isometry3<f64>, f64)> = found
+            .iter()
+            .map(|r| (r.camera_from_model, r.reprojection_rms_px))
+            .collect();
+        let choice = choose(
+            &poses,
+            model.len(),
+            sigma,
+            self.prior_in_camera(),
+            self.previous_robot
+                .get(&robot.name)
+                .map(|p| (p, self.config.previous_pose_sigma_deg.to_radians())),
+        );
+        let best = &found[choice.index];
+        Some(RobotObservation {
+            name: robot.name.clone(),
+            tag_ids: ids,
+            camera_from_robot: best.camera_from_model,
+            reprojection_rms_px: best.reprojection_rms_px,
+            covariance: best.covariance,
+            candidates: poses
+                .iter()
+                .map(|(p, e)| PoseCandidate {
+                    camera_from_tag: *p,
+                    reprojection_rms_px: *e,
+                })
+                .collect(),
+            choice,
+        })
+    }
+
+    fn windows(&self, width: usize, height: usize) -> Vec<(usize, usize, usize, usize)> {
+        let margin = self.config.tracking.window_margin_px;
+        let mut boxes: Vec<[f64; 4]> = self
+            .tracks
+            .values()
+            .map(|t| {
+                let pred = t.corners.map(|c| c + t.velocity);
+                let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+                for p in &pred {
+                    x0 = x0.min(p.x);
+                    y0 = y0.min(p.y);
+                    x1 = x1.max(p.x);
+                    y1 = y1.max(p.y);
+                }
+                let m = margin.max(0.5 * ((x1 - x0).hypot(y1 - y0)));
+                [x0 - m, y0 - m, x1 + m, y1 + m]
+            })
+            .collect();
+        // Merge overlapping windows so a tag is never searched (and reported) twice.
+        let mut merged = true;
+        while merged {
+            merged = false;
+            'outer: for i in 0..boxes.len() {
+                for j in i + 1..boxes.len() {
+                    let (a, b) = (boxes[i], boxes[j]);
+                    if a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3] {
+                        boxes[i] = [
+                            a[0].min(b[0]),
+                            a[1].min(b[1]),
+                            a[2].max(b[2]),
+                            a[3].max(b[3]),
+                        ];
+                        boxes.swap_remove(j);
+                        merged = true;
+                        break 'outer;
+                    }
+                }
+            }
+        }
+        boxes
+            .into_iter()
+            .filter_map(|[x0, y0, x1, y1]| {
+                let cl = |v: f64, hi: usize| v.clamp(0.0, hi as f64).round() as usize;
+                let (x0, y0, x1, y1) =
+                    (cl(x0, width), cl(y0, height), cl(x1, width), cl(y1, height));
+                (x1 > x0 && y1 > y0).then(|| (x0, y0, x1 - x0, y1 - y0))
+            })
+            .collect()
+    }
+
+    fn update_state(&mut self, frame: &TagFrame) {
+        let mut tracks = HashMap::new();
+        for o in &frame.observations {
+            let velocity = self
+                .tracks
+                .get(&o.id)
+                .map(|t| {
+                    let before: Vector2<f64> =
+                        t.corners.iter().map(|c| c.coords).sum::<Vector2<f64>>() / 4.0;
+                    o.centre.coords - before
+                })
+                .unwrap_or_else(Vector2::zeros);
+            tracks.insert(
+                o.id,
+                Track {
+                    corners: o.corners,
+                    velocity,
+                },
+            );
+            self.previous_tag.insert(o.id, o.camera_from_tag);
+        }
+        let lost = self.tracks.keys().any(|id| !tracks.contains_key(id));
+        self.force_full_scan = lost && !frame.full_scan;
+        self.tracks = tracks;
+        for r in &frame.robots {
+            self.previous_robot
+                .insert(r.name.clone(), r.camera_from_robot);
+        }
+    }
+}
+
+/// Same physical pose up to numerical noise (two LM runs converging to one minimum).
+fn same_pose(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+    a.rotation.angle_to(&b.rotation) < 1e-4
+        && (a.translation.vector - b.translation.vector).norm()
+            < 1e-5 * (1.0 + a.translation.vector.norm())
+}
+
+/// Keeps one detection per (family, id): the higher decision margin. Two detections within a
+/// pixel of each other are the same tag (found twice by overlapping searches), not a duplicate.
+pub fn resolve_duplicates(detections: Vec<Detection>) -> (Vec<Detection>, Vec<DuplicateReport>) {
+    let mut kept: Vec<Detection> = Vec::new();
+    let mut reports = Vec::new();
+    for d in detections {
+        match kept
+            .iter_mut()
+            .find(|k| k.id == d.id && k.family == d.family)
+        {
+            None => kept.push(d),
+            Some(k) => {
+                let same_tag = (k.centre - d.centre).norm() < 1.0;
+                let (winner, loser) = if d.decision_margin > k.decision_margin {
+                    (d, k.clone())
+                } else {
+                    (k.clone(), d)
+                };
+                if !same_tag {
+                    reports.push(DuplicateReport {
+                        family: winner.family,
+                        id: winner.id,
+                        kept_decision_margin: winner.decision_margin,
+                        kept_centre: winner.centre,
+                        dropped_decision_margin: loser.decision_margin,
+                        dropped_centre: loser.centre,
+                    });
+                }
+                *k = winner;
+            }
+        }
+    }
+    (kept, reports)
+}
+
+/// Scores candidates (pose, rms over `n_points` points) by reprojection error, the facing prior
+/// on the pose's z axis, and closeness to the previous pose; picks the lowest total.
+pub fn choose(
+    candidates: &[(Isometry3<f64>, f64)],
+    n_points: usize,
+    sigma_px: f64,
+    normal_prior: Option<(Vector3<f64>, f64)>,
+    previous: Option<(&Isometry3<f64>, f64)>,
+) -> Choice {
+    let costs: Vec<CostTerms> = candidates
+        .iter()
+        .map(|(pose, rms)| {
+            let reprojection = n_points as f64 * rms * rms / (2.0 * sigma_px * sigma_px);
+            let normal_prior = normal_prior.map_or(0.0, |(dir, sigma)| {
+                let z = pose.rotation * Vector3::z();
+                let a = z.angle(&dir);
+                a * a / (2.0 * sigma * sigma)
+            });
+            let previous_pose = previous.map_or(0.0, |(prev, sigma)| {
+                let a = pose.rotation.angle_to(&prev.rotation);
+                a * a / (2.0 * sigma * sigma)
+            });
+            CostTerms {
+                reprojection,
+                normal_prior,
+                previous_pose,
+            }
+        })
+        .collect();
+    let index = costs
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total().total_cmp(&b.1.total()))
+        .map_or(0, |(i, _)| i);
+    if costs.len() < 2 {
+        return Choice {
+            index,
+            reason: ChoiceReason::Unambiguous,
+            margin: f64::INFINITY,
+            costs,
+        };
+    }
+    let chosen = costs[index];
+    let runner_up = costs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| *i != index)
+        .min_by(|a, b| a.1.total().total_cmp(&b.1.total()))
+        .map(|(_, c)| *c)
+        .unwrap_or(chosen);
+    let diffs = [
+        (
+            ChoiceReason::Reprojection,
+            runner_up.reprojection - chosen.reprojection,
+        ),
+        (
+            ChoiceReason::NormalPrior,
+            runner_up.normal_prior - chosen.normal_prior,
+        ),
+        (
+            ChoiceReason::PreviousPose,
+            runner_up.previous_pose - chosen.previous_pose,
+        ),
+    ];
+    let reason = diffs
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(ChoiceReason::Reprojection, |d| d.0);
+    Choice {
+        index,
+        reason,
+        margin: runner_up.total() - chosen.total(),
+        costs,
+    }
+}
