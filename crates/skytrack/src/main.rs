@@ -1,1 +1,71 @@
-fn main() {}
+//! The `skytrack` command line: a thin layer over the library crates.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+
+mod synth_cmd;
+
+#[derive(Parser)]
+#[command(
+    name = "skytrack",
+    version,
+    about = "Ground truth for robot soccer from a ceiling camera"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect bags (rosbag2 directories or bare .mcap files).
+    Bag {
+        #[command(subcommand)]
+        command: BagCommand,
+    },
+    /// Render a synthetic scene with exact ground truth into a rosbag2 directory.
+    Synth(synth_cmd::SynthArgs),
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Topics, types, message counts and duration, like `ros2 bag info`.
+    Info { bag: PathBuf },
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line: the reason and its causes.
+            eprintln!("skytrack: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Bag {
+            command: BagCommand::Info { bag },
+        } => {
+            let reader = skytrack_bag::BagReader::open(&bag)
+                .with_context(|| format!("cannot open bag {}", bag.display()))?;
+            let info = reader
+                .info()
+                .with_context(|| format!("cannot read bag {}", bag.display()))?;
+            print!("{info}");
+            Ok(())
+        }
+        Command::Synth(args) => synth_cmd::run(args),
+    }
+}

@@ -1,0 +1,243 @@
+//! `skytrack synth`: render a scene into a rosbag2 directory with exact ground truth and the
+//! config that processes it.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Isometry3;
+use skytrack_bag::{BagWriter, WriterOptions};
+use skytrack_config::{
+    BallsConfig, CameraConfig, Config, FieldConfig, PoseConfig, RobotConfig, TagsConfig,
+    UndistortConfig,
+};
+use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use skytrack_msgs::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+use skytrack_msgs::std_msgs::Header;
+use skytrack_msgs::tf2_msgs::TFMessage;
+
+use crate::SynthError;
+use crate::render::{CameraRays, TagTextures, render_with};
+use crate::scene::Scene;
+use crate::scenes::build_scene;
+
+pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth/tf";
+pub const VISIBILITY_TOPIC: &str = "/ground_truth/visibility";
+
+#[derive(Debug, Clone)]
+pub struct SynthOptions {
+    pub scene: String,
+    pub out_dir: PathBuf,
+    pub seed: u64,
+    pub frames: Option<u32>,
+    /// sensor_msgs/Image encoding of the written images.
+    pub encoding: String,
+}
+
+#[derive(Debug, Clone)]
+pub struct SynthSummary {
+    pub frames: u32,
+    pub images: u32,
+    pub config_paths: Vec<PathBuf>,
+}
+
+/// Renders the scene and writes the bag directory plus one `config*.yaml` per camera inside it.
+pub fn write_scene(
+    options: &SynthOptions,
+    mut progress: impl FnMut(u32, u32),
+) -> Result<SynthSummary, SynthError> {
+    let scene = build_scene(&options.scene, options.seed, options.frames)?;
+    if !skytrack_image::SUPPORTED_ENCODINGS.contains(&options.encoding.as_str()) {
+        return Err(SynthError::Scene {
+            scene: scene.name.clone(),
+            message: format!(
+                "unsupported --encoding {:?}; supported: {}",
+                options.encoding,
+                skytrack_image::SUPPORTED_ENCODINGS.join(", ")
+            ),
+        });
+    }
+    let mut writer = BagWriter::create(&options.out_dir, WriterOptions::default())?;
+    let textures = TagTextures::new(&scene)?;
+    let rays: Vec<CameraRays> = scene
+        .cameras
+        .iter()
+        .map(CameraRays::new)
+        .collect::<Result<_, _>>()?;
+    let mut images = 0;
+    for frame in 0..scene.frames {
+        let stamp_ns = scene.frame_stamp_ns(frame);
+        let stamp = Time::from_nanos(stamp_ns);
+        let mut visibility = DiagnosticArray {
+            header: Header {
+                stamp,
+                frame_id: "field".into(),
+            },
+            status: Vec::new(),
+        };
+        for (c, cam) in scene.cameras.iter().enumerate() {
+            let mut render = render_with(&scene, &rays[c], &textures, frame);
+            let seed = options
+                .seed
+                .wrapping_mul(0x9E37_79B9)
+                .wrapping_add(frame as u64 * 131 + c as u64);
+            let image = scene
+                .effects
+                .apply(render.width, render.height, &mut render.rgb, seed)?;
+            let header = Header {
+                stamp,
+                frame_id: cam.frame_id.clone(),
+            };
+            let mut msg = skytrack_image::encode_image(&image, &options.encoding)?;
+            msg.header = header.clone();
+            writer.write(&cam.info_topic, stamp_ns, &cam.model.to_camera_info(header))?;
+            writer.write(&cam.image_topic, stamp_ns, &msg)?;
+            images += 1;
+            for v in render.visibility {
+                visibility.status.push(DiagnosticStatus {
+                    level: DiagnosticStatus::LEVEL_OK,
+                    name: v.frame_name.clone(),
+                    message: format!("{:.3} visible", v.visible_fraction()),
+                    hardware_id: cam.name.clone(),
+                    values: vec![
+                        KeyValue {
+                            key: "visible_pixels".into(),
+                            value: v.visible_pixels.to_string(),
+                        },
+                        KeyValue {
+                            key: "unoccluded_pixels".into(),
+                            value: v.unoccluded_pixels.to_string(),
+                        },
+                        KeyValue {
+                            key: "visible_fraction".into(),
+                            value: format!("{:.6}", v.visible_fraction()),
+                        },
+                    ],
+                });
+            }
+        }
+        writer.write(GROUND_TRUTH_TOPIC, stamp_ns, &ground_truth(&scene, frame))?;
+        writer.write(VISIBILITY_TOPIC, stamp_ns, &visibility)?;
+        progress(frame + 1, scene.frames);
+    }
+    writer.finish()?;
+    let config_paths = write_configs(&scene, &options.out_dir)?;
+    Ok(SynthSummary {
+        frames: scene.frames,
+        images,
+        config_paths,
+    })
+}
+
+fn transform(parent: &str, child: String, stamp: Time, pose: &Isometry3<f64>) -> TransformStamped {
+    let t = pose.translation.vector;
+    let q = pose.rotation.quaternion();
+    TransformStamped {
+        header: Header {
+            stamp,
+            frame_id: parent.into(),
+        },
+        child_frame_id: child,
+        transform: Transform {
+            translation: Vector3 {
+                x: t.x,
+                y: t.y,
+                z: t.z,
+            },
+            rotation: Quaternion {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        },
+    }
+}
+
+/// Exact poses at the frame's stamp (mid-exposure), named as skytrack names its output.
+pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
+    let t = scene.frame_time(frame);
+    let stamp = Time::from_nanos(scene.frame_stamp_ns(frame));
+    let mut transforms = Vec::new();
+    for r in &scene.robots {
+        let field_from_robot = r.field_from_tag.at(t) * r.tag_from_robot;
+        transforms.push(transform("field", r.name.clone(), stamp, &field_from_robot));
+    }
+    for tag in &scene.tags {
+        transforms.push(transform(
+            "field",
+            scene.tag_frame(tag.id),
+            stamp,
+            &tag.field_from_tag.at(t),
+        ));
+    }
+    for b in &scene.balls {
+        let centre = Isometry3::from_parts(
+            b.field_from_ball.at(t).translation,
+            nalgebra::UnitQuaternion::identity(),
+        );
+        transforms.push(transform(
+            "field",
+            format!("ball_{}", b.number),
+            stamp,
+            &centre,
+        ));
+    }
+    TFMessage { transforms }
+}
+
+/// The config skytrack needs for each camera of the scene (`config.yaml` for the first).
+fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> {
+    let mut paths = Vec::new();
+    for (i, cam) in scene.cameras.iter().enumerate() {
+        let config = Config {
+            field: FieldConfig {
+                length: scene.field.length,
+                width: scene.field.width,
+            },
+            camera: CameraConfig {
+                image_topic: cam.image_topic.clone(),
+                info_topic: cam.info_topic.clone(),
+                frame_id: cam.frame_id.clone(),
+                pose_in_field: PoseConfig::from_isometry(&cam.field_from_camera),
+                calibration_file: None,
+                undistort: UndistortConfig::default(),
+            },
+            tags: TagsConfig {
+                family: scene.family.name().into(),
+                size: scene.default_tag_size,
+            },
+            robots: scene
+                .robots
+                .iter()
+                .map(|r| RobotConfig {
+                    name: r.name.clone(),
+                    tag_id: r.tag_id,
+                    size: (r.tag_size != scene.default_tag_size).then_some(r.tag_size),
+                    tag_to_robot: Some(PoseConfig::from_isometry(&r.tag_from_robot)),
+                })
+                .collect(),
+            balls: BallsConfig {
+                radius: scene.ball_radius,
+                model: None,
+            },
+        };
+        let name = if i == 0 {
+            "config.yaml".to_string()
+        } else {
+            format!("config_{}.yaml", cam.name)
+        };
+        let path = dir.join(name);
+        let text = format!(
+            "# skytrack config for the synthetic scene '{}', camera '{}' (written by skytrack synth)\n{}",
+            scene.name,
+            cam.name,
+            config.to_yaml()
+        );
+        std::fs::write(&path, text).map_err(|source| SynthError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        paths.push(path);
+    }
+    Ok(paths)
+}
