@@ -245,7 +245,9 @@ impl TagStage {
         let full = !tracking.enabled
             || self.force_full_scan
             || self.tracks.is_empty()
-            || self.frame.is_multiple_of(u64::from(tracking.full_scan_interval));
+            || self
+                .frame
+                .is_multiple_of(u64::from(tracking.full_scan_interval));
         self.frame += 1;
         frame.full_scan = full;
         let mut detections = if full {
