@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
+pub use skytrack_tags::TagsConfig;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -149,27 +150,93 @@ impl PoseConfig {
     }
 }
 
-/// The tag section: the family every robot wears, the default size, and detector settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TagsConfig {
-    pub family: String,
-    /// Edge of the black border square in metres.
-    pub size: f64,
-}
-
-/// One robot: a single tag (`tag_id`, as in the contract).
+/// One robot. The contract's form names a single tag (`tag_id`, `size`, `tag_to_robot`); robots
+/// with several tags (a two-tag hat, a cube) list them under `tags` instead, and their pose is then
+/// solved jointly from all visible corners.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
     pub name: String,
-    pub tag_id: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag_id: Option<u32>,
     /// Overrides `tags.size` for this robot's tag.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
     /// `tag_from_robot`: the pose of the robot frame in the tag frame (identity when omitted).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_to_robot: Option<PoseConfig>,
+    /// Several tags, each with its own `tag_to_robot` (extension of the contract).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tags: Vec<RobotTagConfig>,
+}
+
+/// One tag of a multi-tag robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotTagConfig {
+    pub id: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<f64>,
+    /// `tag_from_robot` for this tag (identity when omitted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tag_to_robot: Option<PoseConfig>,
+}
+
+impl RobotConfig {
+    /// The contract's single-tag robot.
+    pub fn single(
+        name: &str,
+        tag_id: u32,
+        size: Option<f64>,
+        tag_to_robot: Option<PoseConfig>,
+    ) -> Self {
+        Self {
+            name: name.into(),
+            tag_id: Some(tag_id),
+            size,
+            tag_to_robot,
+            tags: Vec::new(),
+        }
+    }
+
+    /// Every tag of the robot as (id, size override, tag_from_robot).
+    pub fn tag_list(&self) -> Vec<(u32, Option<f64>, PoseConfig)> {
+        let mut out: Vec<_> = self
+            .tag_id
+            .map(|id| (id, self.size, self.tag_to_robot.unwrap_or_default()))
+            .into_iter()
+            .collect();
+        out.extend(
+            self.tags
+                .iter()
+                .map(|t| (t.id, t.size, t.tag_to_robot.unwrap_or_default())),
+        );
+        out
+    }
+
+    /// The tag stage's view of this robot (it wants `robot_from_tag`).
+    pub fn to_stage(&self) -> skytrack_tags::RobotConfig {
+        let tags = self
+            .tag_list()
+            .into_iter()
+            .map(|(id, size, tag_from_robot)| {
+                let robot_from_tag =
+                    PoseConfig::from_isometry(&tag_from_robot.isometry().inverse());
+                skytrack_tags::config::RobotTagConfig {
+                    id,
+                    size,
+                    robot_from_tag: skytrack_tags::config::PoseConfig {
+                        translation: robot_from_tag.translation,
+                        rotation: robot_from_tag.rotation,
+                    },
+                }
+            })
+            .collect();
+        skytrack_tags::RobotConfig {
+            name: self.name.clone(),
+            tags,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -281,6 +348,10 @@ impl Config {
                 format!("must be within 0..1, got {}", self.camera.undistort.alpha),
             ));
         }
+        self.tags
+            .validate()
+            .map_err(|e| invalid("tags", e.to_string()))?;
+        let mut worn: Vec<(u32, usize)> = Vec::new();
         for (i, robot) in self.robots.iter().enumerate() {
             let key = format!("robots[{i}]");
             if robot.name.is_empty()
@@ -292,29 +363,47 @@ impl Config {
                     format!("{:?} is not a usable frame name", robot.name),
                 ));
             }
-            if let Some(size) = robot.size {
-                positive(&format!("{key}.size"), size)?;
-            }
-            if let Some(pose) = &robot.tag_to_robot {
-                pose.validate(origin, &format!("{key}.tag_to_robot"))?;
-            }
             if let Some(other) = self.robots[..i].iter().position(|r| r.name == robot.name) {
                 return Err(invalid(
                     &format!("{key}.name"),
                     format!("{:?} is already used by robots[{other}]", robot.name),
                 ));
             }
-            if let Some(other) = self.robots[..i]
-                .iter()
-                .position(|r| r.tag_id == robot.tag_id)
-            {
+            match (robot.tag_id.is_some(), robot.tags.is_empty()) {
+                (false, true) => {
+                    return Err(invalid(&key, "needs a tag_id (or a list of tags)".into()));
+                }
+                (true, false) => {
+                    return Err(invalid(&key, "has both tag_id and tags; use one".into()));
+                }
+                _ => {}
+            }
+            if robot.tag_id.is_none() && (robot.size.is_some() || robot.tag_to_robot.is_some()) {
                 return Err(invalid(
-                    &format!("{key}.tag_id"),
-                    format!(
-                        "tag {} is already worn by robots[{other}] ({})",
-                        robot.tag_id, self.robots[other].name
-                    ),
+                    &key,
+                    "size and tag_to_robot go with tag_id; with tags, give them per tag".into(),
                 ));
+            }
+            for (j, (id, size, pose)) in robot.tag_list().into_iter().enumerate() {
+                let tag_key = if robot.tag_id.is_some() {
+                    key.clone()
+                } else {
+                    format!("{key}.tags[{j}]")
+                };
+                if let Some(size) = size {
+                    positive(&format!("{tag_key}.size"), size)?;
+                }
+                pose.validate(origin, &format!("{tag_key}.tag_to_robot"))?;
+                if let Some(&(_, other)) = worn.iter().find(|(w, _)| *w == id) {
+                    return Err(invalid(
+                        &format!("{tag_key}.tag_id"),
+                        format!(
+                            "tag {id} is already worn by robots[{other}] ({})",
+                            self.robots[other].name
+                        ),
+                    ));
+                }
+                worn.push((id, i));
             }
         }
         Ok(())
@@ -323,6 +412,11 @@ impl Config {
     /// `field_from_camera` as an isometry.
     pub fn field_from_camera(&self) -> Isometry3<f64> {
         self.camera.pose_in_field.isometry()
+    }
+
+    /// The robots as the tag stage takes them.
+    pub fn stage_robots(&self) -> Vec<skytrack_tags::RobotConfig> {
+        self.robots.iter().map(RobotConfig::to_stage).collect()
     }
 }
 
@@ -356,6 +450,10 @@ balls: {radius: 0.07}
         let c = Config::from_yaml(CONTRACT_EXAMPLE, "example").unwrap();
         assert_eq!(c.robots.len(), 2);
         assert_eq!(c.robots[1].size, Some(0.16));
+        assert_eq!(c.tags.family, skytrack_tags::TagFamily::Tag25h9);
+        let stage = c.stage_robots();
+        // tag_to_robot (0, 0, -0.05) means robot_from_tag (0, 0, 0.05).
+        assert!((stage[1].tags[0].robot_from_tag.translation[2] - 0.05).abs() < 1e-12);
         assert_eq!(c.camera.frame_id, "ceiling_camera_optical");
         // rotation [1,0,0,0] is 180 degrees about x: camera z (forward) points down the field's -z.
         let down = c.field_from_camera().rotation * nalgebra::Vector3::z();
@@ -422,5 +520,32 @@ balls: {radius: 0.07}
             .unwrap_err()
             .to_string();
         assert!(missing.contains("nope.yaml"), "{missing}");
+    }
+}
+
+#[cfg(test)]
+mod multi_tag_tests {
+    use super::*;
+
+    #[test]
+    fn multi_tag_robot_loads_and_ids_stay_unique() {
+        let text = r#"
+field: {length: 9.0, width: 6.0}
+camera:
+  pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}
+tags: {family: tag36h11, size: 0.1}
+robots:
+  - name: hat
+    tags:
+      - {id: 3, tag_to_robot: {translation: [0.0, 0.0, -0.5], rotation: [0.0, 0.0, 0.0, 1.0]}}
+      - {id: 4, size: 0.08}
+  - {name: solo, tag_id: 4}
+"#;
+        let err = Config::from_yaml(text, "hat.yaml").unwrap_err().to_string();
+        assert!(err.contains("robots[1]") && err.contains("tag 4"), "{err}");
+        let ok = Config::from_yaml(&text.replace("tag_id: 4", "tag_id: 5"), "hat.yaml").unwrap();
+        let stage = ok.stage_robots();
+        assert_eq!(stage[0].tags.len(), 2);
+        assert_eq!(stage[0].tags[1].size, Some(0.08));
     }
 }

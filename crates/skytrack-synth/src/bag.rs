@@ -203,17 +203,21 @@ fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> 
                 undistort: UndistortConfig::default(),
             },
             tags: TagsConfig {
-                family: scene.family.name().into(),
+                family: scene.family,
                 size: scene.default_tag_size,
+                ids: scene.tags.iter().map(|t| t.id).collect(),
+                ..TagsConfig::default()
             },
             robots: scene
                 .robots
                 .iter()
-                .map(|r| RobotConfig {
-                    name: r.name.clone(),
-                    tag_id: r.tag_id,
-                    size: (r.tag_size != scene.default_tag_size).then_some(r.tag_size),
-                    tag_to_robot: Some(PoseConfig::from_isometry(&r.tag_from_robot)),
+                .map(|r| {
+                    RobotConfig::single(
+                        &r.name,
+                        r.tag_id,
+                        (r.tag_size != scene.default_tag_size).then_some(r.tag_size),
+                        Some(PoseConfig::from_isometry(&r.tag_from_robot)),
+                    )
                 })
                 .collect(),
             balls: BallsConfig {
