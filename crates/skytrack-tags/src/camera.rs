@@ -17,6 +17,22 @@ pub trait TagCamera {
     }
 }
 
+/// The project's camera model: corners are undistorted through its full distortion model and
+/// poses refined through it, so raw (distorted) images need no rectification for tags.
+impl TagCamera for skytrack_camera::CameraModel {
+    fn pixel_to_normalized(&self, pixel: &Point2<f64>) -> Option<Point2<f64>> {
+        self.undistort_to_normalized(pixel).ok()
+    }
+
+    fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<(Point2<f64>, Matrix2x3<f64>)> {
+        skytrack_camera::CameraModel::project_with_jacobian(self, p)
+    }
+
+    fn project(&self, p: &Vector3<f64>) -> Option<Point2<f64>> {
+        skytrack_camera::CameraModel::project(self, p)
+    }
+}
+
 /// An ideal pinhole camera (a rectified image).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pinhole {

@@ -22,6 +22,8 @@ pub enum TagError {
         stride: usize,
         len: usize,
     },
+    #[error("the tag detector needs a gray image (1 channel), got {channels} channels")]
+    NotGray { channels: u8 },
     #[error("image of {width}x{height} is too large for the AprilTag C library (limit {limit})")]
     ImageTooLarge {
         width: usize,

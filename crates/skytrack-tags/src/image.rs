@@ -42,6 +42,21 @@ impl<'a> GrayView<'a> {
         }
     }
 
+    /// A view of a one-channel [`skytrack_image::Image8`]; colour frames must be converted first.
+    pub fn from_image8(image: &'a skytrack_image::Image8) -> Result<Self, TagError> {
+        if image.channels() != 1 {
+            return Err(TagError::NotGray {
+                channels: image.channels(),
+            });
+        }
+        Self::new(
+            image.data(),
+            image.width() as usize,
+            image.height() as usize,
+            image.stride(),
+        )
+    }
+
     pub fn width(&self) -> usize {
         self.width
     }

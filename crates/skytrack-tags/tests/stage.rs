@@ -347,3 +347,33 @@ fn invalid_robot_configs_are_named() {
         .to_string();
     assert!(e.contains("unique"), "{e}");
 }
+
+#[test]
+fn camera_model_with_plumb_bob_on_raw_image_and_image8_input() {
+    use skytrack_camera::{CameraModel, Distortion};
+    let k = nalgebra::Matrix3::new(700.0, 0.0, 399.5, 0.0, 700.0, 299.5, 0.0, 0.0, 1.0);
+    let cam = CameraModel::new(
+        W as u32,
+        H as u32,
+        k,
+        Distortion::PlumbBob([-0.3, 0.1, 0.001, -0.001, 0.0]),
+    );
+    let fam = TagFamily::Tag36h11;
+    let b = fam.bitmap(12).unwrap();
+    let truth = field_from_tag(-1.3, 0.9, 0.35, 1.0, 0.1);
+    let img = scene(&cam, &[(&b, 0.16, truth)]);
+    let frame8 = skytrack_image::Image8::from_vec(W as u32, H as u32, 1, img).unwrap();
+    let mut stage = TagStage::new(config(fam, 0.16), &[], field_from_camera()).unwrap();
+    let view = GrayView::from_image8(&frame8).unwrap();
+    let o = stage.process(&view, &cam).unwrap().observations.remove(0);
+    let est = field_from_camera() * o.camera_from_tag;
+    assert!(translation_error(&est, &truth) < 0.006, "{est:?}");
+    assert!(rotation_error_deg(&est, &truth) < 2.0);
+    let rgb = skytrack_image::Image8::from_vec(2, 2, 3, vec![0; 12]).unwrap();
+    assert!(
+        GrayView::from_image8(&rgb)
+            .unwrap_err()
+            .to_string()
+            .contains("3 channels")
+    );
+}
