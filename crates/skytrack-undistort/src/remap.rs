@@ -19,6 +19,8 @@ const OUTSIDE: u16 = 1 << 15;
 /// Some taps are outside the source: `xy` holds `(x0 + 1, y0 + 1)` and taps are checked.
 const PARTIAL: u16 = 1 << 14;
 const FRACTION_MASK: u16 = (1 << (2 * INTER_BITS)) - 1;
+/// 512 (half of the 1024 weight sum) in each 21-bit lane of the three-channel kernel.
+const LANE_ROUNDING: u64 = 512 | 512 << 21 | 512 << 42;
 
 /// Bilinear weights for each 10-bit `(fy << 5) | fx`, summing to 1024.
 const WEIGHTS: [[u16; 4]; 1024] = {
@@ -245,22 +247,44 @@ impl RemapTable {
             let code = &self.code[y * w..(y + 1) * w];
             for ((px, &[sx, sy]), &c) in out.chunks_exact_mut(C).zip(xy).zip(code) {
                 if c & (OUTSIDE | PARTIAL) == 0 {
-                    let [w00, w01, w10, w11] = WEIGHTS[usize::from(c)];
-                    let (w00, w01, w10, w11) = (
-                        u32::from(w00),
-                        u32::from(w01),
-                        u32::from(w10),
-                        u32::from(w11),
-                    );
+                    let [w00, w01, w10, w11] = WEIGHTS[usize::from(c & FRACTION_MASK)];
                     let o = usize::from(sy) * src_stride + usize::from(sx) * C;
                     let top = &src[o..o + 2 * C];
                     let bottom = &src[o + src_stride..o + src_stride + 2 * C];
-                    for k in 0..C {
-                        let v = w00 * u32::from(top[k])
-                            + w01 * u32::from(top[C + k])
-                            + w10 * u32::from(bottom[k])
-                            + w11 * u32::from(bottom[C + k]);
-                        px[k] = ((v + 512) >> 10) as u8;
+                    if C == 3 {
+                        // the three channels in 21-bit lanes of one u64: four multiplies per
+                        // pixel instead of twelve (a lane peaks at 1024 * 255 + 512 < 2^21)
+                        let lanes =
+                            |x: u64| (x & 0xFF) | (x & 0xFF00) << 13 | (x & 0xFF_0000) << 26;
+                        let (t, b) = match (
+                            src.get(o..o + 8),
+                            src.get(o + src_stride..o + src_stride + 8),
+                        ) {
+                            (Some(t), Some(b)) => (le_u64(t), le_u64(b)),
+                            _ => (le_u48(top), le_u48(bottom)),
+                        };
+                        let v = u64::from(w00) * lanes(t)
+                            + u64::from(w01) * lanes(t >> 24)
+                            + u64::from(w10) * lanes(b)
+                            + u64::from(w11) * lanes(b >> 24)
+                            + LANE_ROUNDING;
+                        px[0] = (v >> 10) as u8;
+                        px[1] = (v >> 31) as u8;
+                        px[2] = (v >> 52) as u8;
+                    } else {
+                        let (w00, w01, w10, w11) = (
+                            u32::from(w00),
+                            u32::from(w01),
+                            u32::from(w10),
+                            u32::from(w11),
+                        );
+                        for k in 0..C {
+                            let v = w00 * u32::from(top[k])
+                                + w01 * u32::from(top[C + k])
+                                + w10 * u32::from(bottom[k])
+                                + w11 * u32::from(bottom[C + k]);
+                            px[k] = ((v + 512) >> 10) as u8;
+                        }
                     }
                 } else if c & OUTSIDE != 0 {
                     px.fill(0);
@@ -297,6 +321,19 @@ impl RemapTable {
             *out = ((v + 512) >> 10) as u8;
         }
     }
+}
+
+fn le_u64(bytes: &[u8]) -> u64 {
+    let mut a = [0u8; 8];
+    a.copy_from_slice(&bytes[..8]);
+    u64::from_le_bytes(a)
+}
+
+/// The first six bytes (two BGR pixels) of `bytes`, for the last pixels of a buffer.
+fn le_u48(bytes: &[u8]) -> u64 {
+    let mut a = [0u8; 8];
+    a[..6].copy_from_slice(&bytes[..6]);
+    u64::from_le_bytes(a)
 }
 
 /// `saturate_cast<int>(m * 32)` on a float map value; `None` for NaN, and values far outside

@@ -1,0 +1,154 @@
+//! Remap speed against OpenCV, side by side in one run, on the thesis camera (2048x1536,
+//! plumb_bob): our fixed-point table versus `cv2.remap` (INTER_LINEAR) on `cv2.convertMaps`
+//! fixed-point maps made from the same float map, for mono8 and bgr8 frames. Prints ms/frame
+//! (median of N), the ratio, and the largest pixel difference between the two outputs.
+//!
+//! cargo run --release -p skytrack-undistort --example bench_remap [-- ITERATIONS]
+
+use std::time::Instant;
+
+use nalgebra::Matrix3;
+use skytrack_camera::{CameraModel, Distortion};
+use skytrack_undistort::{UndistortMode, Undistorter};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// A deterministic textured frame: checkerboard, gradients and hashed noise, so that
+/// interpolation differences would show.
+fn frame(width: usize, height: usize, channels: usize) -> Vec<u8> {
+    let mut data = vec![0u8; width * height * channels];
+    for y in 0..height {
+        for x in 0..width {
+            let checker = if ((x / 64) + (y / 64)) % 2 == 0 {
+                160u32
+            } else {
+                40
+            };
+            for k in 0..channels {
+                let hash = ((x as u32).wrapping_mul(73_856_093)
+                    ^ (y as u32).wrapping_mul(19_349_663)
+                    ^ (k as u32 * 83_492_791))
+                    % 61;
+                let v = checker + hash + ((x + 2 * y + 50 * k) % 37) as u32;
+                data[(y * width + x) * channels + k] = v.min(255) as u8;
+            }
+        }
+    }
+    data
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let iterations: usize = std::env::args()
+        .nth(1)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(30);
+    let k = Matrix3::new(1160.57, 0.0, 1053.60, 0.0, 1161.45, 754.44, 0.0, 0.0, 1.0);
+    let camera = CameraModel::new(
+        2048,
+        1536,
+        k,
+        Distortion::PlumbBob([-0.255462, 0.051890, 0.001081, 0.002213, 0.0]),
+    );
+    let (w, h) = (camera.width() as usize, camera.height() as usize);
+
+    let t0 = Instant::now();
+    let stage = Undistorter::new(UndistortMode::Remap { alpha: 0.0 }, &camera)?;
+    let build_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let mut parallel = stage.clone();
+    parallel.set_parallel(true);
+
+    // OpenCV gets the very float map our table was converted from
+    let dir = tempfile::tempdir()?;
+    let map = camera.rectify_map(stage.camera());
+    let bytes = |v: &[f32]| v.iter().flat_map(|f| f.to_le_bytes()).collect::<Vec<u8>>();
+    std::fs::write(dir.path().join("map_x.f32"), bytes(&map.map_x))?;
+    std::fs::write(dir.path().join("map_y.f32"), bytes(&map.map_y))?;
+    let mut images = Vec::new();
+    for (enc, channels) in [("mono8", 1u8), ("bgr8", 3)] {
+        let data = frame(w, h, usize::from(channels));
+        std::fs::write(dir.path().join(format!("frame_{enc}.u8")), &data)?;
+        images.push((
+            enc,
+            skytrack_image::Image8::from_vec(camera.width(), camera.height(), channels, data)?,
+        ));
+    }
+    let opencv = skytrack_pypeer::run_stdout(
+        "camera_remap_bench.py",
+        &[
+            dir.path().to_str().ok_or("temp path is not UTF-8")?,
+            &w.to_string(),
+            &h.to_string(),
+            &iterations.to_string(),
+        ],
+    );
+
+    println!(
+        "remap 2048x1536, thesis camera, alpha 0; table built in {build_ms:.1} ms; median of {iterations} frames"
+    );
+    println!("rayon threads: {}", rayon::current_num_threads());
+    for (enc, image) in &images {
+        let mut results = Vec::new();
+        for (label, s) in [("serial", &stage), ("rayon", &parallel)] {
+            let mut times = Vec::with_capacity(iterations);
+            let mut out = None;
+            for _ in 0..iterations {
+                let t = Instant::now();
+                let (o, _) = s.process(image)?;
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+                out = Some(o);
+            }
+            results.push((label, median(times), out.ok_or("no iterations")?));
+        }
+        let theirs = std::fs::read(dir.path().join(format!("out_{enc}.u8")))?;
+        let ours = results[0].2.data();
+        let max_diff = ours
+            .iter()
+            .zip(&theirs)
+            .map(|(a, b)| a.abs_diff(*b))
+            .max()
+            .unwrap_or(0);
+        let differing = ours.iter().zip(&theirs).filter(|(a, b)| a != b).count();
+        assert_eq!(ours.len(), theirs.len(), "{enc}: output sizes differ");
+        let cv_line = |threads_one: bool| {
+            opencv
+                .lines()
+                .filter(|l| l.starts_with(&format!("opencv {enc} ")))
+                .nth(usize::from(!threads_one))
+                .and_then(|l| {
+                    let threads = l.split("threads=").nth(1)?.split(' ').next()?.to_owned();
+                    let ms: f64 = l
+                        .split("median_ms=")
+                        .nth(1)?
+                        .split(' ')
+                        .next()?
+                        .parse()
+                        .ok()?;
+                    Some((threads, ms))
+                })
+        };
+        let (Some((_, cv1)), Some((cvn_threads, cvn))) = (cv_line(true), cv_line(false)) else {
+            return Err(format!("unexpected OpenCV output:\n{opencv}").into());
+        };
+        let (ours_serial, ours_rayon) = (results[0].1, results[1].1);
+        println!(
+            "{enc:5}  ours serial {ours_serial:7.3} ms  OpenCV 1 thread {cv1:7.3} ms  ratio ours/OpenCV {:.2}",
+            ours_serial / cv1
+        );
+        println!(
+            "{enc:5}  ours rayon  {ours_rayon:7.3} ms  OpenCV {cvn_threads} threads {cvn:7.3} ms  ratio ours/OpenCV {:.2}",
+            ours_rayon / cvn
+        );
+        println!(
+            "{enc:5}  max |ours - OpenCV| = {max_diff} (differing bytes: {differing} of {})",
+            ours.len()
+        );
+    }
+    if let Some(version) = opencv.lines().find(|l| l.starts_with("opencv version")) {
+        println!("{version}");
+    }
+    Ok(())
+}
