@@ -3,9 +3,8 @@
 //! outermost rows and columns repeat their inner neighbours. The gray path computes luma straight
 //! from the mosaic sums (no colour intermediate), as OpenCV's scalar code does.
 //!
-//! The row kernels are plain index loops over exact-length slices so that LLVM drops the bounds
-//! checks and vectorizes them; [`dispatch`] compiles them a second time with AVX2 enabled and picks
-//! that copy at run time where the CPU has it.
+//! The row kernels are plain index loops over exact-length slices, planar and branch-free, so
+//! that LLVM drops the bounds checks and vectorizes them (`multiversion!` adds an AVX2 build).
 
 /// The four 2x2 Bayer layouts, named as ROS names them (top-left pixel first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -94,21 +93,40 @@ impl BayerPattern {
     }
 }
 
-/// Runs `f` compiled with AVX2 where the CPU has it, else the baseline build of the same code.
-#[inline(always)]
-pub(crate) fn dispatch<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        #[target_feature(enable = "avx2")]
-        fn with_avx2<R>(f: impl FnOnce() -> R) -> R {
-            f()
-        }
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU was just checked to support AVX2.
-            return unsafe { with_avx2(f) };
+/// Per-band row buffers: the planar channels of one output row stay in L1 before they are
+/// interleaved, which keeps every loop contiguous (vectorizable) and branch-free.
+struct Scratch {
+    vs: Vec<u16>,
+    /// All ones at green sites of rows whose greens sit at even (resp. odd) columns.
+    green_even: Vec<u16>,
+    green_odd: Vec<u16>,
+    c: Vec<u8>,
+    g: Vec<u8>,
+    o: Vec<u8>,
+}
+
+impl Scratch {
+    fn new(width: usize) -> Self {
+        let green_even: Vec<u16> = (0..width)
+            .map(|x| if x % 2 == 0 { u16::MAX } else { 0 })
+            .collect();
+        let green_odd = green_even.iter().map(|m| !m).collect();
+        Self {
+            vs: vec![0; width],
+            green_even,
+            green_odd,
+            c: vec![0; width],
+            g: vec![0; width],
+            o: vec![0; width],
         }
     }
-    f()
+}
+
+/// The three rows around output row `y` (`1 <= y < height - 1`), each exactly `width` long.
+#[inline(always)]
+fn rows3(src: &[u8], y: usize, width: usize, step: usize) -> (&[u8], &[u8], &[u8]) {
+    let row = |r: usize| &src[r * step..r * step + width];
+    (row(y - 1), row(y), row(y + 1))
 }
 
 /// Demosaics a `width x height` mosaic whose rows start every `step` bytes into packed BGR.
@@ -120,7 +138,7 @@ pub(crate) fn to_bgr(
     step: usize,
     pattern: BayerPattern,
 ) -> Vec<u8> {
-    let mut out = vec![0u8; width * height * 3];
+    let mut out = crate::frame::alloc(width * height * 3);
     if width < 3 || height < 3 {
         small_to_bgr(src, width, height, step, pattern, &mut out);
         return out;
@@ -129,33 +147,26 @@ pub(crate) fn to_bgr(
     crate::par::for_each_band(
         &mut out[row_out..row_out * (height - 1)],
         row_out,
-        |y0, band| {
-            dispatch(|| {
-                let mut vs = vec![0u16; width];
-                for (i, out_row) in band.chunks_exact_mut(row_out).enumerate() {
-                    let y = y0 + 1 + i;
-                    let above = &src[(y - 1) * step..(y - 1) * step + width];
-                    let cur = &src[y * step..y * step + width];
-                    let below = &src[(y + 1) * step..(y + 1) * step + width];
-                    let k = pattern.row_kind(y);
-                    match (k.red, k.green_even) {
-                        (true, true) => bgr_row::<true, true>(above, cur, below, &mut vs, out_row),
-                        (true, false) => {
-                            bgr_row::<true, false>(above, cur, below, &mut vs, out_row)
-                        }
-                        (false, true) => {
-                            bgr_row::<false, true>(above, cur, below, &mut vs, out_row)
-                        }
-                        (false, false) => {
-                            bgr_row::<false, false>(above, cur, below, &mut vs, out_row)
-                        }
-                    }
-                }
-            })
-        },
+        |y0, band| bgr_band(src, width, step, pattern, y0 + 1, band),
     );
     replicate_edge_rows(&mut out, row_out, height);
     out
+}
+
+multiversion! {
+    /// Interior output rows `first..` of a BGR demosaic into `band`.
+    fn bgr_band(src: &[u8], width: usize, step: usize, pattern: BayerPattern, first: usize, band: &mut [u8]) {
+        let mut s = Scratch::new(width);
+        for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+            let y = first + i;
+            let (above, cur, below) = rows3(src, y, width, step);
+            let k = pattern.row_kind(y);
+            let mask = if k.green_even { &s.green_even } else { &s.green_odd };
+            planar_row(above, cur, below, mask, &mut s.vs, &mut s.c, &mut s.g, &mut s.o);
+            let (b, r) = if k.red { (&s.o, &s.c) } else { (&s.c, &s.o) };
+            interleave(b, &s.g, r, out_row);
+        }
+    }
 }
 
 /// Like [`to_bgr`], straight to BT.601 gray with OpenCV's `Bayer2Gray` fixed-point weights.
@@ -171,27 +182,29 @@ pub(crate) fn to_gray(
         small_to_bgr(src, width, height, step, pattern, &mut bgr);
         return crate::color::bgr_to_gray_packed(&bgr, width, height);
     }
-    let mut out = vec![0u8; width * height];
+    let mut out = crate::frame::alloc(width * height);
     crate::par::for_each_band(&mut out[width..width * (height - 1)], width, |y0, band| {
-        dispatch(|| {
-            let mut vs = vec![0u16; width];
-            for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
-                let y = y0 + 1 + i;
-                let above = &src[(y - 1) * step..(y - 1) * step + width];
-                let cur = &src[y * step..y * step + width];
-                let below = &src[(y + 1) * step..(y + 1) * step + width];
-                let k = pattern.row_kind(y);
-                match (k.red, k.green_even) {
-                    (true, true) => gray_row::<true, true>(above, cur, below, &mut vs, out_row),
-                    (true, false) => gray_row::<true, false>(above, cur, below, &mut vs, out_row),
-                    (false, true) => gray_row::<false, true>(above, cur, below, &mut vs, out_row),
-                    (false, false) => gray_row::<false, false>(above, cur, below, &mut vs, out_row),
-                }
-            }
-        })
+        gray_band(src, width, step, pattern, y0 + 1, band)
     });
     replicate_edge_rows(&mut out, width, height);
     out
+}
+
+multiversion! {
+    /// Interior output rows `first..` of a gray demosaic into `band`.
+    fn gray_band(src: &[u8], width: usize, step: usize, pattern: BayerPattern, first: usize, band: &mut [u8]) {
+        let mut vs = vec![0u16; width];
+        let green_even: Vec<u32> = (0..width).map(|x| if x % 2 == 0 { u32::MAX } else { 0 }).collect();
+        let green_odd: Vec<u32> = green_even.iter().map(|m| !m).collect();
+        for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
+            let y = first + i;
+            let (above, cur, below) = rows3(src, y, width, step);
+            let k = pattern.row_kind(y);
+            let mask = if k.green_even { &green_even } else { &green_odd };
+            let (wc, wo) = if k.red { (R2Y, B2Y) } else { (B2Y, R2Y) };
+            gray_row(above, cur, below, mask, wc, wo, &mut vs, out_row);
+        }
+    }
 }
 
 fn replicate_edge_rows(out: &mut [u8], row: usize, height: usize) {
@@ -199,70 +212,91 @@ fn replicate_edge_rows(out: &mut [u8], row: usize, height: usize) {
     out.copy_within((height - 2) * row..(height - 1) * row, (height - 1) * row);
 }
 
-/// One interior output row (columns 1..w-1 computed, the two end pixels copied inwards).
-/// `RED`: this row's non-green colour is red; `GREEN_EVEN`: greens sit at even columns.
+/// One interior row as planes: `c` this row's non-green colour, `g` green, `o` the other colour.
+/// Columns 1..w-1 follow the bilinear kernel; the end columns repeat their inner neighbours.
 #[inline(always)]
-fn bgr_row<const RED: bool, const GREEN_EVEN: bool>(
+#[allow(clippy::too_many_arguments)]
+fn planar_row(
     above: &[u8],
     cur: &[u8],
     below: &[u8],
+    green: &[u16],
     vs: &mut [u16],
-    out: &mut [u8],
+    c: &mut [u8],
+    g: &mut [u8],
+    o: &mut [u8],
 ) {
     let w = cur.len();
-    let (above, below, vs, out) = (&above[..w], &below[..w], &mut vs[..w], &mut out[..w * 3]);
+    let (above, below, green, vs) = (&above[..w], &below[..w], &green[..w], &mut vs[..w]);
+    let (c, g, o) = (&mut c[..w], &mut g[..w], &mut o[..w]);
     for x in 0..w {
         vs[x] = above[x] as u16 + below[x] as u16;
     }
-    let (ci, oi) = if RED { (2, 0) } else { (0, 2) };
     for x in 1..w - 1 {
+        let m = green[x];
         let own = cur[x] as u16;
         let hs = cur[x - 1] as u16 + cur[x + 1] as u16;
         let v = vs[x];
         let ds = vs[x - 1] + vs[x + 1];
-        let green = ((x & 1) == 0) == GREEN_EVEN;
         // Green site: its row colour from the horizontal pair, the other from the vertical pair.
         // Colour site: green from the four edge neighbours, the other colour from the diagonals.
-        let (c, g, o) = if green {
-            (((hs + 1) >> 1) as u8, own as u8, ((v + 1) >> 1) as u8)
-        } else {
-            (own as u8, ((hs + v + 2) >> 2) as u8, ((ds + 2) >> 2) as u8)
-        };
-        let px = &mut out[x * 3..x * 3 + 3];
-        px[ci] = c;
-        px[1] = g;
-        px[oi] = o;
+        let (c_green, o_green) = ((hs + 1) >> 1, (v + 1) >> 1);
+        let (g_colour, o_colour) = ((hs + v + 2) >> 2, (ds + 2) >> 2);
+        c[x] = ((c_green & m) | (own & !m)) as u8;
+        g[x] = ((own & m) | (g_colour & !m)) as u8;
+        o[x] = ((o_green & m) | (o_colour & !m)) as u8;
     }
-    out.copy_within(3..6, 0);
-    out.copy_within((w - 2) * 3..(w - 1) * 3, (w - 1) * 3);
+    for p in [&mut *c, &mut *g, &mut *o] {
+        p[0] = p[1];
+        p[w - 1] = p[w - 2];
+    }
 }
 
 #[inline(always)]
-fn gray_row<const RED: bool, const GREEN_EVEN: bool>(
+fn interleave(b: &[u8], g: &[u8], r: &[u8], out: &mut [u8]) {
+    let w = b.len();
+    let (g, r, out) = (&g[..w], &r[..w], &mut out[..w * 3]);
+    for (x, px) in out.chunks_exact_mut(3).enumerate() {
+        px[0] = b[x];
+        px[1] = g[x];
+        px[2] = r[x];
+    }
+}
+
+/// One interior gray row; `wc`/`wo` weigh this row's colour and the other one.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gray_row(
     above: &[u8],
     cur: &[u8],
     below: &[u8],
+    green: &[u32],
+    wc: u32,
+    wo: u32,
     vs: &mut [u16],
     out: &mut [u8],
 ) {
     let w = cur.len();
-    let (above, below, vs, out) = (&above[..w], &below[..w], &mut vs[..w], &mut out[..w]);
+    let (above, below, green, vs, out) = (
+        &above[..w],
+        &below[..w],
+        &green[..w],
+        &mut vs[..w],
+        &mut out[..w],
+    );
     for x in 0..w {
         vs[x] = above[x] as u16 + below[x] as u16;
     }
-    let (wc, wo) = if RED { (R2Y, B2Y) } else { (B2Y, R2Y) };
     for x in 1..w - 1 {
+        let m = green[x];
         let own = cur[x] as u32;
         let hs = cur[x - 1] as u32 + cur[x + 1] as u32;
         let v = vs[x] as u32;
         let ds = vs[x - 1] as u32 + vs[x + 1] as u32;
-        let green = ((x & 1) == 0) == GREEN_EVEN;
         // Luma of the bilinear colours before their rounding, scaled by 2^16 for both site kinds.
-        let acc = if green {
-            hs * (2 * wc) + v * (2 * wo) + own * (4 * G2Y)
-        } else {
-            own * (4 * wc) + (hs + v) * G2Y + ds * wo
-        };
+        let at_green = hs * (2 * wc) + v * (2 * wo) + own * (4 * G2Y);
+        let at_colour = own * (4 * wc) + (hs + v) * G2Y + ds * wo;
+        let acc = (at_green & m) | (at_colour & !m);
         out[x] = ((acc + (1 << 15)) >> 16) as u8;
     }
     out[0] = out[1];

@@ -2,7 +2,6 @@
 //! `cvtColor(COLOR_BGR2GRAY)`.
 
 use crate::Image8;
-use crate::bayer::dispatch;
 
 /// OpenCV's 15-bit BT.601 weights of `BGR2GRAY` for 8 bits (sum 2^15; its Bayer path uses 14).
 const R2Y15: u32 = 9798;
@@ -21,16 +20,12 @@ pub fn to_gray(img: &Image8) -> Image8 {
         return img.clone();
     }
     let (w, h) = (img.width() as usize, img.height() as usize);
-    let mut out = vec![0u8; w * h];
-    crate::par::for_each_band(&mut out, w, |y0, band| {
-        dispatch(|| {
-            for (i, out_row) in band.chunks_exact_mut(w).enumerate() {
-                let row = img.row((y0 + i) as u32);
-                bgr_to_gray_row(row, out_row);
-            }
-        })
-    });
-    Image8::from_packed(img.width(), img.height(), 1, out)
+    Image8::from_packed(
+        img.width(),
+        img.height(),
+        1,
+        gray_from_rows(img.data(), w, h, img.stride(), 3, 0, 2),
+    )
 }
 
 /// BGR from gray by replication; a BGR image comes back as a cheap clone.
@@ -39,7 +34,7 @@ pub fn to_bgr(img: &Image8) -> Image8 {
         return img.clone();
     }
     let (w, h) = (img.width() as usize, img.height() as usize);
-    let mut out = vec![0u8; w * h * 3];
+    let mut out = crate::frame::alloc(w * h * 3);
     for (row, out_row) in img.rows().zip(out.chunks_exact_mut((w * 3).max(1))) {
         for (&g, px) in row.iter().zip(out_row.chunks_exact_mut(3)) {
             px.copy_from_slice(&[g, g, g]);
@@ -48,18 +43,9 @@ pub fn to_bgr(img: &Image8) -> Image8 {
     Image8::from_packed(img.width(), img.height(), 3, out)
 }
 
-#[inline(always)]
-pub(crate) fn bgr_to_gray_row(row: &[u8], out: &mut [u8]) {
-    for (px, g) in row.chunks_exact(3).zip(out.iter_mut()) {
-        *g = luma(px[0], px[1], px[2]);
-    }
-}
-
 /// Packed BGR bytes to packed gray.
 pub(crate) fn bgr_to_gray_packed(bgr: &[u8], width: usize, height: usize) -> Vec<u8> {
-    let mut out = vec![0u8; width * height];
-    dispatch(|| bgr_to_gray_row(bgr, &mut out));
-    out
+    gray_from_rows(bgr, width, height, width * 3, 3, 0, 2)
 }
 
 /// Gray from rows of 3- or 4-byte pixels whose red byte is at `r` and blue at `b` (green at 1).
@@ -72,19 +58,41 @@ pub(crate) fn gray_from_rows(
     b: usize,
     r: usize,
 ) -> Vec<u8> {
-    let mut out = vec![0u8; width * height];
+    debug_assert!(matches!((bpp, b, r), (3 | 4, 0, 2) | (3 | 4, 2, 0)));
+    let mut out = crate::frame::alloc(width * height);
     crate::par::for_each_band(&mut out, width, |y0, band| {
-        dispatch(|| {
-            for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
-                let s = (y0 + i) * step;
-                let row = &src[s..s + width * bpp];
-                for (px, g) in row.chunks_exact(bpp).zip(out_row.iter_mut()) {
-                    *g = luma(px[b], px[1], px[r]);
-                }
-            }
-        })
+        gray_band(src, width, step, bpp, b == 0, y0, band)
     });
     out
+}
+
+multiversion! {
+    fn gray_band(src: &[u8], width: usize, step: usize, bpp: usize, bgr: bool, first: usize, band: &mut [u8]) {
+        match (bpp, bgr) {
+            (3, true) => gray_rows_as::<3, 0, 2>(src, width, step, first, band),
+            (3, false) => gray_rows_as::<3, 2, 0>(src, width, step, first, band),
+            (_, true) => gray_rows_as::<4, 0, 2>(src, width, step, first, band),
+            (_, false) => gray_rows_as::<4, 2, 0>(src, width, step, first, band),
+        }
+    }
+}
+
+/// Monomorphized per layout so the pixel loop has constant offsets and vectorizes.
+#[inline(always)]
+fn gray_rows_as<const BPP: usize, const B: usize, const R: usize>(
+    src: &[u8],
+    width: usize,
+    step: usize,
+    first: usize,
+    band: &mut [u8],
+) {
+    for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
+        let s = (first + i) * step;
+        let row = &src[s..s + width * BPP];
+        for (px, g) in row.chunks_exact(BPP).zip(out_row.iter_mut()) {
+            *g = luma(px[B], px[1], px[R]);
+        }
+    }
 }
 
 /// Packed BGR from rows of 3- or 4-byte pixels whose red byte is at `r` and blue at `b`.
@@ -97,25 +105,46 @@ pub(crate) fn bgr_from_rows(
     b: usize,
     r: usize,
 ) -> Vec<u8> {
-    let mut out = vec![0u8; width * height * 3];
+    debug_assert!(matches!((bpp, b, r), (3 | 4, 0, 2) | (3 | 4, 2, 0)));
+    let mut out = crate::frame::alloc(width * height * 3);
     crate::par::for_each_band(&mut out, width * 3, |y0, band| {
-        dispatch(|| {
-            for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
-                let s = (y0 + i) * step;
-                let row = &src[s..s + width * bpp];
-                if bpp == 3 && b == 0 {
-                    out_row.copy_from_slice(row);
-                    continue;
-                }
-                for (px, o) in row.chunks_exact(bpp).zip(out_row.chunks_exact_mut(3)) {
-                    o[0] = px[b];
-                    o[1] = px[1];
-                    o[2] = px[r];
-                }
-            }
-        })
+        bgr_band(src, width, step, bpp, b == 0, y0, band)
     });
     out
+}
+
+multiversion! {
+    fn bgr_band(src: &[u8], width: usize, step: usize, bpp: usize, bgr: bool, first: usize, band: &mut [u8]) {
+        match (bpp, bgr) {
+            (3, true) => bgr_rows_as::<3, 0, 2>(src, width, step, first, band),
+            (3, false) => bgr_rows_as::<3, 2, 0>(src, width, step, first, band),
+            (_, true) => bgr_rows_as::<4, 0, 2>(src, width, step, first, band),
+            (_, false) => bgr_rows_as::<4, 2, 0>(src, width, step, first, band),
+        }
+    }
+}
+
+#[inline(always)]
+fn bgr_rows_as<const BPP: usize, const B: usize, const R: usize>(
+    src: &[u8],
+    width: usize,
+    step: usize,
+    first: usize,
+    band: &mut [u8],
+) {
+    for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+        let s = (first + i) * step;
+        let row = &src[s..s + width * BPP];
+        if BPP == 3 && B == 0 {
+            out_row.copy_from_slice(row);
+            continue;
+        }
+        for (px, o) in row.chunks_exact(BPP).zip(out_row.chunks_exact_mut(3)) {
+            o[0] = px[B];
+            o[1] = px[1];
+            o[2] = px[R];
+        }
+    }
 }
 
 /// Rows of `width` bytes at `step` packed together.
@@ -139,7 +168,7 @@ pub(crate) fn mono16_to_gray(
     step: usize,
     big_endian: bool,
 ) -> Vec<u8> {
-    let mut out = vec![0u8; width * height];
+    let mut out = crate::frame::alloc(width * height);
     for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
         let row = &src[y * step..y * step + width * 2];
         for (px, o) in row.chunks_exact(2).zip(out_row.iter_mut()) {

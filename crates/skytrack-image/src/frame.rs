@@ -1,18 +1,72 @@
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use crate::ImageError;
+
+/// Buffers at least this large go back to the pool when their last frame is dropped. A fresh
+/// 9 MiB allocation costs ~2300 page faults (1-3 ms, more than the demosaic itself), so at camera
+/// rate the decoders reuse the buffers of frames the pipeline is done with.
+const POOL_MIN_BYTES: usize = 1 << 20;
+/// Upper bound on the bytes the pool keeps idle.
+const POOL_MAX_BYTES: usize = 96 << 20;
+
+static POOL: Mutex<Vec<Vec<u8>>> = Mutex::new(Vec::new());
+
+/// A zeroed buffer of `len` bytes, recycled from the pool when one fits.
+pub(crate) fn alloc(len: usize) -> Vec<u8> {
+    if len >= POOL_MIN_BYTES {
+        let recycled = POOL.lock().ok().and_then(|mut pool| {
+            let i = pool
+                .iter()
+                .position(|b| b.capacity() >= len && b.capacity() <= len.saturating_mul(2))?;
+            Some(pool.swap_remove(i))
+        });
+        if let Some(mut buf) = recycled {
+            buf.clear();
+            buf.resize(len, 0);
+            return buf;
+        }
+    }
+    vec![0; len]
+}
+
+/// Pixel storage that hands its buffer back to the pool on drop.
+struct Pixels(Vec<u8>);
+
+impl Drop for Pixels {
+    fn drop(&mut self) {
+        if self.0.capacity() < POOL_MIN_BYTES {
+            return;
+        }
+        if let Ok(mut pool) = POOL.lock() {
+            let held: usize = pool.iter().map(Vec::capacity).sum();
+            if held + self.0.capacity() <= POOL_MAX_BYTES {
+                pool.push(std::mem::take(&mut self.0));
+            }
+        }
+    }
+}
 
 /// An 8-bit image with shared pixels: clones are cheap (`Arc`), so stages pass frames without
 /// copying. One channel is gray, three are BGR (OpenCV's order, which the detectors expect).
 /// Rows may be padded: row `y` starts at `y * stride`.
-#[derive(Clone, PartialEq, Eq)]
+#[derive(Clone)]
 pub struct Image8 {
     width: u32,
     height: u32,
     channels: u8,
     stride: usize,
-    data: Arc<Vec<u8>>,
+    data: Arc<Pixels>,
 }
+
+impl PartialEq for Image8 {
+    /// Same size and channels and the same pixels; padding is not compared.
+    fn eq(&self, other: &Self) -> bool {
+        (self.width, self.height, self.channels) == (other.width, other.height, other.channels)
+            && self.rows().eq(other.rows())
+    }
+}
+
+impl Eq for Image8 {}
 
 impl std::fmt::Debug for Image8 {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -21,7 +75,7 @@ impl std::fmt::Debug for Image8 {
             .field("height", &self.height)
             .field("channels", &self.channels)
             .field("stride", &self.stride)
-            .field("bytes", &self.data.len())
+            .field("bytes", &self.data.0.len())
             .finish()
     }
 }
@@ -91,7 +145,7 @@ impl Image8 {
             height,
             channels,
             stride,
-            data: Arc::new(data),
+            data: Arc::new(Pixels(data)),
         })
     }
 
@@ -119,7 +173,7 @@ impl Image8 {
             height,
             channels,
             stride: width as usize * channels as usize,
-            data: Arc::new(data),
+            data: Arc::new(Pixels(data)),
         }
     }
 
@@ -148,7 +202,7 @@ impl Image8 {
 
     /// The whole buffer, padding included.
     pub fn data(&self) -> &[u8] {
-        &self.data
+        &self.data.0
     }
 
     /// Whether rows follow each other without padding, so `data()` is exactly the pixels.
@@ -172,14 +226,14 @@ impl Image8 {
             return None;
         }
         let start = y as usize * self.stride;
-        self.data.get(start..start + self.row_bytes())
+        self.data.0.get(start..start + self.row_bytes())
     }
 
     /// Rows top to bottom, without padding.
     pub fn rows(&self) -> impl ExactSizeIterator<Item = &[u8]> + '_ {
         (0..self.height).map(move |y| {
             let start = y as usize * self.stride;
-            &self.data[start..start + self.row_bytes()]
+            &self.data.0[start..start + self.row_bytes()]
         })
     }
 
@@ -197,8 +251,11 @@ impl Image8 {
     /// The pixels packed row after row, without copying when they already are and no other
     /// clone shares them.
     pub fn into_packed_vec(self) -> Vec<u8> {
-        if self.is_packed() && self.data.len() == self.row_bytes() * self.height as usize {
-            return Arc::try_unwrap(self.data).unwrap_or_else(|shared| (*shared).clone());
+        if self.is_packed() && self.data.0.len() == self.row_bytes() * self.height as usize {
+            return match Arc::try_unwrap(self.data) {
+                Ok(mut pixels) => std::mem::take(&mut pixels.0),
+                Err(shared) => shared.0.clone(),
+            };
         }
         let mut out = Vec::with_capacity(self.row_bytes() * self.height as usize);
         for row in self.rows() {

@@ -13,6 +13,35 @@
 //! no Bayer or 4:2:2 support and their colour conversions use other weights; JPEG and PNG go
 //! through `image`.
 
+/// Defines `fn $name` whose body is compiled twice, for the baseline target and with AVX2 enabled,
+/// and runs the AVX2 copy where the CPU has it: the row loops are written to be auto-vectorized,
+/// and twice the vector width is most of their speed. The body's helpers are `#[inline(always)]`
+/// so they are compiled into both copies.
+macro_rules! multiversion {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$meta])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            #[allow(clippy::too_many_arguments)]
+            fn imp($($arg: $ty),*) $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                #[allow(clippy::too_many_arguments)]
+                fn avx2($($arg: $ty),*) {
+                    imp($($arg),*)
+                }
+                if std::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU was just checked to support AVX2.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            imp($($arg),*)
+        }
+    };
+}
+
 mod bayer;
 mod color;
 mod compressed;

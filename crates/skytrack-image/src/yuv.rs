@@ -2,8 +2,6 @@
 //! fixed-point constants (`ITUR_BT_601_*`, 20 fractional bits) so decoding matches
 //! `cvtColor(COLOR_YUV2BGR_UYVY / _YUY2)` bit for bit.
 
-use crate::bayer::dispatch;
-
 const SHIFT: u32 = 20;
 const HALF: i32 = 1 << (SHIFT - 1);
 const CY: i32 = 1_220_542;
@@ -42,27 +40,65 @@ fn sat(v: i32) -> u8 {
     (v >> SHIFT).clamp(0, 255) as u8
 }
 
+/// Per-band row buffers, so every loop below is contiguous and vectorizes; a direct
+/// 4-to-6-byte loop does not.
+struct Scratch {
+    y: Vec<u8>,
+    u: Vec<u8>,
+    v: Vec<u8>,
+    b: Vec<u8>,
+    g: Vec<u8>,
+    r: Vec<u8>,
+}
+
+/// One row: split into Y and pixel-repeated U and V planes, convert per pixel, interleave.
 #[inline(always)]
-fn decode_row<const UYVY: bool>(row: &[u8], out: &mut [u8]) {
+fn decode_row<const UYVY: bool>(row: &[u8], s: &mut Scratch, out: &mut [u8]) {
     let [y0i, ui, y1i, vi] = if UYVY {
         Packing::Uyvy.offsets()
     } else {
         Packing::Yuy2.offsets()
     };
-    for (m, o) in row.chunks_exact(4).zip(out.chunks_exact_mut(6)) {
-        let u = m[ui] as i32 - 128;
-        let v = m[vi] as i32 - 128;
-        let ruv = HALF + CVR * v;
-        let guv = HALF + CVG * v + CUG * u;
-        let buv = HALF + CUB * u;
-        let y0 = (m[y0i] as i32 - 16).max(0) * CY;
-        let y1 = (m[y1i] as i32 - 16).max(0) * CY;
-        o[0] = sat(y0 + buv);
-        o[1] = sat(y0 + guv);
-        o[2] = sat(y0 + ruv);
-        o[3] = sat(y1 + buv);
-        o[4] = sat(y1 + guv);
-        o[5] = sat(y1 + ruv);
+    let w = row.len() / 2;
+    let (ys, us, vs) = (&mut s.y[..w], &mut s.u[..w], &mut s.v[..w]);
+    let yoff = if UYVY { 1 } else { 0 };
+    debug_assert_eq!((y0i % 2, y1i), (yoff, y0i + 2));
+    for (y, px) in ys.iter_mut().zip(row.chunks_exact(2)) {
+        *y = px[yoff];
+    }
+    // Chroma at half resolution first (a plain strided load), then each sample doubled.
+    let (uh, vh) = (&mut s.b[..w / 2], &mut s.g[..w / 2]);
+    for ((u, v), m) in uh.iter_mut().zip(vh.iter_mut()).zip(row.chunks_exact(4)) {
+        *u = m[ui];
+        *v = m[vi];
+    }
+    double(uh, us);
+    double(vh, vs);
+    let (b, g, r) = (&mut s.b[..w], &mut s.g[..w], &mut s.r[..w]);
+    for x in 0..w {
+        let u = us[x] as i32 - 128;
+        let v = vs[x] as i32 - 128;
+        let y = (ys[x] as i32 - 16).max(0) * CY + HALF;
+        b[x] = sat(y + CUB * u);
+        g[x] = sat(y + CVG * v + CUG * u);
+        r[x] = sat(y + CVR * v);
+    }
+    let out = &mut out[..w * 3];
+    for (x, px) in out.chunks_exact_mut(3).enumerate() {
+        px[0] = b[x];
+        px[1] = g[x];
+        px[2] = r[x];
+    }
+}
+
+/// `out[2i] = out[2i + 1] = half[i]`.
+#[inline(always)]
+fn double(half: &[u8], out: &mut [u8]) {
+    let n = half.len();
+    let out = &mut out[..2 * n];
+    for i in 0..n {
+        out[2 * i] = half[i];
+        out[2 * i + 1] = half[i];
     }
 }
 
@@ -74,20 +110,26 @@ pub(crate) fn to_bgr(
     step: usize,
     packing: Packing,
 ) -> Vec<u8> {
-    let mut out = vec![0u8; width * height * 3];
+    let mut out = crate::frame::alloc(width * height * 3);
     crate::par::for_each_band(&mut out, width * 3, |y0, band| {
-        dispatch(|| {
-            for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
-                let s = (y0 + i) * step;
-                let row = &src[s..s + width * 2];
-                match packing {
-                    Packing::Uyvy => decode_row::<true>(row, out_row),
-                    Packing::Yuy2 => decode_row::<false>(row, out_row),
-                }
-            }
-        })
+        bgr_band(src, width, step, packing, y0, band)
     });
     out
+}
+
+multiversion! {
+    fn bgr_band(src: &[u8], width: usize, step: usize, packing: Packing, first: usize, band: &mut [u8]) {
+        let plane = || vec![0u8; width];
+        let mut scratch = Scratch { y: plane(), u: plane(), v: plane(), b: plane(), g: plane(), r: plane() };
+        for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+            let s = (first + i) * step;
+            let row = &src[s..s + width * 2];
+            match packing {
+                Packing::Uyvy => decode_row::<true>(row, &mut scratch, out_row),
+                Packing::Yuy2 => decode_row::<false>(row, &mut scratch, out_row),
+            }
+        }
+    }
 }
 
 /// Gray straight from Y: `(Y - 16) * 255 / 219`, the luma of the decoded BGR (the chroma terms
@@ -101,7 +143,7 @@ pub(crate) fn to_gray(
     packing: Packing,
 ) -> Vec<u8> {
     let yi = packing.offsets()[0];
-    let mut out = vec![0u8; width * height];
+    let mut out = crate::frame::alloc(width * height);
     for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
         let row = &src[y * step + yi..y * step + width * 2];
         for (o, &luma) in out_row.iter_mut().zip(row.iter().step_by(2)) {
