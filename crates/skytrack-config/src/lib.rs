@@ -280,15 +280,15 @@ impl Config {
         })?;
         let mut config = Self::from_yaml(&text, &path.display().to_string())?;
         let base = path.parent().unwrap_or(Path::new("."));
-        if let Some(file) = &config.camera.calibration_file {
-            if file.is_relative() {
-                config.camera.calibration_file = Some(base.join(file));
-            }
+        if let Some(file) = &config.camera.calibration_file
+            && file.is_relative()
+        {
+            config.camera.calibration_file = Some(base.join(file));
         }
-        if let Some(model) = &config.balls.model {
-            if model.is_relative() {
-                config.balls.model = Some(base.join(model));
-            }
+        if let Some(model) = &config.balls.model
+            && model.is_relative()
+        {
+            config.balls.model = Some(base.join(model));
         }
         Ok(config)
     }
