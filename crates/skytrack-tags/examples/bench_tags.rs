@@ -107,6 +107,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .map_or(0, |f| f.observations.len())
         });
         println!("{name:<44} {ms:>10.2} {n:>6}");
+        if tracking {
+            let f = stage.process(&view, &cam)?;
+            let px: usize = f.windows.iter().map(|w| w.2 * w.3).sum();
+            println!(
+                "  ({} windows, {:.1}% of the frame)",
+                f.windows.len(),
+                100.0 * px as f64 / (W * H) as f64
+            );
+        }
     }
     std::fs::remove_dir_all(&dir).ok();
     Ok(())
