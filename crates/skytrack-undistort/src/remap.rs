@@ -249,8 +249,6 @@ impl RemapTable {
                 if c & (OUTSIDE | PARTIAL) == 0 {
                     let [w00, w01, w10, w11] = WEIGHTS[usize::from(c & FRACTION_MASK)];
                     let o = usize::from(sy) * src_stride + usize::from(sx) * C;
-                    let top = &src[o..o + 2 * C];
-                    let bottom = &src[o + src_stride..o + src_stride + 2 * C];
                     if C == 3 {
                         // the three channels in 21-bit lanes of one u64: four multiplies per
                         // pixel instead of twelve (a lane peaks at 1024 * 255 + 512 < 2^21)
@@ -261,7 +259,10 @@ impl RemapTable {
                             src.get(o + src_stride..o + src_stride + 8),
                         ) {
                             (Some(t), Some(b)) => (le_u64(t), le_u64(b)),
-                            _ => (le_u48(top), le_u48(bottom)),
+                            _ => (
+                                le_u48(&src[o..o + 6]),
+                                le_u48(&src[o + src_stride..o + src_stride + 6]),
+                            ),
                         };
                         let v = u64::from(w00) * lanes(t)
                             + u64::from(w01) * lanes(t >> 24)
@@ -272,6 +273,8 @@ impl RemapTable {
                         px[1] = (v >> 31) as u8;
                         px[2] = (v >> 52) as u8;
                     } else {
+                        let top = &src[o..o + 2 * C];
+                        let bottom = &src[o + src_stride..o + src_stride + 2 * C];
                         let (w00, w01, w10, w11) = (
                             u32::from(w00),
                             u32::from(w01),
