@@ -1,7 +1,7 @@
 """OpenCV peer for skytrack-image: runs the cvtColor conversions named in a manifest.
 
 Usage: image_opencv.py MANIFEST
-Each manifest line is `OP WIDTH HEIGHT IN OUT`: IN holds the packed input bytes, OUT receives the
+Each manifest line is `OP WIDTH HEIGHT IN OUT` (OP such as `bayer_bgr:rggb`, `bayer_bgr:BG`): IN holds the packed input bytes, OUT receives the
 packed output bytes. ROS Bayer names map onto OpenCV 5's explicit layout codes
 (COLOR_BayerRGGB2BGR == legacy COLOR_BayerBG2BGR); the script fails if they are missing.
 """
@@ -18,7 +18,9 @@ def convert(op, w, h, data):
     if kind in ("bayer_bgr", "bayer_gray"):
         src = np.frombuffer(data, np.uint8).reshape(h, w)
         to = "BGR" if kind == "bayer_bgr" else "GRAY"
-        return cv2.cvtColor(src, getattr(cv2, f"COLOR_Bayer{BAYER[arg]}2{to}"))
+        # Lower case: a ROS layout (rggb); upper case: an OpenCV legacy name (BG), to check the mapping.
+        name = BAYER[arg] if arg in BAYER else arg
+        return cv2.cvtColor(src, getattr(cv2, f"COLOR_Bayer{name}2{to}"))
     if kind == "bgr2gray":
         return cv2.cvtColor(np.frombuffer(data, np.uint8).reshape(h, w, 3), cv2.COLOR_BGR2GRAY)
     if kind == "yuv2bgr":
