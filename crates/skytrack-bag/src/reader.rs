@@ -3,6 +3,8 @@ use std::collections::{BTreeMap, BinaryHeap, HashMap, HashSet};
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender, channel, sync_channel};
+use std::thread::JoinHandle;
 
 use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
 
@@ -18,6 +20,10 @@ pub struct ReaderOptions {
     /// Largest chunk (compressed or not) we agree to hold in memory; bounds what a corrupt
     /// length field can make us allocate.
     pub max_chunk_bytes: u64,
+    /// Read and decompress the next chunk on a helper thread while the caller consumes the
+    /// current one, so decompression overlaps with the caller's work (and our copying and CRC
+    /// checks); at most two chunks are in flight beyond those being yielded.
+    pub read_ahead: bool,
 }
 
 impl Default for ReaderOptions {
@@ -25,6 +31,7 @@ impl Default for ReaderOptions {
         Self {
             verify_crc: true,
             max_chunk_bytes: 1 << 30,
+            read_ahead: true,
         }
     }
 }
@@ -297,9 +304,22 @@ impl BagReader {
             .cloned()
             .collect();
         spans.sort_by_key(|s| (s.start, s.file, s.offset));
+        let loader = if self.options.read_ahead && spans.len() > 1 {
+            Loader::spawn(
+                handles,
+                self.files.iter().map(|f| f.path.clone()).collect(),
+                spans.clone(),
+                self.options.clone(),
+            )
+        } else {
+            Loader::Inline {
+                handles,
+                decoder: Decoder::default(),
+            }
+        };
         Ok(MessageIter {
             files: self.files.clone(),
-            handles,
+            loader,
             options: self.options.clone(),
             filter,
             spans,
@@ -307,7 +327,6 @@ impl BagReader {
             slots: Vec::new(),
             free_slots: Vec::new(),
             heap: BinaryHeap::new(),
-            decoder: Decoder::default(),
         })
     }
 
@@ -543,7 +562,8 @@ fn check_summary_crc(file: &mut File, size: u64) -> Result<(), mcap::McapError> 
     // Footer: opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32.
     const TAIL: u64 = 8 + 4;
     let mut footer = [0u8; 20];
-    file.seek(SeekFrom::Start(size - 8 - 20))?;
+    let footer_at = size.checked_sub(8 + 20).ok_or(mcap::McapError::BadFooter)?;
+    file.seek(SeekFrom::Start(footer_at))?;
     file.read_exact(&mut footer)?;
     let summary_start = u64::from_le_bytes(footer[0..8].try_into().unwrap_or([0; 8]));
     let stored = u32::from_le_bytes(footer[16..20].try_into().unwrap_or([0; 4]));
@@ -770,6 +790,7 @@ fn index_chunk(
 ) -> Result<Option<(u64, u64)>, String> {
     let chunk = records::parse_chunk(body)?;
     let data = decode_chunk(&chunk, options, decoder, decoded)?;
+    check_crc(data, chunk.crc, options)?;
     let mut scratch = state.clone();
     let mut seen = false;
     let (mut lo, mut hi) = (u64::MAX, 0);
@@ -799,7 +820,7 @@ fn index_chunk(
     Ok(seen.then_some((lo, hi)))
 }
 
-/// The chunk's records, decompressed into `out` when compressed, CRC-checked when asked.
+/// The chunk's records, decompressed into `out` when compressed (CRC not yet checked).
 fn decode_chunk<'a>(
     chunk: &records::ChunkBody<'a>,
     options: &ReaderOptions,
@@ -830,20 +851,25 @@ fn decode_chunk<'a>(
         )?;
         out.as_slice()
     };
-    if options.verify_crc && chunk.crc != 0 {
-        let actual = crc32fast::hash(data);
-        if actual != chunk.crc {
-            return Err(format!(
-                "chunk CRC mismatch (stored {:08x}, computed {actual:08x})",
-                chunk.crc
-            ));
-        }
-    }
     Ok(data)
 }
 
-struct Slot {
-    file: usize,
+/// Checks a chunk's records against the CRC its writer stored (0: none stored).
+fn check_crc(data: &[u8], stored: u32, options: &ReaderOptions) -> Result<(), String> {
+    if options.verify_crc && stored != 0 {
+        let actual = crc32fast::hash(data);
+        if actual != stored {
+            return Err(format!(
+                "chunk CRC mismatch (stored {stored:08x}, computed {actual:08x})"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The buffers of one loaded span.
+#[derive(Default)]
+struct SpanBuf {
     /// The raw record (or span) as read from the file.
     raw: Vec<u8>,
     /// Decompressed records, when the chunk was compressed.
@@ -851,10 +877,11 @@ struct Slot {
     use_decoded: bool,
     /// Records range within `raw` (uncompressed chunks and loose spans).
     range: (usize, usize),
-    remaining: usize,
+    /// CRC the chunk header stores for its records (0: none).
+    crc: u32,
 }
 
-impl Slot {
+impl SpanBuf {
     fn records(&self) -> &[u8] {
         if self.use_decoded {
             &self.decoded
@@ -862,6 +889,184 @@ impl Slot {
             &self.raw[self.range.0..self.range.1]
         }
     }
+}
+
+/// Reads span `span` into `buf` and decompresses it; CRC and records are checked by the caller.
+fn load_span(
+    handle: &mut File,
+    path: &Path,
+    span: &Span,
+    options: &ReaderOptions,
+    decoder: &mut Decoder,
+    buf: &mut SpanBuf,
+) -> Result<(), BagError> {
+    if span.len > options.max_chunk_bytes.saturating_add(RECORD_PREFIX as u64) {
+        return Err(BagError::ChunkTooLarge {
+            path: path.to_path_buf(),
+            offset: span.offset,
+            size: span.len,
+            limit: options.max_chunk_bytes,
+        });
+    }
+    let len = span.len as usize;
+    buf.crc = 0;
+    if buf.raw.len() < len {
+        buf.raw.resize(len, 0);
+    }
+    read_at(handle, path, span.offset, &mut buf.raw[..len])?;
+    match span.kind {
+        SpanKind::Loose => {
+            buf.use_decoded = false;
+            buf.range = (0, len);
+        }
+        SpanKind::Chunk => {
+            let raw = &buf.raw[..len];
+            let body_len = u64::from_le_bytes(raw[1..9].try_into().unwrap_or([0; 8]));
+            if raw[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
+                return Err(BagError::corrupt(
+                    path,
+                    span.offset,
+                    "chunk index points at something that is not that chunk",
+                ));
+            }
+            let chunk = records::parse_chunk(&raw[RECORD_PREFIX..])
+                .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+            if !matches!(chunk.compression, "" | "zstd" | "lz4") {
+                return Err(BagError::UnsupportedCompression {
+                    path: path.to_path_buf(),
+                    offset: span.offset,
+                    compression: chunk.compression.to_string(),
+                });
+            }
+            let crc = chunk.crc;
+            if chunk.compression.is_empty() {
+                decode_chunk(&chunk, options, decoder, &mut Vec::new())
+                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                let start = RECORD_PREFIX + chunk.data_offset;
+                buf.use_decoded = false;
+                buf.range = (start, len);
+            } else {
+                decode_chunk(&chunk, options, decoder, &mut buf.decoded)
+                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+                buf.use_decoded = true;
+            }
+            buf.crc = crc;
+        }
+    }
+    Ok(())
+}
+
+type Loaded = Result<SpanBuf, BagError>;
+
+/// Produces the spans, in order, either on the caller's thread or ahead of it on a helper.
+enum Loader {
+    Inline {
+        handles: Vec<File>,
+        decoder: Decoder,
+    },
+    Ahead {
+        loaded: Receiver<Loaded>,
+        recycle: Sender<SpanBuf>,
+        _worker: JoinHandle<()>,
+    },
+}
+
+impl Loader {
+    fn spawn(
+        mut handles: Vec<File>,
+        paths: Vec<PathBuf>,
+        spans: Vec<Span>,
+        options: ReaderOptions,
+    ) -> Self {
+        let reopen = paths.clone();
+        let (tx, loaded) = sync_channel::<Loaded>(1);
+        let (recycle, recycled) = channel::<SpanBuf>();
+        let work = move || {
+            let mut decoder = Decoder::default();
+            for span in &spans {
+                let mut buf = recycled.try_recv().unwrap_or_default();
+                let result = load_span(
+                    &mut handles[span.file],
+                    &paths[span.file],
+                    span,
+                    &options,
+                    &mut decoder,
+                    &mut buf,
+                );
+                // The iterator was dropped: stop.
+                if tx.send(result.map(|()| buf)).is_err() {
+                    return;
+                }
+            }
+        };
+        match std::thread::Builder::new()
+            .name("bag-read-ahead".into())
+            .spawn(work)
+        {
+            Ok(worker) => Self::Ahead {
+                loaded,
+                recycle,
+                _worker: worker,
+            },
+            Err(e) => {
+                // The handles went with the closure; open the files again and read inline.
+                tracing::warn!(error = %e, "cannot start the read-ahead thread; reading inline");
+                Self::Inline {
+                    handles: reopen.iter().filter_map(|p| File::open(p).ok()).collect(),
+                    decoder: Decoder::default(),
+                }
+            }
+        }
+    }
+
+    fn next(
+        &mut self,
+        span: &Span,
+        path: &Path,
+        options: &ReaderOptions,
+        mut buf: SpanBuf,
+    ) -> Loaded {
+        match self {
+            Self::Inline { handles, decoder } => {
+                if handles.len() <= span.file {
+                    return Err(BagError::io(
+                        path,
+                        std::io::Error::other(
+                            "file handle unavailable (read-ahead thread failed to start)",
+                        ),
+                    ));
+                }
+                load_span(
+                    &mut handles[span.file],
+                    path,
+                    span,
+                    options,
+                    decoder,
+                    &mut buf,
+                )
+                .map(|()| buf)
+            }
+            Self::Ahead {
+                loaded, recycle, ..
+            } => {
+                if buf.raw.capacity() > 0 || buf.decoded.capacity() > 0 {
+                    let _ = recycle.send(buf);
+                }
+                loaded.recv().unwrap_or_else(|_| {
+                    Err(BagError::io(
+                        path,
+                        std::io::Error::other("read-ahead thread ended early"),
+                    ))
+                })
+            }
+        }
+    }
+}
+
+struct Slot {
+    file: usize,
+    buf: SpanBuf,
+    remaining: usize,
 }
 
 #[derive(PartialEq, Eq, PartialOrd, Ord)]
@@ -878,7 +1083,7 @@ struct Pending {
 /// iterator goes on with the next one, so stop at the first `Err` if partial data is useless.
 pub struct MessageIter {
     files: Vec<FileState>,
-    handles: Vec<File>,
+    loader: Loader,
     options: ReaderOptions,
     filter: Option<HashSet<String>>,
     spans: Vec<Span>,
@@ -886,108 +1091,55 @@ pub struct MessageIter {
     slots: Vec<Slot>,
     free_slots: Vec<usize>,
     heap: BinaryHeap<Reverse<Pending>>,
-    decoder: Decoder,
 }
 
 impl MessageIter {
     fn load(&mut self, order: usize) -> Result<(), BagError> {
         let span = self.spans[order].clone();
         let path = self.files[span.file].path.clone();
-        if span.len
-            > self
-                .options
-                .max_chunk_bytes
-                .saturating_add(RECORD_PREFIX as u64)
-        {
-            return Err(BagError::ChunkTooLarge {
-                path,
-                offset: span.offset,
-                size: span.len,
-                limit: self.options.max_chunk_bytes,
-            });
-        }
         let slot_idx = match self.free_slots.pop() {
             Some(i) => i,
             None => {
                 self.slots.push(Slot {
                     file: 0,
-                    raw: Vec::new(),
-                    decoded: Vec::new(),
-                    use_decoded: false,
-                    range: (0, 0),
+                    buf: SpanBuf::default(),
                     remaining: 0,
                 });
                 self.slots.len() - 1
             }
         };
-        let result = self.fill_slot(slot_idx, &span, order, &path);
+        let old = std::mem::take(&mut self.slots[slot_idx].buf);
+        let result = match self.loader.next(&span, &path, &self.options, old) {
+            Ok(buf) => {
+                let slot = &mut self.slots[slot_idx];
+                slot.buf = buf;
+                slot.file = span.file;
+                slot.remaining = 0;
+                self.index_slot(slot_idx, &span, order, &path)
+            }
+            Err(e) => Err(e),
+        };
         if result.is_err() || self.slots[slot_idx].remaining == 0 {
             self.free_slots.push(slot_idx);
         }
         result
     }
 
-    fn fill_slot(
+    /// Checks the CRC, then queues the span's messages; registers schemas and channels defined
+    /// inside it.
+    fn index_slot(
         &mut self,
         slot_idx: usize,
         span: &Span,
         order: usize,
         path: &Path,
     ) -> Result<(), BagError> {
-        let len = span.len as usize;
-        let slot = &mut self.slots[slot_idx];
-        slot.file = span.file;
-        slot.remaining = 0;
-        if slot.raw.len() < len {
-            slot.raw.resize(len, 0);
-        }
-        read_at(
-            &mut self.handles[span.file],
-            path,
-            span.offset,
-            &mut slot.raw[..len],
-        )?;
-        match span.kind {
-            SpanKind::Loose => {
-                slot.use_decoded = false;
-                slot.range = (0, len);
-            }
-            SpanKind::Chunk => {
-                let raw = &slot.raw[..len];
-                let body_len = u64::from_le_bytes(raw[1..9].try_into().unwrap_or([0; 8]));
-                if raw[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
-                    return Err(BagError::corrupt(
-                        path,
-                        span.offset,
-                        "chunk index points at something that is not that chunk",
-                    ));
-                }
-                let chunk = records::parse_chunk(&raw[RECORD_PREFIX..])
-                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-                if chunk.compression.is_empty() {
-                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut Vec::new())
-                        .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-                    slot.use_decoded = false;
-                    let start = RECORD_PREFIX + chunk.data_offset;
-                    slot.range = (start, len);
-                } else if !matches!(chunk.compression, "zstd" | "lz4") {
-                    return Err(BagError::UnsupportedCompression {
-                        path: path.to_path_buf(),
-                        offset: span.offset,
-                        compression: chunk.compression.to_string(),
-                    });
-                } else {
-                    decode_chunk(&chunk, &self.options, &mut self.decoder, &mut slot.decoded)
-                        .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-                    slot.use_decoded = true;
-                }
-            }
-        }
-        // Index the messages; register schemas and channels defined inside.
-        let file = &mut self.files[span.file];
         let slot = &self.slots[slot_idx];
+        check_crc(slot.buf.records(), slot.buf.crc, &self.options)
+            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+        let file = &mut self.files[span.file];
         let mut pending = Vec::new();
-        for item in RecordIter::new(slot.records()) {
+        for item in RecordIter::new(slot.buf.records()) {
             let (opcode, off, rec) = item.map_err(|(at, reason)| {
                 BagError::corrupt(path, span.offset, format!("inside chunk at {at}: {reason}"))
             })?;
@@ -1030,6 +1182,7 @@ impl MessageIter {
         let slot = &mut self.slots[p.slot];
         let file = &self.files[slot.file];
         let body = slot
+            .buf
             .records()
             .get(p.position..p.position + p.body_len)
             .unwrap_or(&[]);

@@ -317,7 +317,11 @@ fn truncation_and_byte_flips_recover_or_fail_cleanly() {
                 }
             }
             std::fs::write(&damaged, &copy).expect("write");
-            let Ok(bag) = BagReader::open(&damaged) else {
+            let options = ReaderOptions {
+                read_ahead: round % 2 == 0,
+                ..Default::default()
+            };
+            let Ok(bag) = BagReader::open_with(&damaged, options) else {
                 continue;
             };
             let _ = bag.info().expect("info").to_string();

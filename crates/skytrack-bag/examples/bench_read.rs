@@ -1,0 +1,171 @@
+//! Read throughput of bags of 2048x1536 bgr8 images, from page cache, on one core.
+//!
+//! Writes two temporary bags of N images (default 100; first argument overrides): one with
+//! uncompressed chunks, one with zstd chunks. Then reads each with our reader (CRC checks on
+//! and off), and, as the reference, decompresses the zstd bag's chunk bytes (already in
+//! memory) with the `zstd` crate alone. Prints MB/s of message payload (1 MB = 1e6 bytes),
+//! best of 3 runs.
+//!
+//! Run: `cargo run --release -p skytrack-bag --example bench_read [N]`
+
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::time::Instant;
+
+use skytrack_bag::{BagReader, BagWriter, Compression, ReaderOptions, WriterOptions};
+use skytrack_msgs::sensor_msgs::Image;
+use skytrack_msgs::std_msgs::Header;
+
+const W: u32 = 2048;
+const H: u32 = 1536;
+
+/// A camera-like frame: smooth gradients plus sensor noise in the low bits, so zstd gets the
+/// ratio it gets on real images (about 2:1), not the 1000:1 of a constant frame.
+fn frame(i: u32) -> Vec<u8> {
+    let mut state = 0x9e37_79b9u32 ^ i;
+    let mut data = Vec::with_capacity((W * H * 3) as usize);
+    for y in 0..H {
+        for x in 0..W {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            let noise = (state & 7) as u8;
+            data.push(((x / 8 + i) as u8).wrapping_add(noise));
+            data.push(((y / 6) as u8).wrapping_add(noise));
+            data.push((((x + y) / 16) as u8).wrapping_add(noise));
+        }
+    }
+    data
+}
+
+fn best_of<F: FnMut() -> u64>(runs: usize, mut f: F) -> (f64, u64) {
+    let mut best = f64::INFINITY;
+    let mut bytes = 0;
+    for _ in 0..runs {
+        let t = Instant::now();
+        bytes = f();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    (best, bytes)
+}
+
+fn read_all(path: &std::path::Path, verify_crc: bool, read_ahead: bool) -> u64 {
+    let options = ReaderOptions {
+        verify_crc,
+        read_ahead,
+        ..Default::default()
+    };
+    let bag = BagReader::open_with(path, options).expect("open");
+    let mut payload = 0u64;
+    for m in bag.messages(None).expect("messages") {
+        payload += m.expect("message").data.len() as u64;
+    }
+    payload
+}
+
+/// The compressed data of every chunk, read through the summary's chunk indexes.
+fn chunk_payloads(path: &std::path::Path) -> Vec<(Vec<u8>, usize)> {
+    let bytes = std::fs::read(path).expect("read bag");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary")
+        .expect("bag has a summary");
+    let mut file = File::open(path).expect("open");
+    summary
+        .chunk_indexes
+        .iter()
+        .map(|ci| {
+            let offset = ci.compressed_data_offset().expect("offset");
+            let mut buf = vec![0u8; ci.compressed_size as usize];
+            file.seek(SeekFrom::Start(offset)).expect("seek");
+            file.read_exact(&mut buf).expect("read chunk");
+            (buf, ci.uncompressed_size as usize)
+        })
+        .collect()
+}
+
+fn main() {
+    let n: u32 = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(100);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let raw_path = dir.path().join("raw.mcap");
+    let zstd_path = dir.path().join("zstd.mcap");
+    let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
+    for (path, compression) in [
+        (&raw_path, Compression::None),
+        (&zstd_path, Compression::Zstd),
+    ] {
+        let mut w = BagWriter::create(
+            path,
+            WriterOptions {
+                compression,
+                ..Default::default()
+            },
+        )
+        .expect("create");
+        let mut img = Image {
+            header: Header::default(),
+            height: H,
+            width: W,
+            encoding: "bgr8".into(),
+            is_bigendian: 0,
+            step: W * 3,
+            data: Vec::new(),
+        };
+        for i in 0..n {
+            img.header.stamp =
+                skytrack_msgs::builtin_interfaces::Time::from_nanos(u64::from(i) * 33_000_000);
+            img.data.clone_from(&frames[(i % 4) as usize]);
+            w.write("/camera/image_raw", u64::from(i) * 33_000_000, &img)
+                .expect("write");
+        }
+        w.finish().expect("finish");
+    }
+    let raw_size = std::fs::metadata(&raw_path).expect("stat").len();
+    let zstd_size = std::fs::metadata(&zstd_path).expect("stat").len();
+    println!(
+        "{n} images {W}x{H} bgr8; raw bag {:.1} MB, zstd bag {:.1} MB (ratio {:.2})",
+        raw_size as f64 / 1e6,
+        zstd_size as f64 / 1e6,
+        raw_size as f64 / zstd_size as f64
+    );
+    // Warm the page cache.
+    let _ = read_all(&raw_path, false, false);
+    let _ = read_all(&zstd_path, false, false);
+
+    let mbps = |(secs, bytes): (f64, u64)| bytes as f64 / 1e6 / secs;
+    let mut rows = Vec::new();
+    for (label, path) in [("uncompressed", &raw_path), ("zstd", &zstd_path)] {
+        for (threads, read_ahead) in [("1 thread", false), ("read-ahead", true)] {
+            for (crc, verify) in [("CRC on", true), ("CRC off", false)] {
+                let speed = mbps(best_of(3, || read_all(path, verify, read_ahead)));
+                rows.push((format!("skytrack-bag, {label}, {threads}, {crc}"), speed));
+            }
+        }
+    }
+
+    let chunks = chunk_payloads(&zstd_path);
+    let payload = read_all(&zstd_path, false, false);
+    let mut decoder = zstd::bulk::Decompressor::new().expect("zstd");
+    let mut out = Vec::new();
+    let reference = best_of(3, || {
+        for (src, size) in &chunks {
+            out.clear();
+            out.reserve(*size);
+            decoder
+                .decompress_to_buffer(src.as_slice(), &mut out)
+                .expect("decompress");
+        }
+        payload
+    });
+    let reference = mbps(reference);
+    println!("{:<52} {:>8}", "case (payload MB/s, best of 3)", "MB/s");
+    for (label, speed) in &rows {
+        println!("{label:<52} {speed:>8.0}");
+    }
+    println!(
+        "{:<52} {:>8.0}",
+        "reference: zstd crate alone, same chunks in memory", reference
+    );
+}
