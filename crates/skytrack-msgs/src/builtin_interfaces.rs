@@ -3,7 +3,9 @@ use serde::{Deserialize, Serialize};
 use crate::{MessageDefinition, RosMessage};
 
 /// builtin_interfaces/msg/Time: seconds and nanoseconds since the epoch (or sim time).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
@@ -11,12 +13,19 @@ pub struct Time {
 
 impl Time {
     pub fn from_nanos(nanos: u64) -> Self {
-        Self { sec: (nanos / 1_000_000_000) as i32, nanosec: (nanos % 1_000_000_000) as u32 }
+        Self {
+            sec: (nanos / 1_000_000_000) as i32,
+            nanosec: (nanos % 1_000_000_000) as u32,
+        }
     }
 
     /// Nanoseconds since the epoch; negative times (before 1970) clamp to zero.
     pub fn as_nanos(&self) -> u64 {
-        if self.sec < 0 { 0 } else { self.sec as u64 * 1_000_000_000 + self.nanosec as u64 }
+        if self.sec < 0 {
+            0
+        } else {
+            self.sec as u64 * 1_000_000_000 + self.nanosec as u64
+        }
     }
 
     pub fn as_secs_f64(&self) -> f64 {

@@ -14,7 +14,8 @@ impl MessageDefinition {
 }
 
 /// The separator rosbag2 puts between concatenated definitions (80 `=`).
-pub const SEPARATOR: &str = "================================================================================";
+pub const SEPARATOR: &str =
+    "================================================================================";
 
 /// Concatenates a top-level definition with its dependencies the way rosbag2 does:
 /// each dependency follows a line of 80 `=` and a `MSG: pkg/Type` line.

@@ -31,7 +31,12 @@ pub struct Quaternion {
 
 impl Default for Quaternion {
     fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 
@@ -67,7 +72,10 @@ pub struct PoseWithCovariance {
 
 impl Default for PoseWithCovariance {
     fn default() -> Self {
-        Self { pose: Pose::default(), covariance: [0.0; 36] }
+        Self {
+            pose: Pose::default(),
+            covariance: [0.0; 36],
+        }
     }
 }
 

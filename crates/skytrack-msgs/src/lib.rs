@@ -6,17 +6,20 @@
 //! its dependencies concatenated the way rosbag2 writes MCAP `ros2msg` schemas, so bags we write are
 //! self-describing for `ros2 bag`, Python `rosbags` and Foxglove.
 
-mod cdr;
-mod definition;
 pub mod apriltag_msgs;
 pub mod builtin_interfaces;
+mod cdr;
+mod definition;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
 
-pub use cdr::{CdrError, decode, decode_payload, encode, encode_into, ENCAPSULATION_CDR_BE, ENCAPSULATION_CDR_LE};
+pub use cdr::{
+    CdrError, ENCAPSULATION_CDR_BE, ENCAPSULATION_CDR_LE, decode, decode_payload, encode,
+    encode_into,
+};
 pub use definition::{MessageDefinition, full_definition};
 
 /// A ROS 2 message type: its name, its `.msg` text and the message types it depends on.
@@ -36,7 +39,10 @@ pub trait RosMessage: serde::Serialize + serde::de::DeserializeOwned {
 
 /// The definition of `T` as a dependency entry of another type.
 pub fn definition_of<T: RosMessage>() -> MessageDefinition {
-    MessageDefinition { type_name: T::TYPE_NAME, text: T::DEFINITION }
+    MessageDefinition {
+        type_name: T::TYPE_NAME,
+        text: T::DEFINITION,
+    }
 }
 
 /// Collects `T` and everything it depends on, without duplicates, in first-use order.
@@ -58,3 +64,35 @@ pub(crate) fn dedup(defs: Vec<MessageDefinition>) -> Vec<MessageDefinition> {
 
 #[cfg(test)]
 mod tests;
+
+/// The rosbag2 schema text of every message type this crate defines, by ROS 2 type name.
+pub fn known_schema(type_name: &str) -> Option<String> {
+    macro_rules! table {
+        ($($t:ty),* $(,)?) => {
+            $(if type_name == <$t as RosMessage>::TYPE_NAME { return Some(<$t>::schema_text()); })*
+        };
+    }
+    table!(
+        builtin_interfaces::Time,
+        std_msgs::Header,
+        geometry_msgs::Vector3,
+        geometry_msgs::Point,
+        geometry_msgs::Quaternion,
+        geometry_msgs::Pose,
+        geometry_msgs::Transform,
+        geometry_msgs::TransformStamped,
+        geometry_msgs::PoseWithCovariance,
+        geometry_msgs::PoseWithCovarianceStamped,
+        sensor_msgs::Image,
+        sensor_msgs::CompressedImage,
+        sensor_msgs::CameraInfo,
+        sensor_msgs::RegionOfInterest,
+        tf2_msgs::TFMessage,
+        apriltag_msgs::AprilTagDetection,
+        apriltag_msgs::AprilTagDetectionArray,
+        diagnostic_msgs::KeyValue,
+        diagnostic_msgs::DiagnosticStatus,
+        diagnostic_msgs::DiagnosticArray,
+    );
+    None
+}

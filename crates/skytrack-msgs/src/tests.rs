@@ -28,22 +28,51 @@ fn quat() -> impl Strategy<Value = Quaternion> {
     (f(), f(), f(), f()).prop_map(|(x, y, z, w)| Quaternion { x, y, z, w })
 }
 fn transform_stamped() -> impl Strategy<Value = TransformStamped> {
-    (header(), ".{0,10}", vec3(), quat()).prop_map(|(header, child_frame_id, translation, rotation)| {
-        TransformStamped { header, child_frame_id, transform: Transform { translation, rotation } }
-    })
+    (header(), ".{0,10}", vec3(), quat()).prop_map(
+        |(header, child_frame_id, translation, rotation)| TransformStamped {
+            header,
+            child_frame_id,
+            transform: Transform {
+                translation,
+                rotation,
+            },
+        },
+    )
 }
 fn pose_cov() -> impl Strategy<Value = PoseWithCovariance> {
     (point(), quat(), proptest::collection::vec(f(), 36)).prop_map(|(position, orientation, c)| {
         let mut covariance = [0.0; 36];
         covariance.copy_from_slice(&c);
-        PoseWithCovariance { pose: Pose { position, orientation }, covariance }
+        PoseWithCovariance {
+            pose: Pose {
+                position,
+                orientation,
+            },
+            covariance,
+        }
     })
 }
 fn image() -> impl Strategy<Value = Image> {
-    (header(), any::<u32>(), any::<u32>(), "[a-z0-9_]{0,12}", any::<u8>(), any::<u32>(), proptest::collection::vec(any::<u8>(), 0..64))
-        .prop_map(|(header, height, width, encoding, is_bigendian, step, data)| Image {
-            header, height, width, encoding, is_bigendian, step, data,
-        })
+    (
+        header(),
+        any::<u32>(),
+        any::<u32>(),
+        "[a-z0-9_]{0,12}",
+        any::<u8>(),
+        any::<u32>(),
+        proptest::collection::vec(any::<u8>(), 0..64),
+    )
+        .prop_map(
+            |(header, height, width, encoding, is_bigendian, step, data)| Image {
+                header,
+                height,
+                width,
+                encoding,
+                is_bigendian,
+                step,
+                data,
+            },
+        )
 }
 fn camera_info() -> impl Strategy<Value = CameraInfo> {
     (
@@ -54,37 +83,84 @@ fn camera_info() -> impl Strategy<Value = CameraInfo> {
         proptest::collection::vec(f(), 30),
         any::<(u32, u32, u32, u32, u32, u32, bool)>(),
     )
-        .prop_map(|(header, (height, width), distortion_model, d, m, (bx, by, xo, yo, h, w, rect))| {
-            let mut k = [0.0; 9];
-            let mut r = [0.0; 9];
-            let mut p = [0.0; 12];
-            k.copy_from_slice(&m[0..9]);
-            r.copy_from_slice(&m[9..18]);
-            p.copy_from_slice(&m[18..30]);
-            CameraInfo {
-                header, height, width, distortion_model, d, k, r, p, binning_x: bx, binning_y: by,
-                roi: RegionOfInterest { x_offset: xo, y_offset: yo, height: h, width: w, do_rectify: rect },
-            }
-        })
+        .prop_map(
+            |(header, (height, width), distortion_model, d, m, (bx, by, xo, yo, h, w, rect))| {
+                let mut k = [0.0; 9];
+                let mut r = [0.0; 9];
+                let mut p = [0.0; 12];
+                k.copy_from_slice(&m[0..9]);
+                r.copy_from_slice(&m[9..18]);
+                p.copy_from_slice(&m[18..30]);
+                CameraInfo {
+                    header,
+                    height,
+                    width,
+                    distortion_model,
+                    d,
+                    k,
+                    r,
+                    p,
+                    binning_x: bx,
+                    binning_y: by,
+                    roi: RegionOfInterest {
+                        x_offset: xo,
+                        y_offset: yo,
+                        height: h,
+                        width: w,
+                        do_rectify: rect,
+                    },
+                }
+            },
+        )
 }
 fn detection() -> impl Strategy<Value = AprilTagDetection> {
-    ("tag[0-9]{2}h[0-9]{1,2}", any::<i32>(), any::<i32>(), -1e3f32..1e3, -1e3f32..1e3, proptest::collection::vec(f(), 19))
+    (
+        "tag[0-9]{2}h[0-9]{1,2}",
+        any::<i32>(),
+        any::<i32>(),
+        -1e3f32..1e3,
+        -1e3f32..1e3,
+        proptest::collection::vec(f(), 19),
+    )
         .prop_map(|(family, id, hamming, goodness, decision_margin, v)| {
-            let pt = |i: usize| TagPoint { x: v[i], y: v[i + 1] };
+            let pt = |i: usize| TagPoint {
+                x: v[i],
+                y: v[i + 1],
+            };
             let mut homography = [0.0; 9];
             homography.copy_from_slice(&v[10..19]);
             AprilTagDetection {
-                family, id, hamming, goodness, decision_margin, centre: pt(0),
-                corners: [pt(2), pt(4), pt(6), pt(8)], homography,
+                family,
+                id,
+                hamming,
+                goodness,
+                decision_margin,
+                centre: pt(0),
+                corners: [pt(2), pt(4), pt(6), pt(8)],
+                homography,
             }
         })
 }
 fn diag() -> impl Strategy<Value = DiagnosticArray> {
     let kv = ("[a-z]{0,6}", ".{0,6}").prop_map(|(key, value)| KeyValue { key, value });
-    let status = (0u8..4, ".{0,8}", ".{0,8}", ".{0,8}", proptest::collection::vec(kv, 0..4)).prop_map(
-        |(level, name, message, hardware_id, values)| DiagnosticStatus { level, name, message, hardware_id, values },
-    );
-    (header(), proptest::collection::vec(status, 0..4)).prop_map(|(header, status)| DiagnosticArray { header, status })
+    let status = (
+        0u8..4,
+        ".{0,8}",
+        ".{0,8}",
+        ".{0,8}",
+        proptest::collection::vec(kv, 0..4),
+    )
+        .prop_map(
+            |(level, name, message, hardware_id, values)| DiagnosticStatus {
+                level,
+                name,
+                message,
+                hardware_id,
+                values,
+            },
+        );
+    (header(), proptest::collection::vec(status, 0..4))
+        .prop_map(|(header, status)| DiagnosticArray { header, status })
 }
 
 fn round_trip<T: RosMessage + PartialEq + std::fmt::Debug>(value: &T) {
@@ -134,7 +210,10 @@ proptest! {
 #[test]
 fn image_layout_matches_cdr_rules() {
     let img = Image {
-        header: Header { stamp: Time { sec: 1, nanosec: 2 }, frame_id: "cam".into() },
+        header: Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: "cam".into(),
+        },
         height: 1,
         width: 2,
         encoding: "mono8".into(),
@@ -145,12 +224,19 @@ fn image_layout_matches_cdr_rules() {
     let bytes = encode(&img).unwrap();
     let expected: Vec<u8> = [
         &[0u8, 1, 0, 0][..],
-        &1i32.to_le_bytes(), &2u32.to_le_bytes(),
-        &4u32.to_le_bytes(), b"cam\0",
-        &1u32.to_le_bytes(), &2u32.to_le_bytes(),
-        &6u32.to_le_bytes(), b"mono8\0",
-        &[0], &[0], &2u32.to_le_bytes(),
-        &2u32.to_le_bytes(), &[7, 9],
+        &1i32.to_le_bytes(),
+        &2u32.to_le_bytes(),
+        &4u32.to_le_bytes(),
+        b"cam\0",
+        &1u32.to_le_bytes(),
+        &2u32.to_le_bytes(),
+        &6u32.to_le_bytes(),
+        b"mono8\0",
+        &[0],
+        &[0],
+        &2u32.to_le_bytes(),
+        &2u32.to_le_bytes(),
+        &[7, 9],
     ]
     .concat();
     assert_eq!(bytes, expected);
@@ -160,7 +246,14 @@ fn image_layout_matches_cdr_rules() {
 fn schema_text_concatenates_dependencies_like_rosbag2() {
     let text = TFMessage::schema_text();
     assert!(text.starts_with("geometry_msgs/TransformStamped[] transforms\n"));
-    for name in ["geometry_msgs/TransformStamped", "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Transform", "geometry_msgs/Vector3", "geometry_msgs/Quaternion"] {
+    for name in [
+        "geometry_msgs/TransformStamped",
+        "std_msgs/Header",
+        "builtin_interfaces/Time",
+        "geometry_msgs/Transform",
+        "geometry_msgs/Vector3",
+        "geometry_msgs/Quaternion",
+    ] {
         let line = format!("\nMSG: {name}\n");
         assert_eq!(text.matches(&line).count(), 1, "{name} once in\n{text}");
     }
@@ -171,9 +264,15 @@ fn schema_text_concatenates_dependencies_like_rosbag2() {
 fn truncated_and_bad_headers_are_errors() {
     assert!(decode::<Image>(&[]).is_err());
     assert!(decode::<Image>(&[0, 1]).is_err());
-    let err = decode::<Image>(&[0x07, 0x07, 0, 0, 1]).unwrap_err().to_string();
+    let err = decode::<Image>(&[0x07, 0x07, 0, 0, 1])
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("sensor_msgs/msg/Image"), "{err}");
-    let mut bytes = encode(&Image { data: vec![1; 100], ..Default::default() }).unwrap();
+    let mut bytes = encode(&Image {
+        data: vec![1; 100],
+        ..Default::default()
+    })
+    .unwrap();
     bytes.truncate(bytes.len() - 10);
     assert!(decode::<Image>(&bytes).is_err());
 }

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+mod replay_cmd;
 mod synth_cmd;
 
 #[derive(Parser)]
@@ -28,6 +29,8 @@ enum Command {
     },
     /// Render a synthetic scene with exact ground truth into a rosbag2 directory.
     Synth(synth_cmd::SynthArgs),
+    /// Process every image of a bag, as fast as possible, into an output MCAP with /tf, /tf_static, /detections.
+    Replay(replay_cmd::ReplayArgs),
 }
 
 #[derive(Subcommand)]
@@ -67,5 +70,6 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Synth(args) => synth_cmd::run(args),
+        Command::Replay(args) => replay_cmd::run(args),
     }
 }
