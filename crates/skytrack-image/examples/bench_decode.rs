@@ -1,7 +1,10 @@
 //! Decoding speed on a 2048x1536 frame, ours next to OpenCV's (timed by
 //! tests/python/image_bench_opencv.py in the same run on the same frames).
 //!
-//! `cargo run --release -p skytrack-image --example bench_decode [-- ITERATIONS]`
+//! `cargo run --release -p skytrack-image --example bench_decode [--features parallel] [-- ITERATIONS]`
+//!
+//! "1t" runs ours inside a one-thread rayon pool and OpenCV with `setNumThreads(1)`; "all" uses
+//! every thread both libraries get (ours only splits work with the `parallel` feature).
 
 use std::time::Instant;
 
@@ -123,7 +126,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<_, Box<dyn std::error::Error>>>()?;
 
     println!(
-        "{W}x{H}, median of {iterations} frames, ms/frame; ours: rayon {} threads; {header}",
+        "{W}x{H}, median of {iterations} frames, ms/frame; ours: parallel feature {}, rayon {} threads; {header}",
+        if skytrack_image::PARALLEL {
+            "on"
+        } else {
+            "off"
+        },
         rayon::current_num_threads()
     );
     println!(

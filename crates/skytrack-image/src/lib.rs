@@ -58,6 +58,9 @@ pub use frame::Image8;
 
 use skytrack_msgs::sensor_msgs::Image;
 
+/// Whether frame-sized conversions split into row bands on rayon's pool (feature `parallel`).
+pub const PARALLEL: bool = cfg!(feature = "parallel");
+
 /// ROS encodings [`decode_image`] reads and [`encode_image`] writes.
 pub const SUPPORTED_ENCODINGS: &[&str] = &[
     "mono8",

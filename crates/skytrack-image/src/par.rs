@@ -1,5 +1,5 @@
 //! Row bands for the frame-sized conversions: with the `parallel` feature the bands run on
-//! rayon's pool (a 2048x1536 demosaic halves on two cores), else one after the other.
+//! rayon's pool (a 2048x1536 demosaic nearly halves on two idle cores), else one after the other.
 
 /// Frames below this many output bytes are not worth a thread hand-off.
 #[cfg(feature = "parallel")]

@@ -130,15 +130,29 @@ fn bayer_matches_opencv() {
         .iter()
         .map(|p| {
             let mosaic = rng.bytes(64 * 48);
-            cases.push((format!("bayer_bgr:{}", p.opencv_legacy_name()), 64, 48, mosaic.clone()));
+            cases.push((
+                format!("bayer_bgr:{}", p.opencv_legacy_name()),
+                64,
+                48,
+                mosaic.clone(),
+            ));
             (*p, mosaic)
         })
         .collect();
     let theirs = opencv(&cases);
     for (j, (pattern, mosaic)) in legacy.into_iter().enumerate() {
-        let ours = decode_image(&raw(pattern.encoding(), 64, 48, mosaic), "/test", Target::Bgr).unwrap();
+        let ours = decode_image(
+            &raw(pattern.encoding(), 64, 48, mosaic),
+            "/test",
+            Target::Bgr,
+        )
+        .unwrap();
         let name = pattern.opencv_legacy_name();
-        assert_eq!(ours.data(), &theirs[base + j][..], "{pattern:?} vs COLOR_Bayer{name}2BGR");
+        assert_eq!(
+            ours.data(),
+            &theirs[base + j][..],
+            "{pattern:?} vs COLOR_Bayer{name}2BGR"
+        );
     }
     for (i, (pattern, kind, w, h, mosaic)) in inputs.into_iter().enumerate() {
         let msg = raw(pattern.encoding(), w, h, mosaic);
