@@ -6,8 +6,6 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, Sender, channel, sync_channel};
 use std::thread::JoinHandle;
 
-use mcap::sans_io::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
-
 use crate::metadata::BagMetadata;
 use crate::records::{self, Decoder, MAGIC, MESSAGE_HEADER, RECORD_PREFIX, RecordIter, op};
 use crate::{BagError, BagInfo};
@@ -134,47 +132,41 @@ struct FileState {
 
 impl FileState {
     fn add_record(&mut self, opcode: u8, body: &[u8], offset: u64) -> Result<(), BagError> {
+        let bad = |reason: String| BagError::corrupt(&self.path, offset, reason);
         match opcode {
-            op::SCHEMA | op::CHANNEL => {}
-            _ => return Ok(()),
+            op::SCHEMA => {
+                let schema = records::parse_schema(body).map_err(bad)?;
+                self.schemas.insert(schema.id, schema.name);
+            }
+            op::CHANNEL => {
+                let ch = records::parse_channel(body).map_err(bad)?;
+                self.add_channel(ch)
+                    .map_err(|r| BagError::corrupt(&self.path, offset, r))?;
+            }
+            _ => {}
         }
-        match mcap::parse_record(opcode, body) {
-            Ok(mcap::records::Record::Schema { header, .. }) => {
-                self.schemas.insert(header.id, header.name);
-            }
-            Ok(mcap::records::Record::Channel(ch)) => {
-                let type_name = if ch.schema_id == 0 {
-                    String::new()
-                } else {
-                    self.schemas.get(&ch.schema_id).cloned().ok_or_else(|| {
-                        BagError::corrupt(
-                            &self.path,
-                            offset,
-                            format!(
-                                "channel {} ({}) uses schema {}, which no schema record defines",
-                                ch.id, ch.topic, ch.schema_id
-                            ),
-                        )
-                    })?
-                };
-                self.channels.insert(
-                    ch.id,
-                    ChannelInfo {
-                        topic: ch.topic,
-                        type_name,
-                        encoding: ch.message_encoding,
-                    },
-                );
-            }
-            Ok(_) => {}
-            Err(e) => {
-                return Err(BagError::corrupt(
-                    &self.path,
-                    offset,
-                    format!("bad record 0x{opcode:02x}: {e}"),
-                ));
-            }
-        }
+        Ok(())
+    }
+
+    fn add_channel(&mut self, ch: records::ChannelRec) -> Result<(), String> {
+        let type_name = if ch.schema_id == 0 {
+            String::new()
+        } else {
+            self.schemas.get(&ch.schema_id).cloned().ok_or_else(|| {
+                format!(
+                    "channel {} ({}) uses schema {}, which no schema record defines",
+                    ch.id, ch.topic, ch.schema_id
+                )
+            })?
+        };
+        self.channels.insert(
+            ch.id,
+            ChannelInfo {
+                topic: ch.topic,
+                type_name,
+                encoding: ch.message_encoding,
+            },
+        );
         Ok(())
     }
 }
@@ -351,8 +343,8 @@ impl BagReader {
             end: 0,
             message_count: 0,
         };
-        match read_summary(&mut file, size, &self.options) {
-            Ok(Some(summary)) => match self.spans_from_summary(index, &mut state, &summary) {
+        match read_summary(&mut file, &path, size, &self.options) {
+            Ok(Some(summary)) => match self.spans_from_summary(index, &mut state, summary) {
                 Ok(spans) => {
                     self.spans.extend(spans);
                     self.files.push(state);
@@ -367,6 +359,9 @@ impl BagReader {
                     state.schemas.clear();
                     state.channels.clear();
                     state.counts.clear();
+                    state.message_count = 0;
+                    state.start = u64::MAX;
+                    state.end = 0;
                 }
             },
             Ok(None) => {}
@@ -394,40 +389,31 @@ impl BagReader {
         &self,
         index: usize,
         state: &mut FileState,
-        summary: &mcap::Summary,
+        summary: Summary,
     ) -> Result<Vec<Span>, String> {
-        let stats = summary.stats.as_ref().ok_or("no statistics record")?;
-        if stats.message_count > 0 && summary.chunk_indexes.is_empty() {
+        let stats = summary.stats.ok_or("no statistics record")?;
+        if stats.message_count > 0 && summary.chunks.is_empty() {
             return Err("messages but no chunk indexes".into());
         }
-        for (id, ch) in &summary.channels {
-            let type_name = ch
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default();
-            state.channels.insert(
-                *id,
-                ChannelInfo {
-                    topic: ch.topic.clone(),
-                    type_name,
-                    encoding: ch.message_encoding.clone(),
-                },
-            );
+        for schema in summary.schemas {
+            state.schemas.insert(schema.id, schema.name);
         }
-        for id in stats.channel_message_counts.keys() {
+        for ch in summary.channels {
+            state.add_channel(ch)?;
+        }
+        for (id, _) in &stats.channel_message_counts {
             if !state.channels.contains_key(id) {
                 return Err(format!(
                     "statistics count channel {id}, which the summary does not define"
                 ));
             }
         }
-        state.counts = stats.channel_message_counts.clone();
+        state.counts = stats.channel_message_counts.into_iter().collect();
         state.message_count = stats.message_count;
-        state.start = stats.message_start_time;
-        state.end = stats.message_end_time;
-        let mut spans = Vec::with_capacity(summary.chunk_indexes.len());
-        for ci in &summary.chunk_indexes {
+        state.start = stats.start;
+        state.end = stats.end;
+        let mut spans = Vec::with_capacity(summary.chunks.len());
+        for ci in summary.chunks {
             let end = ci.chunk_start_offset.checked_add(ci.chunk_length);
             if ci.chunk_start_offset < 8
                 || end.is_none_or(|e| e > state.size)
@@ -438,7 +424,7 @@ impl BagReader {
                     ci.chunk_start_offset, ci.chunk_length
                 ));
             }
-            if ci.message_start_time > ci.message_end_time {
+            if ci.start > ci.end {
                 return Err(format!(
                     "chunk index at {} has start time after end time",
                     ci.chunk_start_offset
@@ -448,11 +434,10 @@ impl BagReader {
                 file: index,
                 offset: ci.chunk_start_offset,
                 len: ci.chunk_length,
-                start: ci.message_start_time,
-                end: ci.message_end_time,
+                start: ci.start,
+                end: ci.end,
                 kind: SpanKind::Chunk,
-                channels: (!ci.message_index_offsets.is_empty())
-                    .then(|| ci.message_index_offsets.keys().copied().collect()),
+                channels: (!ci.channels.is_empty()).then_some(ci.channels),
             });
         }
         Ok(spans)
@@ -525,74 +510,92 @@ fn bag_files(root: &Path) -> Result<Vec<PathBuf>, BagError> {
     Ok(out)
 }
 
-fn read_summary(
-    file: &mut File,
-    size: u64,
-    options: &ReaderOptions,
-) -> Result<Option<mcap::Summary>, mcap::McapError> {
-    let limit = usize::try_from(options.max_chunk_bytes).unwrap_or(usize::MAX);
-    let mut reader = SummaryReader::new_with_options(
-        SummaryReaderOptions::default()
-            .with_file_size(size)
-            .with_record_length_limit(limit),
-    );
-    file.seek(SeekFrom::Start(0))?;
-    while let Some(event) = reader.next_event() {
-        match event? {
-            SummaryReadEvent::ReadRequest(need) => {
-                let n = file.read(reader.insert(need))?;
-                reader.notify_read(n);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to)?;
-                reader.notify_seeked(pos);
-            }
-        }
-    }
-    let summary = reader.finish();
-    if summary.is_some() {
-        check_summary_crc(file, size)?;
-    }
-    Ok(summary)
+/// What the reader keeps of a file's summary section.
+struct Summary {
+    schemas: Vec<records::SchemaRec>,
+    channels: Vec<records::ChannelRec>,
+    chunks: Vec<records::ChunkIndexRec>,
+    stats: Option<records::StatisticsRec>,
 }
 
-/// The summary reader trusts the summary bytes; a flipped byte there would rename a topic or
-/// move a chunk, so check the footer's CRC over them (0 means the writer stored none).
-fn check_summary_crc(file: &mut File, size: u64) -> Result<(), mcap::McapError> {
-    // Footer: opcode, length, summary_start u64, summary_offset_start u64, summary_crc u32.
-    const TAIL: u64 = 8 + 4;
-    let mut footer = [0u8; 20];
-    let footer_at = size.checked_sub(8 + 20).ok_or(mcap::McapError::BadFooter)?;
-    file.seek(SeekFrom::Start(footer_at))?;
-    file.read_exact(&mut footer)?;
-    let summary_start = u64::from_le_bytes(footer[0..8].try_into().unwrap_or([0; 8]));
-    let stored = u32::from_le_bytes(footer[16..20].try_into().unwrap_or([0; 4]));
-    if stored == 0 || summary_start == 0 {
-        return Ok(());
+/// Footer record (opcode, length, summary_start, summary_offset_start, crc) and end magic.
+const FOOTER_TAIL: u64 = 1 + 8 + 20 + 8;
+
+/// Reads the summary the footer points at, checking its CRC; `Ok(None)` for a file written
+/// without one, `Err` (a reason) when there is no footer or the summary is damaged.
+fn read_summary(
+    file: &mut File,
+    path: &Path,
+    size: u64,
+    options: &ReaderOptions,
+) -> Result<Option<Summary>, String> {
+    if size < 8 + FOOTER_TAIL {
+        return Err("file too short for a footer (cut short?)".into());
     }
-    let end = size - TAIL;
-    if summary_start >= end {
-        return Err(mcap::McapError::BadFooter);
+    let footer_start = size - FOOTER_TAIL;
+    let mut tail = [0u8; FOOTER_TAIL as usize];
+    read_at(file, path, footer_start, &mut tail).map_err(|e| e.to_string())?;
+    let le64 = |b: &[u8]| u64::from_le_bytes(b.try_into().unwrap_or([0; 8]));
+    if &tail[29..] != MAGIC || tail[0] != op::FOOTER || le64(&tail[1..9]) != 20 {
+        return Err("no footer at the end of the file (recording cut short?)".into());
     }
-    file.seek(SeekFrom::Start(summary_start))?;
-    let mut hasher = crc32fast::Hasher::new();
-    let mut take = (&mut *file).take(end - summary_start);
-    let mut buf = vec![0u8; 64 * 1024];
-    loop {
-        let n = take.read(&mut buf)?;
-        if n == 0 {
-            break;
+    let summary_start = le64(&tail[9..17]);
+    let stored_crc = u32::from_le_bytes(tail[25..29].try_into().unwrap_or([0; 4]));
+    if summary_start == 0 {
+        return Ok(None);
+    }
+    if summary_start < 8 || summary_start > footer_start {
+        return Err(format!(
+            "footer puts the summary at byte {summary_start}, outside the file"
+        ));
+    }
+    let len = footer_start - summary_start;
+    if len > options.max_chunk_bytes {
+        return Err(format!(
+            "summary of {len} bytes exceeds the {}-byte limit",
+            options.max_chunk_bytes
+        ));
+    }
+    let mut buf = vec![0u8; len as usize];
+    read_at(file, path, summary_start, &mut buf).map_err(|e| e.to_string())?;
+    if stored_crc != 0 {
+        // The CRC covers the summary and the footer up to (not including) the CRC field.
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&buf);
+        hasher.update(&tail[..25]);
+        let actual = hasher.finalize();
+        if actual != stored_crc {
+            return Err(format!(
+                "summary CRC mismatch (stored {stored_crc:08x}, computed {actual:08x})"
+            ));
         }
-        hasher.update(&buf[..n]);
     }
-    let calculated = hasher.finalize();
-    if calculated != stored {
-        return Err(mcap::McapError::BadSummaryCrc {
-            saved: stored,
-            calculated,
-        });
+    let mut summary = Summary {
+        schemas: Vec::new(),
+        channels: Vec::new(),
+        chunks: Vec::new(),
+        stats: None,
+    };
+    for item in RecordIter::new(&buf) {
+        let (opcode, off, body) = item.map_err(|(at, reason)| {
+            format!("summary byte {}: {reason}", summary_start + at as u64)
+        })?;
+        let at = |r: String| format!("summary byte {}: {r}", summary_start + off as u64);
+        match opcode {
+            op::SCHEMA => summary
+                .schemas
+                .push(records::parse_schema(body).map_err(at)?),
+            op::CHANNEL => summary
+                .channels
+                .push(records::parse_channel(body).map_err(at)?),
+            op::CHUNK_INDEX => summary
+                .chunks
+                .push(records::parse_chunk_index(body).map_err(at)?),
+            op::STATISTICS => summary.stats = Some(records::parse_statistics(body).map_err(at)?),
+            _ => {}
+        }
     }
-    Ok(())
+    Ok(Some(summary))
 }
 
 fn read_at(file: &mut File, path: &Path, offset: u64, buf: &mut [u8]) -> Result<(), BagError> {

@@ -1,5 +1,9 @@
-//! The few MCAP record layouts we parse by hand (chunk framing, message headers), plus chunk
-//! decompression. Schema and channel records go through `mcap::parse_record`.
+//! The MCAP record layouts the reader needs, parsed by hand, plus chunk decompression.
+//!
+//! Why not `mcap::parse_record` / `SummaryReader`: their binrw parsers reserve whatever a string
+//! or map length field says before reading it, so one flipped byte in a channel record asks for
+//! gigabytes (found by `fuzz/bag_reader`). Here every length is checked against the bytes of
+//! the record that holds it first.
 
 use std::io::Read;
 
@@ -10,6 +14,8 @@ pub(crate) const RECORD_PREFIX: usize = 9;
 pub(crate) const MESSAGE_HEADER: usize = 22;
 
 pub(crate) mod op {
+    pub const CHUNK_INDEX: u8 = 0x08;
+    pub const STATISTICS: u8 = 0x0B;
     pub const FOOTER: u8 = 0x02;
     pub const SCHEMA: u8 = 0x03;
     pub const CHANNEL: u8 = 0x04;
@@ -90,6 +96,178 @@ pub(crate) fn parse_message_header(body: &[u8]) -> Option<MessageHeader> {
         channel_id,
         log_time: u64_at(body, 6)?,
         publish_time: u64_at(body, 14)?,
+    })
+}
+
+/// Bounds-checked little-endian reads over one record body.
+struct Fields<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    what: &'static str,
+}
+
+impl<'a> Fields<'a> {
+    fn new(buf: &'a [u8], what: &'static str) -> Self {
+        Self { buf, pos: 0, what }
+    }
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.buf.len())
+            .ok_or_else(|| {
+                format!(
+                    "{} record: field at byte {} needs {n} bytes, {} remain",
+                    self.what,
+                    self.pos,
+                    self.buf.len() - self.pos
+                )
+            })?;
+        let out = &self.buf[self.pos..end];
+        self.pos = end;
+        Ok(out)
+    }
+    fn u16(&mut self) -> Result<u16, String> {
+        Ok(u16::from_le_bytes(
+            self.take(2)?.try_into().unwrap_or([0; 2]),
+        ))
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().unwrap_or([0; 4]),
+        ))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().unwrap_or([0; 8]),
+        ))
+    }
+    /// u32 length, then that many bytes.
+    fn sized(&mut self) -> Result<&'a [u8], String> {
+        let n = self.u32()? as usize;
+        self.take(n)
+    }
+    fn string(&mut self) -> Result<String, String> {
+        let what = self.what;
+        std::str::from_utf8(self.sized()?)
+            .map(str::to_string)
+            .map_err(|_| format!("{what} record: string is not UTF-8"))
+    }
+}
+
+/// Schema record: what the reader keeps of it.
+pub(crate) struct SchemaRec {
+    pub id: u16,
+    pub name: String,
+}
+
+pub(crate) fn parse_schema(body: &[u8]) -> Result<SchemaRec, String> {
+    let mut f = Fields::new(body, "schema");
+    let id = f.u16()?;
+    let name = f.string()?;
+    let _encoding = f.sized()?;
+    let _data = f.sized()?;
+    Ok(SchemaRec { id, name })
+}
+
+/// Channel record, without its metadata map (which we skip, bounds-checked).
+pub(crate) struct ChannelRec {
+    pub id: u16,
+    pub schema_id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+}
+
+pub(crate) fn parse_channel(body: &[u8]) -> Result<ChannelRec, String> {
+    let mut f = Fields::new(body, "channel");
+    let id = f.u16()?;
+    let schema_id = f.u16()?;
+    let topic = f.string()?;
+    let message_encoding = f.string()?;
+    let _metadata = f.sized()?;
+    Ok(ChannelRec {
+        id,
+        schema_id,
+        topic,
+        message_encoding,
+    })
+}
+
+/// Chunk index record.
+pub(crate) struct ChunkIndexRec {
+    pub start: u64,
+    pub end: u64,
+    pub chunk_start_offset: u64,
+    pub chunk_length: u64,
+    /// Channels with a message index in the chunk.
+    pub channels: Vec<u16>,
+}
+
+pub(crate) fn parse_chunk_index(body: &[u8]) -> Result<ChunkIndexRec, String> {
+    let mut f = Fields::new(body, "chunk index");
+    let start = f.u64()?;
+    let end = f.u64()?;
+    let chunk_start_offset = f.u64()?;
+    let chunk_length = f.u64()?;
+    let map = f.sized()?;
+    if map.len() % 10 != 0 {
+        return Err(format!(
+            "chunk index record: message index map of {} bytes is not whole (u16, u64) entries",
+            map.len()
+        ));
+    }
+    let channels = map
+        .chunks_exact(10)
+        .map(|e| u16::from_le_bytes([e[0], e[1]]))
+        .collect();
+    Ok(ChunkIndexRec {
+        start,
+        end,
+        chunk_start_offset,
+        chunk_length,
+        channels,
+    })
+}
+
+/// Statistics record.
+pub(crate) struct StatisticsRec {
+    pub message_count: u64,
+    pub start: u64,
+    pub end: u64,
+    pub channel_message_counts: Vec<(u16, u64)>,
+}
+
+pub(crate) fn parse_statistics(body: &[u8]) -> Result<StatisticsRec, String> {
+    let mut f = Fields::new(body, "statistics");
+    let message_count = f.u64()?;
+    let _schema_count = f.u16()?;
+    let _channel_count = f.u32()?;
+    let _attachment_count = f.u32()?;
+    let _metadata_count = f.u32()?;
+    let _chunk_count = f.u32()?;
+    let start = f.u64()?;
+    let end = f.u64()?;
+    let map = f.sized()?;
+    if map.len() % 10 != 0 {
+        return Err(format!(
+            "statistics record: channel count map of {} bytes is not whole (u16, u64) entries",
+            map.len()
+        ));
+    }
+    let channel_message_counts = map
+        .chunks_exact(10)
+        .map(|e| {
+            (
+                u16::from_le_bytes([e[0], e[1]]),
+                u64::from_le_bytes(e[2..10].try_into().unwrap_or([0; 8])),
+            )
+        })
+        .collect();
+    Ok(StatisticsRec {
+        message_count,
+        start,
+        end,
+        channel_message_counts,
     })
 }
 
