@@ -549,3 +549,16 @@ robots:
         assert_eq!(stage[0].tags[1].size, Some(0.08));
     }
 }
+
+#[cfg(test)]
+mod example_file_tests {
+    /// config/example.yaml documents every key: it must stay loadable.
+    #[test]
+    fn example_config_loads() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/example.yaml");
+        let c = super::Config::load(&path).unwrap();
+        assert_eq!(c.robots.len(), 3);
+        assert_eq!(c.robots[2].tag_list().len(), 2);
+    }
+}

@@ -31,6 +31,8 @@ pub struct SynthOptions {
     pub frames: Option<u32>,
     /// sensor_msgs/Image encoding of the written images.
     pub encoding: String,
+    /// Write sensor_msgs/CompressedImage on `<image_topic>/compressed` instead of raw images.
+    pub compressed: Option<skytrack_image::CompressedFormat>,
 }
 
 #[derive(Debug, Clone)]
@@ -87,10 +89,23 @@ pub fn write_scene(
                 stamp,
                 frame_id: cam.frame_id.clone(),
             };
-            let mut msg = skytrack_image::encode_image(&image, &options.encoding)?;
-            msg.header = header.clone();
-            writer.write(&cam.info_topic, stamp_ns, &cam.model.to_camera_info(header))?;
-            writer.write(&cam.image_topic, stamp_ns, &msg)?;
+            writer.write(
+                &cam.info_topic,
+                stamp_ns,
+                &cam.model.to_camera_info(header.clone()),
+            )?;
+            match options.compressed {
+                Some(format) => {
+                    let mut msg = skytrack_image::encode_compressed(&image, format)?;
+                    msg.header = header;
+                    writer.write(&format!("{}/compressed", cam.image_topic), stamp_ns, &msg)?;
+                }
+                None => {
+                    let mut msg = skytrack_image::encode_image(&image, &options.encoding)?;
+                    msg.header = header;
+                    writer.write(&cam.image_topic, stamp_ns, &msg)?;
+                }
+            }
             images += 1;
             for v in render.visibility {
                 visibility.status.push(DiagnosticStatus {

@@ -21,6 +21,22 @@ pub struct SynthArgs {
     /// sensor_msgs/Image encoding of the images (bgr8, mono8, bayer_rggb8, yuv422, ...).
     #[arg(long, default_value = "bgr8")]
     encoding: String,
+    /// Write sensor_msgs/CompressedImage on <image_topic>/compressed instead: `jpeg`, `jpeg:QUALITY` or `png`.
+    #[arg(long, value_parser = parse_compressed)]
+    compressed: Option<skytrack_image::CompressedFormat>,
+}
+
+fn parse_compressed(text: &str) -> Result<skytrack_image::CompressedFormat, String> {
+    use skytrack_image::CompressedFormat;
+    match text.split_once(':') {
+        None if text == "png" => Ok(CompressedFormat::Png),
+        None if text == "jpeg" => Ok(CompressedFormat::Jpeg { quality: 90 }),
+        Some(("jpeg", q)) => match q.parse::<u8>() {
+            Ok(quality @ 1..=100) => Ok(CompressedFormat::Jpeg { quality }),
+            _ => Err(format!("jpeg quality {q:?} must be 1..100")),
+        },
+        _ => Err(format!("{text:?}: expected jpeg, jpeg:QUALITY or png")),
+    }
 }
 
 pub fn run(args: SynthArgs) -> Result<()> {
@@ -30,6 +46,7 @@ pub fn run(args: SynthArgs) -> Result<()> {
         seed: args.seed,
         frames: args.frames,
         encoding: args.encoding,
+        compressed: args.compressed,
     };
     let bar = ProgressBar::new(0);
     bar.set_style(

@@ -1,0 +1,37 @@
+# Every key of the skytrack config, with its default where it has one (shared/CONTRACT.md, "Config").
+field: {length: 9.0, width: 6.0}            # metres
+camera:
+  image_topic: /camera/image_raw           # also read: <image_topic>/compressed (CompressedImage)
+  info_topic: /camera/camera_info
+  frame_id: ceiling_camera_optical         # the camera's optical frame on /tf_static
+  # pose of the camera optical frame in the field frame (field_from_camera); quaternion x, y, z, w
+  pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}
+  # calibration_file: camera.yaml          # ROS camera_calibration YAML instead of camera_info messages
+  undistort: {mode: points, alpha: 0.0}    # points: undistort detected points only; remap: rectify images
+tags:
+  family: tag25h9                          # tag16h5, tag25h9, tag36h11, tagStandard41h12, ...
+  size: 0.176                              # black border edge, metres
+  quad_decimate: 2.0
+  quad_sigma: 0.0
+  refine_edges: true
+  decode_sharpening: 0.25
+  nthreads: 1
+  max_hamming: 1
+  min_decision_margin: 40.0
+  ids: []                                  # expected tags that are no robot's (published as tag25h9:<id>)
+  reject_unconfigured_ids: false
+  corner_sigma_px: 0.2                     # corner noise behind covariances and disambiguation
+  normal_prior: {direction_in_field: [0.0, 0.0, 1.0], sigma_deg: 30.0}   # tags face up; null disables
+  previous_pose_sigma_deg: 20.0
+  tracking: {enabled: false, full_scan_interval: 10, window_margin_px: 24.0}
+robots:
+  - {name: robot_1, tag_id: 0}
+  - name: robot_2
+    tag_id: 5
+    size: 0.16                             # overrides tags.size for this tag
+    tag_to_robot: {translation: [0.0, 0.0, -0.05], rotation: [0.0, 0.0, 0.0, 1.0]}
+  - name: goalie                           # several tags, pose solved jointly from all visible corners
+    tags:
+      - {id: 7, tag_to_robot: {translation: [0.0, 0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
+      - {id: 8, tag_to_robot: {translation: [0.0, -0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
+balls: {radius: 0.07}                      # model: path to an ONNX file; default is the bundled model
