@@ -383,6 +383,30 @@ mod tests {
         assert!(err.1.contains("30 bytes"), "{}", err.1);
     }
 
+    /// Regression (fuzz/bag_reader): a huge string length is an error, not a huge allocation.
+    #[test]
+    fn lengths_are_checked_against_the_record() {
+        let mut body = vec![1, 0, 2, 0];
+        body.extend_from_slice(&0x9b9b_9b9bu32.to_le_bytes());
+        body.extend_from_slice(b"/tf");
+        let err = parse_channel(&body)
+            .err()
+            .expect("length beyond the record");
+        assert!(
+            err.contains("channel record") && err.contains("2610666395"),
+            "{err}"
+        );
+        let mut stats = vec![0u8; 42];
+        stats.extend_from_slice(&7u32.to_le_bytes());
+        stats.extend_from_slice(&[0; 7]);
+        assert!(
+            parse_statistics(&stats)
+                .err()
+                .expect("7-byte map")
+                .contains("whole")
+        );
+    }
+
     #[test]
     fn chunk_header_rejects_wrong_data_length() {
         let mut body = Vec::new();
