@@ -9,9 +9,21 @@
 //! OpenCV 5), `bggr8` = `BayerRG`, `gbrg8` = `BayerGR`, `grbg8` = `BayerGB` (checked against
 //! OpenCV 5.1 by `tests/opencv_interop.rs`).
 //!
+//! Choices a consumer may need to know:
+//! - Bayer borders: the outermost rows and columns repeat their inner neighbours (OpenCV's rule).
+//!   Mosaics under 3 pixels wide or tall have no interior; there each colour is the mean of its
+//!   samples in the clipped 3x3 neighbourhood (OpenCV returns zeros).
+//! - Gray from Bayer comes straight from the mosaic (OpenCV's `Bayer2Gray` weights), gray from
+//!   4:2:2 straight from Y as `(Y - 16) * 255 / 219`; neither builds a colour image first.
+//! - `mono16` to 8 bits is `round(v / 257)` (full scale to full scale; `encode_image` writes
+//!   `v * 257`, so 8-bit content round-trips). Sensors that fill only 10-12 bits come out dark.
+//! - Alpha is dropped; 4:2:2 needs an even width.
+//! - Frame-sized output buffers come from a small pool fed by dropped frames, because page-faulting
+//!   a fresh 9 MiB buffer costs more than the demosaic (see docs/bench/image.md).
+//!
 //! The pixel loops are written here rather than taken from `image`/`imageproc` because those have
 //! no Bayer or 4:2:2 support and their colour conversions use other weights; JPEG and PNG go
-//! through `image`.
+//! through `image` (zune-jpeg, faster than OpenCV's libjpeg-turbo in our bench).
 
 /// Defines `fn $name` whose body is compiled twice, for the baseline target and with AVX2 enabled,
 /// and runs the AVX2 copy where the CPU has it: the row loops are written to be auto-vectorized,
@@ -202,6 +214,25 @@ pub fn decode_image(msg: &Image, topic: &str, target: Target) -> Result<Image8, 
         Target::Bgr if channels == 1 => to_bgr(&img),
         _ => img,
     })
+}
+
+/// Like [`decode_image`], taking the message so that `bgr8` to [`Target::Bgr`] and `mono8` to
+/// [`Target::Gray`] keep its buffer (row padding included) instead of copying 9 MiB a frame.
+pub fn decode_image_owned(msg: Image, topic: &str, target: Target) -> Result<Image8, ImageError> {
+    let channels = match (Layout::of(&msg.encoding), target) {
+        (Some(Layout::Colour { bpp: 3, b: 0, .. }), Target::Bgr) => 3,
+        (Some(Layout::Mono8), Target::Gray) => 1,
+        _ => return decode_image(&msg, topic, target),
+    };
+    // Validate exactly as the copying path does, then adopt the buffer.
+    if msg.width == 0
+        || msg.height == 0
+        || (msg.step as u64) < msg.width as u64 * channels as u64
+        || msg.data.len() as u64 != msg.step as u64 * msg.height as u64
+    {
+        return decode_image(&msg, topic, target);
+    }
+    Image8::from_vec_with_stride(msg.width, msg.height, channels, msg.step as usize, msg.data)
 }
 
 /// Options for [`encode_image_with`].

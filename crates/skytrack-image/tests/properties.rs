@@ -241,3 +241,30 @@ fn frame_sized_decodes_reuse_buffers_without_stale_pixels() {
         assert!(c.data().iter().all(|&v| v == 255), "{enc}");
     }
 }
+
+proptest! {
+    #[test]
+    fn owned_decode_equals_borrowed(msg in any_message(), target in target()) {
+        let borrowed = decode_image(&msg, "/prop", target).map_err(|e| e.to_string());
+        let owned = skytrack_image::decode_image_owned(msg, "/prop", target).map_err(|e| e.to_string());
+        prop_assert_eq!(owned, borrowed);
+    }
+}
+
+#[test]
+fn owned_decode_keeps_the_buffer() {
+    let img = Image8::filled(5, 3, 3, 9).unwrap();
+    let msg = encode_image_with(
+        &img,
+        "bgr8",
+        EncodeOptions {
+            row_padding: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let ptr = msg.data.as_ptr();
+    let frame = skytrack_image::decode_image_owned(msg, "/t", Target::Bgr).unwrap();
+    assert_eq!(frame.data().as_ptr(), ptr);
+    assert_eq!((frame.stride(), frame), (18, img));
+}
