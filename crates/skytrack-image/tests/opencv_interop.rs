@@ -2,8 +2,7 @@
 //! structured images. Tolerances, and why:
 //! - Bayer -> BGR: exact, borders included (we follow OpenCV's bilinear kernel and its border rule:
 //!   the outer rows and columns repeat their inner neighbours).
-//! - Bayer -> gray: within 1 level; OpenCV's SIMD path approximates its own fixed-point weights
-//!   with 16-bit multiplies, we compute the exact 32-bit sum of its scalar path.
+//! - Bayer -> gray: exact, borders included (we compute OpenCV's `Bayer2Gray` fixed-point sum).
 //! - BGR -> gray, UYVY/YUY2 -> BGR: exact (same fixed-point constants).
 //! - UYVY/YUY2 -> gray: we read luma from Y directly; within 1 level of OpenCV's BGR then gray where
 //!   the BGR does not clip (smooth in-gamut content).
@@ -166,11 +165,7 @@ fn bayer_matches_opencv() {
         );
         let gray = decode_image(&msg, "/test", Target::Gray).unwrap();
         let (max, n) = diff(gray.data(), &theirs[2 * i + 1], &format!("{what} to gray"));
-        assert!(
-            max <= 1,
-            "{what} to gray: max difference {max} ({n} of {} pixels differ)",
-            w * h
-        );
+        assert_eq!((max, n), (0, 0), "{what} to gray: max difference {max}, {n} pixels differ");
     }
 }
 
