@@ -4,9 +4,11 @@
 //! evaluation needs one file. The threaded live pipeline grows from the same per-frame step.
 
 mod camera_source;
+mod processor;
 mod replay;
 
 pub use camera_source::CameraSource;
+pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
 pub use replay::{
     DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC, TF_TOPIC,
     replay,

@@ -2,17 +2,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use skytrack_bag::{BagReader, BagWriter, RawMessage, WriterOptions};
-use skytrack_camera::CameraModel;
-use skytrack_config::{Config, UndistortModeConfig};
-use skytrack_image::{Image8, Target};
-use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_config::Config;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use skytrack_msgs::tf2_msgs::TFMessage;
-use skytrack_tags::{GrayView, TagStage};
-use skytrack_undistort::{UndistortMode, Undistorter};
-use tracing::{info, warn};
+use tracing::warn;
 
-use crate::{CameraSource, PipelineError};
+use crate::PipelineError;
+use crate::processor::{FrameInput, FrameProcessor, Skipped};
 
 pub const TF_TOPIC: &str = "/tf";
 pub const TF_STATIC_TOPIC: &str = "/tf_static";
@@ -106,30 +101,7 @@ pub fn replay(
     wanted.extend(kept.iter().map(String::as_str));
     wanted.retain(|w| topics.iter().any(|t| t.name == *w));
 
-    let mut camera = match &config.camera.calibration_file {
-        Some(path) => {
-            CameraSource::fixed(CameraModel::load_calibration_file(path).map_err(|source| {
-                PipelineError::Calibration {
-                    path: path.display().to_string(),
-                    source,
-                }
-            })?)
-        }
-        None => CameraSource::from_topic(&config.camera.info_topic),
-    };
-    let mode = match config.camera.undistort.mode {
-        UndistortModeConfig::Points => UndistortMode::Points,
-        UndistortModeConfig::Remap => UndistortMode::Remap {
-            alpha: config.camera.undistort.alpha,
-        },
-    };
-    let field_from_camera = config.field_from_camera();
-    let mut stage = TagStage::new(
-        config.tags.clone(),
-        &config.stage_robots(),
-        field_from_camera,
-    )?;
-    let mut undistorter: Option<Undistorter> = None;
+    let mut processor = FrameProcessor::new(config)?;
     let mut writer =
         BagWriter::create(&options.output, WriterOptions::default()).map_err(|source| {
             PipelineError::Output {
@@ -163,7 +135,7 @@ pub fn replay(
         };
         if message.topic == config.camera.info_topic {
             match message.decode::<CameraInfo>() {
-                Ok(info) => camera.push_info(&info),
+                Ok(info) => processor.push_camera_info(&info),
                 Err(e) => warn!("skipping CameraInfo: {e}"),
             }
             continue;
@@ -173,92 +145,57 @@ pub fn replay(
             summary.kept_messages += 1;
             continue;
         }
-        let decoded = decode_gray(&message);
-        let (stamp, gray) = match decoded {
-            Ok(v) => v,
-            Err(reason) => {
+        let result =
+            if message.type_name == <CompressedImage as skytrack_msgs::RosMessage>::TYPE_NAME {
+                message
+                    .decode::<CompressedImage>()
+                    .map_err(|e| e.to_string())
+                    .map(|m| processor.process(&message.topic, FrameInput::Compressed(&m)))
+            } else {
+                message
+                    .decode::<Image>()
+                    .map_err(|e| e.to_string())
+                    .map(|m| processor.process(&message.topic, FrameInput::Raw(&m)))
+            };
+        let output = match result {
+            Ok(Ok(Ok(output))) => output,
+            Ok(Err(e)) => return Err(e),
+            Err(reason) | Ok(Ok(Err(Skipped(reason)))) => {
                 warn!(
                     "skipping image on {} at log time {}: {reason}",
                     message.topic, message.log_time
                 );
                 summary.skipped += 1;
                 last_skip_reason = reason;
+                progress(ReplayProgress {
+                    frames_done: summary.frames + summary.skipped,
+                    frames_total,
+                });
                 continue;
             }
         };
-        let Some(model) = camera.model_for(&message.topic, stamp) else {
-            let reason = format!("no CameraInfo on {} before it", config.camera.info_topic);
-            warn!(
-                "skipping image on {} at {:.9}: {reason}",
-                message.topic,
-                stamp.as_secs_f64()
-            );
-            summary.skipped += 1;
-            last_skip_reason = reason;
-            continue;
-        };
-        if undistorter.as_ref().is_none_or(|u| u.raw_camera() != model) {
-            if undistorter.is_some() {
-                info!(
-                    "camera calibration changed at {:.9}; rebuilding the undistort stage",
-                    stamp.as_secs_f64()
-                );
-                stage.reset();
-            }
-            undistorter = Some(Undistorter::new(mode, model)?);
-        }
-        let Some(undistort) = undistorter.as_ref() else {
-            continue;
-        };
-        if (gray.width(), gray.height()) != (model.width(), model.height()) {
-            let reason = format!(
-                "image is {}x{} but its CameraInfo says {}x{}",
-                gray.width(),
-                gray.height(),
-                model.width(),
-                model.height()
-            );
-            warn!(
-                "skipping image on {} at {:.9}: {reason}",
-                message.topic,
-                stamp.as_secs_f64()
-            );
-            summary.skipped += 1;
-            last_skip_reason = reason;
-            continue;
-        }
-        let (image, image_model) = undistort.process(&gray)?;
-        let view = GrayView::from_image8(&image)?;
-        let frame = stage.process(&view, image_model)?;
         if !wrote_static {
-            let tf_static = TFMessage {
-                transforms: vec![skytrack_tags::ros::transform_stamped(
-                    stamp,
-                    "field",
-                    &config.camera.frame_id,
-                    &field_from_camera,
-                )],
-            };
             writer
-                .write(TF_STATIC_TOPIC, message.log_time, &tf_static)
+                .write(
+                    TF_STATIC_TOPIC,
+                    message.log_time,
+                    &processor.tf_static(output.stamp),
+                )
                 .map_err(out_err)?;
             wrote_static = true;
         }
-        let tf = skytrack_tags::ros::to_tf_message(&frame, stamp, &field_from_camera);
-        for t in &tf.transforms {
+        for t in &output.tf.transforms {
             if !summary.tracked.contains(&t.child_frame_id) {
                 summary.tracked.push(t.child_frame_id.clone());
             }
         }
-        summary.robot_reports += frame.robots.len() as u64;
-        summary.tag_reports += frame.observations.len() as u64;
+        summary.robot_reports += output.tags.robots.len() as u64;
+        summary.tag_reports += output.tags.observations.len() as u64;
         writer
-            .write(TF_TOPIC, message.log_time, &tf)
+            .write(TF_TOPIC, message.log_time, &output.tf)
             .map_err(out_err)?;
-        let detections =
-            skytrack_tags::ros::to_detection_array(&frame, stamp, &config.camera.frame_id);
         writer
-            .write(DETECTIONS_TOPIC, message.log_time, &detections)
+            .write(DETECTIONS_TOPIC, message.log_time, &output.detections)
             .map_err(out_err)?;
         summary.frames += 1;
         progress(ReplayProgress {
@@ -277,21 +214,6 @@ pub fn replay(
         });
     }
     Ok(summary)
-}
-
-/// Decodes an Image or CompressedImage message to gray; the error names the topic and reason.
-fn decode_gray(message: &RawMessage) -> Result<(Time, Image8), String> {
-    if message.type_name == <CompressedImage as skytrack_msgs::RosMessage>::TYPE_NAME {
-        let msg: CompressedImage = message.decode().map_err(|e| e.to_string())?;
-        let image = skytrack_image::decode_compressed(&msg, &message.topic, Target::Gray)
-            .map_err(|e| e.to_string())?;
-        Ok((msg.header.stamp, image))
-    } else {
-        let msg: Image = message.decode().map_err(|e| e.to_string())?;
-        let image = skytrack_image::decode_image(&msg, &message.topic, Target::Gray)
-            .map_err(|e| e.to_string())?;
-        Ok((msg.header.stamp, image))
-    }
 }
 
 fn copy_raw(writer: &mut BagWriter, message: &RawMessage) -> Result<(), skytrack_bag::BagError> {
