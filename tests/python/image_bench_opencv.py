@@ -1,10 +1,10 @@
 """Times OpenCV on the frames skytrack-image's bench_decode wrote, same machine, same run.
 
 Usage: image_bench_opencv.py DIR WIDTH HEIGHT ITERATIONS
-Prints one line per case: `NAME MS_ONE_THREAD MS_ALL_THREADS` (median ms per frame).
+Prints one line per case: `NAME MS_ONE_THREAD MS_ALL_THREADS` (fastest frame, in ms: on a shared
+machine other processes only add time, so the minimum is the reproducible statistic).
 """
 import os
-import statistics
 import sys
 import time
 
@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 
 
-def median_ms(f, iterations):
+def min_ms(f, iterations):
     for _ in range(3):
         f()
     times = []
@@ -20,7 +20,7 @@ def median_ms(f, iterations):
         t = time.perf_counter()
         f()
         times.append((time.perf_counter() - t) * 1e3)
-    return statistics.median(times)
+    return min(times)
 
 
 def main():
@@ -48,9 +48,9 @@ def main():
     print(f"opencv {cv2.__version__} threads {default_threads}")
     for name, f in cases.items():
         cv2.setNumThreads(1)
-        one = median_ms(f, n)
+        one = min_ms(f, n)
         cv2.setNumThreads(default_threads)
-        allt = median_ms(f, n)
+        allt = min_ms(f, n)
         print(f"{name} {one:.3f} {allt:.3f}")
 
 

@@ -36,19 +36,20 @@ fn scene() -> Image8 {
     Image8::from_vec(W, H, 3, data).expect("frame size is consistent")
 }
 
-fn median_ms(iterations: usize, mut f: impl FnMut()) -> f64 {
+/// The fastest of `iterations` runs: on a shared machine the minimum is what is reproducible
+/// (other processes only ever add time); the Python side reports the same statistic.
+fn min_ms(iterations: usize, mut f: impl FnMut()) -> f64 {
     for _ in 0..3 {
         f();
     }
-    let mut times: Vec<f64> = (0..iterations)
+    let times: Vec<f64> = (0..iterations)
         .map(|_| {
             let t = Instant::now();
             f();
             t.elapsed().as_secs_f64() * 1e3
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+    times.into_iter().fold(f64::INFINITY, f64::min)
 }
 
 enum Case {
@@ -91,8 +92,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             };
             std::hint::black_box(out.expect("bench frames decode"));
         };
-        let single = one.install(|| median_ms(iterations, &mut run));
-        let all = median_ms(iterations, &mut run);
+        let single = one.install(|| min_ms(iterations, &mut run));
+        let all = min_ms(iterations, &mut run);
         ours.push((name, single, all));
     }
 
@@ -126,7 +127,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect::<Result<_, Box<dyn std::error::Error>>>()?;
 
     println!(
-        "{W}x{H}, median of {iterations} frames, ms/frame; ours: parallel feature {}, rayon {} threads; {header}",
+        "{W}x{H}, fastest of {iterations} frames, ms/frame; ours: parallel feature {}, rayon {} threads; {header}",
         if skytrack_image::PARALLEL {
             "on"
         } else {

@@ -165,7 +165,11 @@ fn bayer_matches_opencv() {
         );
         let gray = decode_image(&msg, "/test", Target::Gray).unwrap();
         let (max, n) = diff(gray.data(), &theirs[2 * i + 1], &format!("{what} to gray"));
-        assert_eq!((max, n), (0, 0), "{what} to gray: max difference {max}, {n} pixels differ");
+        assert_eq!(
+            (max, n),
+            (0, 0),
+            "{what} to gray: max difference {max}, {n} pixels differ"
+        );
     }
 }
 
