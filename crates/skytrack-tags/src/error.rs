@@ -40,4 +40,6 @@ pub enum TagError {
     Pose { id: u32, reason: String },
     #[error("robot {robot}: {reason}")]
     Robot { robot: String, reason: String },
+    #[error("tag tracker's whole-frame scanner: {reason}")]
+    Scanner { reason: String },
 }

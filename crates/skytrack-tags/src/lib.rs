@@ -15,6 +15,7 @@ pub mod pose;
 pub mod render;
 pub mod ros;
 pub mod stage;
+pub mod tracker;
 
 pub use camera::{Pinhole, TagCamera};
 pub use config::{
@@ -24,7 +25,9 @@ pub use detector::{Detection, DetectorConfig, TagDetector};
 pub use error::TagError;
 pub use family::{TagBitmap, TagFamily};
 pub use image::GrayView;
+pub use stage::Search;
 pub use stage::{
     Choice, ChoiceReason, CostTerms, DuplicateReport, RobotObservation, Solution, TagFrame,
     TagObservation, TagStage,
 };
+pub use tracker::{TagTracker, TrackerFrame, TrackerStats};

@@ -131,7 +131,25 @@ struct RobotModel {
 #[derive(Debug, Clone)]
 struct Track {
     corners: [Point2<f64>; 4],
+    /// Pixels per frame.
     velocity: Vector2<f64>,
+    /// Frames from the one the corners were measured in to the next one processed.
+    age: u32,
+    /// Added to the window margin: how far a seed from an older frame may have moved since.
+    extra_margin: f64,
+}
+
+/// Where [`TagStage::process_search`] looks for tags.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Search {
+    /// As the tracking config says: windows around tracks, the whole frame every
+    /// `full_scan_interval` frames and after a loss (the whole frame always when tracking is off).
+    Auto,
+    /// The whole frame at the configured decimation.
+    FullFrame,
+    /// Only windows around the tracks, at full resolution; nothing when there are none. For a
+    /// caller that scans the whole frame elsewhere and feeds [`TagStage::seed_tracks`].
+    Windows,
 }
 
 /// Runs the tag stage on successive frames of one camera, keeping the state that tracking and
@@ -240,14 +258,61 @@ impl TagStage {
         image: &GrayView<'_>,
         camera: &dyn TagCamera,
     ) -> Result<TagFrame, TagError> {
+        self.process_search(image, camera, Search::Auto)
+    }
+
+    /// Ids with a track (searched in the next frame's windows).
+    pub fn tracked_ids(&self) -> impl Iterator<Item = u32> + '_ {
+        self.tracks.keys().copied()
+    }
+
+    /// Whether the last frame lost a track it searched for (a whole-frame scan should follow).
+    pub fn lost_track(&self) -> bool {
+        self.force_full_scan
+    }
+
+    /// Starts tracks for detections made `age` frames before the next frame (by a scan elsewhere);
+    /// ids already tracked keep their fresher track. The window grows by `window_margin_px` per
+    /// frame of age, as a tag may have moved that far.
+    pub fn seed_tracks(&mut self, detections: &[Detection], age: u32) {
+        let age = age.max(1);
+        for d in detections {
+            if self.config.reject_unconfigured_ids
+                && !self.owner.contains_key(&d.id)
+                && !self.config.ids.contains(&d.id)
+            {
+                continue;
+            }
+            self.tracks.entry(d.id).or_insert_with(|| Track {
+                corners: d.corners,
+                velocity: Vector2::zeros(),
+                age,
+                extra_margin: self.config.tracking.window_margin_px * f64::from(age - 1),
+            });
+        }
+    }
+
+    /// [`TagStage::process`] with the search chosen by the caller.
+    pub fn process_search(
+        &mut self,
+        image: &GrayView<'_>,
+        camera: &dyn TagCamera,
+        search: Search,
+    ) -> Result<TagFrame, TagError> {
         let mut frame = TagFrame::default();
         let tracking = &self.config.tracking;
-        let full = !tracking.enabled
-            || self.force_full_scan
-            || self.tracks.is_empty()
-            || self
-                .frame
-                .is_multiple_of(u64::from(tracking.full_scan_interval));
+        let full = match search {
+            Search::FullFrame => true,
+            Search::Windows => false,
+            Search::Auto => {
+                !tracking.enabled
+                    || self.force_full_scan
+                    || self.tracks.is_empty()
+                    || self
+                        .frame
+                        .is_multiple_of(u64::from(tracking.full_scan_interval))
+            }
+        };
         self.frame += 1;
         frame.full_scan = full;
         let mut detections = if full {
@@ -493,7 +558,7 @@ impl TagStage {
             .tracks
             .values()
             .map(|t| {
-                let pred = t.corners.map(|c| c + t.velocity);
+                let pred = t.corners.map(|c| c + t.velocity * f64::from(t.age));
                 let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
                 for p in &pred {
                     x0 = x0.min(p.x);
@@ -501,7 +566,7 @@ impl TagStage {
                     x1 = x1.max(p.x);
                     y1 = y1.max(p.y);
                 }
-                let m = margin.max(0.5 * ((x1 - x0).hypot(y1 - y0)));
+                let m = margin.max(0.5 * ((x1 - x0).hypot(y1 - y0))) + t.extra_margin;
                 [x0 - m, y0 - m, x1 + m, y1 + m]
             })
             .collect();
@@ -546,7 +611,7 @@ impl TagStage {
                 .map(|t| {
                     let before: Vector2<f64> =
                         t.corners.iter().map(|c| c.coords).sum::<Vector2<f64>>() / 4.0;
-                    o.centre.coords - before
+                    (o.centre.coords - before) / f64::from(t.age.max(1))
                 })
                 .unwrap_or_else(Vector2::zeros);
             tracks.insert(
@@ -554,6 +619,8 @@ impl TagStage {
                 Track {
                     corners: o.corners,
                     velocity,
+                    age: 1,
+                    extra_margin: 0.0,
                 },
             );
             self.previous_tag.insert(o.id, o.camera_from_tag);
