@@ -134,22 +134,11 @@ fn main() {
     let _ = read_all(&raw_path, false, false);
     let _ = read_all(&zstd_path, false, false);
 
-    let mbps = |(secs, bytes): (f64, u64)| bytes as f64 / 1e6 / secs;
-    let mut rows = Vec::new();
-    for (label, path) in [("uncompressed", &raw_path), ("zstd", &zstd_path)] {
-        for (threads, read_ahead) in [("1 thread", false), ("read-ahead", true)] {
-            for (crc, verify) in [("CRC on", true), ("CRC off", false)] {
-                let speed = mbps(best_of(3, || read_all(path, verify, read_ahead)));
-                rows.push((format!("skytrack-bag, {label}, {threads}, {crc}"), speed));
-            }
-        }
-    }
-
     let chunks = chunk_payloads(&zstd_path);
     let payload = read_all(&zstd_path, false, false);
     let mut decoder = zstd::bulk::Decompressor::new().expect("zstd");
     let mut out = Vec::new();
-    let reference = best_of(3, || {
+    let mut reference = || {
         for (src, size) in &chunks {
             out.clear();
             out.reserve(*size);
@@ -158,14 +147,44 @@ fn main() {
                 .expect("decompress");
         }
         payload
-    });
-    let reference = mbps(reference);
-    println!("{:<52} {:>8}", "case (payload MB/s, best of 3)", "MB/s");
-    for (label, speed) in &rows {
+    };
+
+    // Rounds interleave every case with the reference, so load from other processes on a
+    // shared machine hits them alike; each case keeps its best round.
+    let mut cases = Vec::new();
+    for (label, path) in [("uncompressed", &raw_path), ("zstd", &zstd_path)] {
+        for (threads, read_ahead) in [("1 thread", false), ("read-ahead", true)] {
+            for (crc, verify) in [("CRC on", true), ("CRC off", false)] {
+                cases.push((
+                    format!("skytrack-bag, {label}, {threads}, {crc}"),
+                    path,
+                    read_ahead,
+                    verify,
+                ));
+            }
+        }
+    }
+    let rounds = 5;
+    let mut best = vec![0f64; cases.len() + 1];
+    let mbps = |(secs, bytes): (f64, u64)| bytes as f64 / 1e6 / secs;
+    for _ in 0..rounds {
+        for (k, (_, path, read_ahead, verify)) in cases.iter().enumerate() {
+            best[k] = best[k].max(mbps(best_of(1, || read_all(path, *verify, *read_ahead))));
+        }
+        let r = cases.len();
+        best[r] = best[r].max(mbps(best_of(1, &mut reference)));
+    }
+    println!(
+        "{:<52} {:>8}",
+        format!("case (payload MB/s, best of {rounds})"),
+        "MB/s"
+    );
+    for ((label, ..), speed) in cases.iter().zip(&best) {
         println!("{label:<52} {speed:>8.0}");
     }
     println!(
         "{:<52} {:>8.0}",
-        "reference: zstd crate alone, same chunks in memory", reference
+        "reference: zstd crate alone, same chunks in memory",
+        best[cases.len()]
     );
 }

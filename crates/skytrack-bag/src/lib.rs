@@ -3,22 +3,30 @@
 //! **Reading.** [`BagReader::open`] takes a rosbag2 directory (`metadata.yaml` plus one or more
 //! `.mcap` files) or a bare `.mcap` file. Messages stream in log-time order across all files, with
 //! memory bounded by the chunks whose time ranges overlap (normally one chunk per file), never
-//! the whole file. Each file is read through its summary (chunk indexes and statistics, parsed
-//! by the `mcap` crate's `SummaryReader`) when it has one; otherwise (a recording that was killed,
+//! the whole file. Each file is read through its summary (chunk indexes and statistics, its CRC
+//! checked) when it has one; otherwise (a recording that was killed,
 //! a damaged footer) the file is scanned once at open to rebuild the chunk list, and every
 //! complete chunk whose CRC matches is recovered. Damage is logged with `tracing` and listed by
-//! [`BagReader::damage`]; recovered messages then stream normally.
+//! [`BagReader::damage`]; recovered messages then stream normally. A scan stops at the first
+//! record it cannot frame (a cut or garbled length) and skips, with a note, a chunk whose
+//! content fails its checks. A directory without `metadata.yaml` (a `ros2 bag record` that was
+//! killed) is read from its `.mcap` files, ordered by their `_N` suffix.
 //!
-//! Chunks are decoded here rather than by `mcap::sans_io::IndexedReader` because we want three
-//! things it does not do: verify each chunk's CRC before trusting its bytes (so a flipped byte is
-//! an error, never garbage), slice messages out of uncompressed chunks without a second copy,
-//! and use the same path for indexed and recovered files. Record parsing of schemas and channels
-//! still goes through `mcap::parse_record`.
+//! MCAP records are parsed and chunks decoded here (the `records` module), not by the `mcap`
+//! crate's `SummaryReader`/`IndexedReader`, for four reasons: their binrw parsers reserve
+//! whatever a corrupt string length says (multi-GB allocations, found by `fuzz/bag_reader`);
+//! we want each chunk's CRC checked before its bytes are trusted, so a flipped byte is an
+//! error, never garbage; uncompressed chunks are sliced without a second copy; and indexed and
+//! recovered files share one code path. The `mcap` crate still writes our bags.
+//!
+//! With [`ReaderOptions::read_ahead`] (default) a helper thread reads and decompresses the
+//! next chunk while the caller consumes the current one; CRC checks and copies stay on the
+//! caller's thread. Errors name the file and the byte offset of the record at fault.
 //!
 //! Ordering: chunks are visited by start time and merged through a heap, so chunks whose time
 //! ranges overlap (within a file or across the files of a directory) still yield messages in
-//! log-time order; equal log times keep file order. In a recovered file the time range of each
-//! chunk is taken from its header, so the same guarantee holds. Messages written outside chunks
+//! log-time order; equal log times keep file order. In a recovered file each chunk's time range
+//! is taken from the messages the scan found in it, so the same guarantee holds. Messages written outside chunks
 //! form spans ordered by their first and last log time, in the same merge.
 //!
 //! **Writing.** [`BagWriter`] writes ros2-profile MCAP (`ros2msg` schemas, `cdr` messages) with
