@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+mod eval_cmd;
 mod replay_cmd;
 mod synth_cmd;
 
@@ -31,6 +32,8 @@ enum Command {
     Synth(synth_cmd::SynthArgs),
     /// Process every image of a bag, as fast as possible, into an output MCAP with /tf, /tf_static, /detections.
     Replay(replay_cmd::ReplayArgs),
+    /// Score an output bag's /tf against its ground truth: recall, false reports, pose errors.
+    Eval(eval_cmd::EvalArgs),
 }
 
 #[derive(Subcommand)]
@@ -71,5 +74,6 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Synth(args) => synth_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
+        Command::Eval(args) => eval_cmd::run(args),
     }
 }

@@ -1,0 +1,611 @@
+//! Scores pose estimates against synthetic ground truth.
+//!
+//! Input is one bag (our `skytrack replay` output, or any MCAP/rosbag2 with a `/tf`-like
+//! TFMessage topic) that also holds `/ground_truth/tf` and `/ground_truth/visibility` as
+//! `skytrack synth` writes them. The same code scores our pipeline and the Python reference
+//! (`tests/python/eval_reference.py`), so the two are compared on equal terms.
+//!
+//! Definitions (all per object class: robots, free tags, balls):
+//! - An estimate and a ground-truth pose are paired by (stamp, child frame) for robots and tags.
+//!   Balls are paired per stamp by nearest distance, because the contract's `ball_<n>` is a track
+//!   number, not the ground truth's ball number.
+//! - A ground-truth object is *visible* at a stamp when its best camera's `visible_fraction`
+//!   (share of its surface inside the image and not occluded) is at least
+//!   [`EvalOptions::tag_min_visible_fraction`] (0.99: the whole tag, robots included) or
+//!   [`EvalOptions::ball_min_visible_fraction`] (0.5) for balls. Without a visibility topic every
+//!   ground-truth object counts as visible. Recall = visible objects with a true report / visible
+//!   objects.
+//! - A *false report* is an estimate with no ground-truth object of that name at that stamp, one
+//!   farther than [`EvalOptions::max_match_distance_m`] (0.3 m) from it, or a second estimate of
+//!   the same (stamp, name).
+//! - Errors are over every true report (visible or not): 3D and 2D (field x, y) position error in
+//!   mm, orientation error in degrees as the angle of R_est^T R_gt; a *flip* is an orientation
+//!   error above [`EvalOptions::flip_deg`] (10 degrees). p95 is the nearest-rank percentile.
+
+pub mod error;
+pub mod report;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use serde::Serialize;
+use skytrack_bag::BagReader;
+use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
+use skytrack_msgs::geometry_msgs::TransformStamped;
+use skytrack_msgs::tf2_msgs::TFMessage;
+use tracing::warn;
+
+pub use error::EvalError;
+
+pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth/tf";
+pub const VISIBILITY_TOPIC: &str = "/ground_truth/visibility";
+/// Parent frame of every scored transform (contract).
+pub const FIELD_FRAME: &str = "field";
+
+/// What an object is, decided from its frame name as the contract names them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectClass {
+    Robot,
+    FreeTag,
+    Ball,
+}
+
+impl ObjectClass {
+    /// `ball_<n>` is a ball, `tag<digits>h<digits>:<id>` a free tag, anything else a robot.
+    pub fn of(name: &str) -> Self {
+        if name
+            .strip_prefix("ball_")
+            .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        {
+            return Self::Ball;
+        }
+        if is_tag_frame(name) {
+            return Self::FreeTag;
+        }
+        Self::Robot
+    }
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Robot => "robots",
+            Self::FreeTag => "free tags",
+            Self::Ball => "balls",
+        }
+    }
+
+    /// Balls are points: they carry no orientation to score.
+    pub fn has_orientation(self) -> bool {
+        self != Self::Ball
+    }
+}
+
+fn is_tag_frame(name: &str) -> bool {
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    let Some(rest) = name.strip_prefix("tag") else {
+        return false;
+    };
+    let Some((family, id)) = rest.split_once(':') else {
+        return false;
+    };
+    let Some((bits, distance)) = family.split_once('h') else {
+        return false;
+    };
+    digits(bits) && digits(distance) && digits(id)
+}
+
+/// One pose of one object at one stamp, in the field frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StampedPose {
+    pub stamp_ns: u64,
+    pub name: String,
+    pub field_from_object: Isometry3<f64>,
+}
+
+/// How much of an object one camera saw at one stamp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Visibility {
+    pub stamp_ns: u64,
+    pub name: String,
+    pub fraction: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalOptions {
+    /// TFMessage topic holding the estimates.
+    pub estimate_topic: String,
+    /// Robots and tags need this share of their tag visible to count as visible.
+    pub tag_min_visible_fraction: f64,
+    pub ball_min_visible_fraction: f64,
+    /// An estimate farther than this from its ground truth is a false report.
+    pub max_match_distance_m: f64,
+    /// Orientation errors above this are flips (the wrong one of the two planar solutions).
+    pub flip_deg: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        Self {
+            estimate_topic: "/tf".into(),
+            tag_min_visible_fraction: 0.99,
+            ball_min_visible_fraction: 0.5,
+            max_match_distance_m: 0.3,
+            flip_deg: 10.0,
+        }
+    }
+}
+
+/// What [`read_bag`] found: estimates, ground truth, visibility (None when the bag has none).
+#[derive(Debug, Clone, Default)]
+pub struct Inputs {
+    pub estimates: Vec<StampedPose>,
+    pub truth: Vec<StampedPose>,
+    pub visibility: Option<Vec<Visibility>>,
+    /// Estimates skipped because their parent frame is not `field`.
+    pub foreign_parent: u64,
+}
+
+/// Reads estimates, ground truth and visibility from one bag.
+pub fn read_bag(path: &Path, options: &EvalOptions) -> Result<Inputs, EvalError> {
+    let p = path.display().to_string();
+    let reader = BagReader::open(path).map_err(|source| EvalError::Open {
+        path: p.clone(),
+        source: Box::new(source),
+    })?;
+    let topics = reader.topics();
+    let has = |t: &str| topics.iter().any(|x| x.name == t);
+    let missing = |topic: &str| EvalError::MissingTopic {
+        path: p.clone(),
+        topic: topic.to_owned(),
+        topics: topics
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    if !has(GROUND_TRUTH_TOPIC) {
+        return Err(missing(GROUND_TRUTH_TOPIC));
+    }
+    if !has(&options.estimate_topic) {
+        return Err(missing(&options.estimate_topic));
+    }
+    let with_visibility = has(VISIBILITY_TOPIC);
+    let wanted = [
+        options.estimate_topic.as_str(),
+        GROUND_TRUTH_TOPIC,
+        VISIBILITY_TOPIC,
+    ];
+    let messages = reader
+        .messages(Some(&wanted))
+        .map_err(|source| EvalError::Read {
+            path: p.clone(),
+            source: Box::new(source),
+        })?;
+    let mut inputs = Inputs {
+        visibility: with_visibility.then(Vec::new),
+        ..Inputs::default()
+    };
+    for m in messages {
+        let m = m.map_err(|source| EvalError::Read {
+            path: p.clone(),
+            source: Box::new(source),
+        })?;
+        let decode_err = |source| EvalError::Decode {
+            path: p.clone(),
+            topic: m.topic.clone(),
+            source: Box::new(source),
+        };
+        if m.topic == VISIBILITY_TOPIC {
+            let array: DiagnosticArray = m.decode().map_err(decode_err)?;
+            let stamp_ns = array.header.stamp.as_nanos();
+            for s in array.status {
+                let Some(kv) = s.values.iter().find(|kv| kv.key == "visible_fraction") else {
+                    continue;
+                };
+                let fraction = kv
+                    .value
+                    .trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|f| (0.0..=1.0).contains(f))
+                    .ok_or_else(|| EvalError::BadVisibility {
+                        path: p.clone(),
+                        what: format!(
+                            "{} at stamp {stamp_ns} ns, object {}: {} = {:?}",
+                            m.topic, s.name, kv.key, kv.value
+                        ),
+                    })?;
+                if let Some(v) = inputs.visibility.as_mut() {
+                    v.push(Visibility {
+                        stamp_ns,
+                        name: s.name,
+                        fraction,
+                    });
+                }
+            }
+            continue;
+        }
+        // The estimate topic may be the ground truth topic itself (a self-check).
+        let is_truth = m.topic == GROUND_TRUTH_TOPIC;
+        let is_estimate = m.topic == options.estimate_topic;
+        let tf: TFMessage = m.decode().map_err(decode_err)?;
+        for t in &tf.transforms {
+            let Some(pose) = stamped_pose(t) else {
+                warn!(
+                    topic = %m.topic, child = %t.child_frame_id,
+                    "transform with a non-finite or zero rotation skipped"
+                );
+                if is_estimate {
+                    inputs.foreign_parent += 1;
+                }
+                continue;
+            };
+            if t.header.frame_id != FIELD_FRAME {
+                if is_estimate {
+                    inputs.foreign_parent += 1;
+                }
+                continue;
+            }
+            if is_truth {
+                inputs.truth.push(pose.clone());
+            }
+            if is_estimate {
+                inputs.estimates.push(pose);
+            }
+        }
+    }
+    if inputs.foreign_parent > 0 {
+        warn!(
+            "{p}: {} estimates on {} are not relative to `{FIELD_FRAME}` or are invalid; not scored",
+            inputs.foreign_parent, options.estimate_topic
+        );
+    }
+    Ok(inputs)
+}
+
+fn stamped_pose(t: &TransformStamped) -> Option<StampedPose> {
+    let r = &t.transform.rotation;
+    let q = Quaternion::new(r.w, r.x, r.y, r.z);
+    let n = q.norm();
+    let v = &t.transform.translation;
+    if !(n.is_finite() && n > 1e-9 && v.x.is_finite() && v.y.is_finite() && v.z.is_finite()) {
+        return None;
+    }
+    Some(StampedPose {
+        stamp_ns: t.header.stamp.as_nanos(),
+        name: t.child_frame_id.clone(),
+        field_from_object: Isometry3::from_parts(
+            Translation3::new(v.x, v.y, v.z),
+            UnitQuaternion::from_quaternion(q),
+        ),
+    })
+}
+
+/// Mean, nearest-rank 95th percentile and maximum of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    pub n: usize,
+    pub mean: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+impl Stats {
+    /// None for an empty sample; non-finite values are ignored.
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Option<Self> {
+        let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n);
+        Some(Self {
+            n,
+            mean: v.iter().sum::<f64>() / n as f64,
+            p95: v[rank - 1],
+            max: v[n - 1],
+        })
+    }
+}
+
+/// One ground-truth object at one stamp and what the estimates made of it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Record {
+    pub stamp_ns: u64,
+    pub name: String,
+    pub class: ObjectClass,
+    /// Best camera's visible fraction; None when the bag has no visibility for it.
+    pub visible_fraction: Option<f64>,
+    pub visible: bool,
+    /// Angle between the object's z axis and the field's z, degrees (0 for balls).
+    pub tilt_deg: f64,
+    /// Field position of the ground truth, metres.
+    pub position: [f64; 3],
+    /// The true report paired with it, if any.
+    pub estimate: Option<String>,
+    pub error_3d_mm: Option<f64>,
+    pub error_2d_mm: Option<f64>,
+    pub orientation_error_deg: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FalseReason {
+    /// No ground-truth object of that name (or no free ball) at that stamp.
+    NoTruth,
+    /// The paired ground truth is farther than the match distance.
+    TooFar { distance_m: f64 },
+    /// A second estimate of the same (stamp, name).
+    Duplicate,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FalseReport {
+    pub stamp_ns: u64,
+    pub name: String,
+    pub class: ObjectClass,
+    pub position: [f64; 3],
+    pub reason: FalseReason,
+}
+
+/// The numbers of one object class.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClassScore {
+    pub class: ObjectClass,
+    /// Ground-truth (stamp, object) pairs, and the visible ones among them.
+    pub truth: u64,
+    pub visible: u64,
+    pub visible_detected: u64,
+    pub reports: u64,
+    pub true_reports: u64,
+    pub false_reports: u64,
+    pub flips: u64,
+    pub error_3d_mm: Option<Stats>,
+    pub error_2d_mm: Option<Stats>,
+    pub orientation_error_deg: Option<Stats>,
+}
+
+impl ClassScore {
+    /// Share of visible objects with a true report; None when nothing was visible.
+    pub fn recall(&self) -> Option<f64> {
+        (self.visible > 0).then(|| self.visible_detected as f64 / self.visible as f64)
+    }
+}
+
+/// Everything [`evaluate`] measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Evaluation {
+    /// One entry per class present in the ground truth or the estimates, in class order.
+    pub scores: Vec<ClassScore>,
+    pub records: Vec<Record>,
+    pub false_reports: Vec<FalseReport>,
+    pub visibility_known: bool,
+    /// Distinct ground-truth stamps.
+    pub stamps: usize,
+    pub foreign_parent: u64,
+}
+
+impl Evaluation {
+    pub fn score(&self, class: ObjectClass) -> Option<&ClassScore> {
+        self.scores.iter().find(|s| s.class == class)
+    }
+
+    /// Flips over all classes.
+    pub fn flips(&self) -> u64 {
+        self.scores.iter().map(|s| s.flips).sum()
+    }
+}
+
+/// Reads and scores one bag.
+pub fn evaluate_bag(path: &Path, options: &EvalOptions) -> Result<Evaluation, EvalError> {
+    Ok(evaluate(&read_bag(path, options)?, options))
+}
+
+fn position(p: &Isometry3<f64>) -> [f64; 3] {
+    let t = p.translation.vector;
+    [t.x, t.y, t.z]
+}
+
+/// Scores the estimates against the ground truth (see the crate doc for the definitions).
+pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
+    // Best camera per (stamp, object).
+    let mut visibility: HashMap<(u64, &str), f64> = HashMap::new();
+    if let Some(vs) = &inputs.visibility {
+        for v in vs {
+            let e = visibility
+                .entry((v.stamp_ns, v.name.as_str()))
+                .or_insert(0.0);
+            *e = e.max(v.fraction);
+        }
+    }
+    // Ground truth, first one of each (stamp, name).
+    let mut truth: BTreeMap<(u64, &str), &StampedPose> = BTreeMap::new();
+    for t in &inputs.truth {
+        truth.entry((t.stamp_ns, t.name.as_str())).or_insert(t);
+    }
+    let mut stamps: Vec<u64> = truth.keys().map(|k| k.0).collect();
+    stamps.dedup();
+
+    // (stamp, truth name) -> paired estimate.
+    let mut paired: HashMap<(u64, &str), &StampedPose> = HashMap::new();
+    let mut false_reports = Vec::new();
+    let mut push_false = |e: &StampedPose, reason| {
+        false_reports.push(FalseReport {
+            stamp_ns: e.stamp_ns,
+            name: e.name.clone(),
+            class: ObjectClass::of(&e.name),
+            position: position(&e.field_from_object),
+            reason,
+        })
+    };
+    let distance = |a: &StampedPose, b: &StampedPose| {
+        (a.field_from_object.translation.vector - b.field_from_object.translation.vector).norm()
+    };
+    let mut seen: HashMap<(u64, &str), ()> = HashMap::new();
+    let mut balls: BTreeMap<u64, Vec<&StampedPose>> = BTreeMap::new();
+    for e in &inputs.estimates {
+        if ObjectClass::of(&e.name) == ObjectClass::Ball {
+            balls.entry(e.stamp_ns).or_default().push(e);
+            continue;
+        }
+        let key = (e.stamp_ns, e.name.as_str());
+        if seen.insert(key, ()).is_some() {
+            push_false(e, FalseReason::Duplicate);
+            continue;
+        }
+        match truth.get(&key) {
+            None => push_false(e, FalseReason::NoTruth),
+            Some(t) => {
+                let d = distance(e, t);
+                if d > options.max_match_distance_m {
+                    push_false(e, FalseReason::TooFar { distance_m: d });
+                } else {
+                    paired.insert(key, e);
+                }
+            }
+        }
+    }
+    // Balls: greedy nearest pairs per stamp, closest first.
+    for (stamp, estimates) in &balls {
+        let gt: Vec<&StampedPose> = truth
+            .range((*stamp, "")..)
+            .take_while(|(k, _)| k.0 == *stamp)
+            .filter(|(k, _)| ObjectClass::of(k.1) == ObjectClass::Ball)
+            .map(|(_, t)| *t)
+            .collect();
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (ei, e) in estimates.iter().enumerate() {
+            for (gi, g) in gt.iter().enumerate() {
+                pairs.push((distance(e, g), ei, gi));
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut e_used = vec![false; estimates.len()];
+        let mut g_used = vec![false; gt.len()];
+        for (d, ei, gi) in pairs {
+            if d > options.max_match_distance_m || e_used[ei] || g_used[gi] {
+                continue;
+            }
+            e_used[ei] = true;
+            g_used[gi] = true;
+            paired.insert((*stamp, gt[gi].name.as_str()), estimates[ei]);
+        }
+        for (ei, e) in estimates.iter().enumerate() {
+            if !e_used[ei] {
+                let nearest = gt.iter().map(|g| distance(e, g)).reduce(f64::min);
+                let reason = match nearest {
+                    Some(distance_m) => FalseReason::TooFar { distance_m },
+                    None => FalseReason::NoTruth,
+                };
+                push_false(e, reason);
+            }
+        }
+    }
+
+    let mut records = Vec::new();
+    for (&(stamp_ns, name), t) in &truth {
+        let class = ObjectClass::of(name);
+        let fraction = visibility.get(&(stamp_ns, name)).copied();
+        let threshold = if class == ObjectClass::Ball {
+            options.ball_min_visible_fraction
+        } else {
+            options.tag_min_visible_fraction
+        };
+        let visible = match (&inputs.visibility, fraction) {
+            (None, _) => true,
+            (Some(_), Some(f)) => f >= threshold,
+            (Some(_), None) => false,
+        };
+        let gt = &t.field_from_object;
+        let tilt_deg = if class.has_orientation() {
+            (gt.rotation * Vector3::z())
+                .angle(&Vector3::z())
+                .to_degrees()
+        } else {
+            0.0
+        };
+        let mut record = Record {
+            stamp_ns,
+            name: name.to_owned(),
+            class,
+            visible_fraction: fraction,
+            visible,
+            tilt_deg,
+            position: position(gt),
+            estimate: None,
+            error_3d_mm: None,
+            error_2d_mm: None,
+            orientation_error_deg: None,
+        };
+        if let Some(e) = paired.get(&(stamp_ns, name)) {
+            let d = e.field_from_object.translation.vector - gt.translation.vector;
+            record.estimate = Some(e.name.clone());
+            record.error_3d_mm = Some(d.norm() * 1000.0);
+            record.error_2d_mm = Some(d.xy().norm() * 1000.0);
+            if class.has_orientation() {
+                record.orientation_error_deg = Some(
+                    (e.field_from_object.rotation.inverse() * gt.rotation)
+                        .angle()
+                        .to_degrees(),
+                );
+            }
+        }
+        records.push(record);
+    }
+
+    let mut classes: Vec<ObjectClass> = records
+        .iter()
+        .map(|r| r.class)
+        .chain(inputs.estimates.iter().map(|e| ObjectClass::of(&e.name)))
+        .collect();
+    classes.sort();
+    classes.dedup();
+    let scores = classes
+        .into_iter()
+        .map(|class| {
+            let rs: Vec<&Record> = records.iter().filter(|r| r.class == class).collect();
+            let detected: Vec<&&Record> = rs.iter().filter(|r| r.estimate.is_some()).collect();
+            ClassScore {
+                class,
+                truth: rs.len() as u64,
+                visible: rs.iter().filter(|r| r.visible).count() as u64,
+                visible_detected: rs
+                    .iter()
+                    .filter(|r| r.visible && r.estimate.is_some())
+                    .count() as u64,
+                reports: inputs
+                    .estimates
+                    .iter()
+                    .filter(|e| ObjectClass::of(&e.name) == class)
+                    .count() as u64,
+                true_reports: detected.len() as u64,
+                false_reports: false_reports.iter().filter(|f| f.class == class).count() as u64,
+                flips: detected
+                    .iter()
+                    .filter(|r| {
+                        r.orientation_error_deg
+                            .is_some_and(|o| o > options.flip_deg)
+                    })
+                    .count() as u64,
+                error_3d_mm: Stats::of(detected.iter().filter_map(|r| r.error_3d_mm)),
+                error_2d_mm: Stats::of(detected.iter().filter_map(|r| r.error_2d_mm)),
+                orientation_error_deg: Stats::of(
+                    detected.iter().filter_map(|r| r.orientation_error_deg),
+                ),
+            }
+        })
+        .collect();
+    Evaluation {
+        scores,
+        records,
+        false_reports,
+        visibility_known: inputs.visibility.is_some(),
+        stamps: stamps.len(),
+        foreign_parent: inputs.foreign_parent,
+    }
+}
+
+#[cfg(test)]
+mod tests;
