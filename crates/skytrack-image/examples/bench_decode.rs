@@ -1,10 +1,10 @@
 //! Decoding speed on a 2048x1536 frame, ours next to OpenCV's (timed by
 //! tests/python/image_bench_opencv.py in the same run on the same frames).
 //!
-//! `cargo run --release -p skytrack-image --example bench_decode [--features parallel] [-- ITERATIONS]`
+//! `cargo run --release -p skytrack-image --example bench_decode [-- ITERATIONS]`
 //!
-//! "1t" runs ours inside a one-thread rayon pool and OpenCV with `setNumThreads(1)`; "all" uses
-//! every thread both libraries get (ours only splits work with the `parallel` feature).
+//! Ours is single-threaded; OpenCV is timed with `setNumThreads(1)` ("1t") and with its default
+//! thread count ("all").
 
 use std::time::Instant;
 
@@ -82,7 +82,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("yuv422->bgr8", Case::Raw(uyvy, Target::Bgr)),
         ("jpeg->bgr8", Case::Compressed(jpeg)),
     ];
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
     let mut ours = Vec::new();
     for (name, case) in &cases {
         let mut run = || {
@@ -92,9 +91,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             };
             std::hint::black_box(out.expect("bench frames decode"));
         };
-        let single = one.install(|| min_ms(iterations, &mut run));
-        let all = min_ms(iterations, &mut run);
-        ours.push((name, single, all));
+        ours.push((name, min_ms(iterations, &mut run)));
     }
 
     let out = std::process::Command::new(skytrack_pypeer::python())
@@ -126,27 +123,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
         .collect::<Result<_, Box<dyn std::error::Error>>>()?;
 
+    println!("{W}x{H}, fastest of {iterations} frames, ms/frame; ours single-threaded; {header}");
     println!(
-        "{W}x{H}, fastest of {iterations} frames, ms/frame; ours: parallel feature {}, rayon {} threads; {header}",
-        if skytrack_image::PARALLEL {
-            "on"
-        } else {
-            "off"
-        },
-        rayon::current_num_threads()
+        "{:<20} {:>10} {:>10} {:>10} {:>10} {:>10}",
+        "case", "ours", "opencv 1t", "ratio 1t", "opencv all", "ratio all"
     );
-    println!(
-        "{:<20} {:>10} {:>10} {:>7} | {:>10} {:>10} {:>7}",
-        "case", "ours 1t", "opencv 1t", "ratio", "ours all", "opencv all", "ratio"
-    );
-    for (name, single, all) in ours {
+    for (name, t) in ours {
         let Some((_, t1, ta)) = theirs.iter().find(|(n, _, _)| n == *name) else {
             return Err(format!("OpenCV bench has no {name}").into());
         };
         println!(
-            "{name:<20} {single:>10.3} {t1:>10.3} {:>7.2} | {all:>10.3} {ta:>10.3} {:>7.2}",
-            single / t1,
-            all / ta
+            "{name:<20} {t:>10.3} {t1:>10.3} {:>10.2} {ta:>10.3} {:>10.2}",
+            t / t1,
+            t / ta
         );
     }
     Ok(())

@@ -144,10 +144,13 @@ pub(crate) fn to_bgr(
         return out;
     }
     let row_out = width * 3;
-    crate::par::for_each_band(
+    bgr_band(
+        src,
+        width,
+        step,
+        pattern,
+        1,
         &mut out[row_out..row_out * (height - 1)],
-        row_out,
-        |y0, band| bgr_band(src, width, step, pattern, y0 + 1, band),
     );
     replicate_edge_rows(&mut out, row_out, height);
     out
@@ -183,9 +186,14 @@ pub(crate) fn to_gray(
         return crate::color::bgr_to_gray_packed(&bgr, width, height);
     }
     let mut out = crate::frame::alloc(width * height);
-    crate::par::for_each_band(&mut out[width..width * (height - 1)], width, |y0, band| {
-        gray_band(src, width, step, pattern, y0 + 1, band)
-    });
+    gray_band(
+        src,
+        width,
+        step,
+        pattern,
+        1,
+        &mut out[width..width * (height - 1)],
+    );
     replicate_edge_rows(&mut out, width, height);
     out
 }

@@ -60,9 +60,7 @@ pub(crate) fn gray_from_rows(
 ) -> Vec<u8> {
     debug_assert!(matches!((bpp, b, r), (3 | 4, 0, 2) | (3 | 4, 2, 0)));
     let mut out = crate::frame::alloc(width * height);
-    crate::par::for_each_band(&mut out, width, |y0, band| {
-        gray_band(src, width, step, bpp, b == 0, y0, band)
-    });
+    gray_band(src, width, step, bpp, b == 0, 0, &mut out);
     out
 }
 
@@ -107,9 +105,7 @@ pub(crate) fn bgr_from_rows(
 ) -> Vec<u8> {
     debug_assert!(matches!((bpp, b, r), (3 | 4, 0, 2) | (3 | 4, 2, 0)));
     let mut out = crate::frame::alloc(width * height * 3);
-    crate::par::for_each_band(&mut out, width * 3, |y0, band| {
-        bgr_band(src, width, step, bpp, b == 0, y0, band)
-    });
+    bgr_band(src, width, step, bpp, b == 0, 0, &mut out);
     out
 }
 

@@ -20,6 +20,8 @@
 //! - Alpha is dropped; 4:2:2 needs an even width.
 //! - Frame-sized output buffers come from a small pool fed by dropped frames, because page-faulting
 //!   a fresh 9 MiB buffer costs more than the demosaic (see docs/bench/image.md).
+//! - Single-threaded: splitting a frame into row bands on rayon measured no faster on the 2-core
+//!   target (about 1 ms of work per frame, and the pipeline's other stages hold the other core).
 //!
 //! The pixel loops are written here rather than taken from `image`/`imageproc` because those have
 //! no Bayer or 4:2:2 support and their colour conversions use other weights; JPEG and PNG go
@@ -59,7 +61,6 @@ mod color;
 mod compressed;
 mod error;
 mod frame;
-mod par;
 mod yuv;
 
 pub use bayer::BayerPattern;
@@ -69,9 +70,6 @@ pub use error::ImageError;
 pub use frame::Image8;
 
 use skytrack_msgs::sensor_msgs::Image;
-
-/// Whether frame-sized conversions split into row bands on rayon's pool (feature `parallel`).
-pub const PARALLEL: bool = cfg!(feature = "parallel");
 
 /// ROS encodings [`decode_image`] reads and [`encode_image`] writes.
 pub const SUPPORTED_ENCODINGS: &[&str] = &[

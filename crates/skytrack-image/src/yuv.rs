@@ -111,9 +111,7 @@ pub(crate) fn to_bgr(
     packing: Packing,
 ) -> Vec<u8> {
     let mut out = crate::frame::alloc(width * height * 3);
-    crate::par::for_each_band(&mut out, width * 3, |y0, band| {
-        bgr_band(src, width, step, packing, y0, band)
-    });
+    bgr_band(src, width, step, packing, 0, &mut out);
     out
 }
 
