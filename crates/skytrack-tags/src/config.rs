@@ -80,7 +80,8 @@ impl Default for NormalPrior {
 pub struct TrackingConfig {
     pub enabled: bool,
     pub full_scan_interval: u32,
-    /// Window margin around the predicted corners, in pixels (at least half the tag's diagonal is used).
+    /// Window margin around the predicted corners, in pixels: the prediction error plus the
+    /// tag's white border and a few pixels of context (seeds from an older scan get more).
     pub window_margin_px: f64,
 }
 

@@ -272,9 +272,10 @@ impl TagStage {
     }
 
     /// Starts tracks for detections made `age` frames before the next frame (by a scan elsewhere);
-    /// ids already tracked keep their fresher track. The window grows by `window_margin_px` per
-    /// frame of age, as a tag may have moved that far.
+    /// ids already tracked keep their fresher track. With no velocity known yet, the window grows
+    /// by `window_margin_px` per frame of age, as a tag may have moved that far.
     pub fn seed_tracks(&mut self, detections: &[Detection], age: u32) {
+        let extra_margin = self.config.tracking.window_margin_px * f64::from(age);
         let age = age.max(1);
         for d in detections {
             if self.config.reject_unconfigured_ids
@@ -287,7 +288,7 @@ impl TagStage {
                 corners: d.corners,
                 velocity: Vector2::zeros(),
                 age,
-                extra_margin: self.config.tracking.window_margin_px * f64::from(age - 1),
+                extra_margin,
             });
         }
     }
@@ -566,7 +567,10 @@ impl TagStage {
                     x1 = x1.max(p.x);
                     y1 = y1.max(p.y);
                 }
-                let m = margin.max(0.5 * ((x1 - x0).hypot(y1 - y0))) + t.extra_margin;
+                // The margin covers the prediction error plus the white border and the few
+                // pixels of context the library's tile threshold needs; every pixel more costs
+                // (about 50 ns each at decimate 1, see docs/bench/tags-speed.md).
+                let m = margin + t.extra_margin;
                 [x0 - m, y0 - m, x1 + m, y1 + m]
             })
             .collect();

@@ -203,7 +203,7 @@ fn old_seeds_get_wider_windows() {
         assert_eq!(f.observations.len(), 1, "age {age}");
         f.windows.iter().map(|w| w.2 * w.3).sum::<usize>()
     };
-    let (fresh, old) = (area(1), area(4));
+    let (fresh, old) = (area(0), area(4));
     assert!(old > fresh * 2, "age 1: {fresh} px, age 4: {old} px");
     // Windows search needs tracks: none, nothing searched.
     let mut stage = TagStage::new(cfg, &[], field_from_camera()).unwrap();

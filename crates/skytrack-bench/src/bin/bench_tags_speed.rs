@@ -32,9 +32,22 @@ struct Args {
     /// Passes of the tracking mode over the sequence (reset between passes).
     #[arg(long, default_value_t = 3)]
     passes: u32,
-    /// Whole-frame scan intervals (frames) of the tracking mode to measure.
-    #[arg(long, value_delimiter = ',', default_value = "10,20")]
+    /// Whole-frame scan intervals (frames) of the tracking mode to measure; 0 skips it.
+    #[arg(long, value_delimiter = ',', default_value = "10")]
     intervals: Vec<u32>,
+    /// Window margins (pixels) of the tracking mode to measure.
+    #[arg(long, value_delimiter = ',', default_value = "16,24")]
+    margins: Vec<f64>,
+    /// Also run each tracking configuration with frames arriving at this rate (0: don't), as
+    /// from the camera, to show the latency and scan cadence in live use.
+    #[arg(long, default_value_t = 36.0)]
+    pace_fps: f64,
+    /// Decimations of the full-frame table.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    decimates: Vec<f32>,
+    /// C thread counts of the full-frame table.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    threads: Vec<u32>,
     /// Where the rendered frames are cached.
     #[arg(long)]
     cache: Option<PathBuf>,
@@ -74,7 +87,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let mut full_d1: Option<Poses> = None;
     if !args.no_full {
-        full_d1 = Some(full_frame_table(&seq, &root, !args.no_python)?);
+        full_d1 = Some(full_frame_table(&seq, &root, &args)?);
     }
     tracking_table(&seq, &args, full_d1.as_ref())?;
     Ok(())
@@ -83,8 +96,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 fn full_frame_table(
     seq: &Sequence,
     root: &std::path::Path,
-    python: bool,
+    args: &Args,
 ) -> Result<Poses, BenchError> {
+    let python = !args.no_python;
     let cam = &seq.scene.cameras[0].model;
     println!();
     println!("full frame, ms per frame (wall median | process CPU mean), tags per frame (mean)");
@@ -100,8 +114,8 @@ fn full_frame_table(
         "tags"
     );
     let mut d1_poses = Vec::new();
-    for decimate in [1.0f32, 2.0] {
-        for threads in [1u32, 2] {
+    for &decimate in &args.decimates {
+        for &threads in &args.threads {
             let mut bare = BareDetector::new(seq.scene.family, decimate, threads)?;
             let (mut bw, mut bc, mut bn) = (Vec::new(), 0.0, 0usize);
             for img in &seq.frames {
@@ -282,7 +296,7 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
     );
     println!(
         "{:<9} {:>8} {:>22} {:>10} {:>7} {:>6} {:>6} {:>9} {:>22} {:>18}",
-        "interval",
+        "int/marg",
         "frames/s",
         "latency ms med/p95/max",
         "caller CPU",
@@ -293,8 +307,18 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
         "vs truth mm | deg med",
         "vs full d1 mm|deg"
     );
-    for &interval in &args.intervals {
+    let runs = args
+        .intervals
+        .iter()
+        .filter(|&&i| i > 0)
+        .flat_map(|&i| args.margins.iter().map(move |&m| (i, m)))
+        .flat_map(|(i, m)| {
+            let paced = (args.pace_fps > 0.0).then_some((i, m, Some(args.pace_fps)));
+            std::iter::once((i, m, None)).chain(paced)
+        });
+    for (interval, margin, pace) in runs {
         let mut cfg = seq.tags_config();
+        cfg.tracking.window_margin_px = margin;
         cfg.quad_decimate = 2.0;
         cfg.nthreads = 1;
         cfg.tracking.enabled = true;
@@ -308,7 +332,14 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
         let mut poses: Poses = Vec::new();
         for pass in 0..args.passes.max(1) {
             tracker.reset();
+            let start = Instant::now();
             for (f, img) in seq.frames.iter().enumerate() {
+                if let Some(fps) = pace {
+                    let due = std::time::Duration::from_secs_f64(f as f64 / fps);
+                    if let Some(wait) = due.checked_sub(start.elapsed()) {
+                        std::thread::sleep(wait);
+                    }
+                }
                 let (c0, w0) = (thread_cpu(), Instant::now());
                 let out = tracker.process(img, cam)?;
                 let ms = w0.elapsed().as_secs_f64() * 1e3;
@@ -354,7 +385,10 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
         );
         println!(
             "{:<9} {:>8.1} {:>8.1} {:>6.1} {:>6.1} {:>10.1} {:>7} {:>6.1} {:>5.1}% {:>9.0} {:>9.1} | {:<10.2} {:>18}",
-            interval,
+            match pace {
+                Some(fps) => format!("{interval}/{margin}@{fps}"),
+                None => format!("{interval}/{margin}"),
+            },
             1e3 * n / steady_wall.max(1e-9),
             median_ms(&mut latencies),
             p95,
@@ -380,8 +414,9 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
         );
     }
     println!(
-        "frames/s and latency exclude each pass's first frame (it waits for a whole-frame scan: 'first ms'); \
-         caller CPU = CPU of the calling thread per frame; window = searched share of the frame"
+        "frames/s = 1 / mean latency, excluding each pass's first frame (it waits for a whole-frame scan: \
+         'first ms'); @N: frames fed at N frames/s like a camera; caller CPU = CPU of the calling thread \
+         per frame; window = searched share of the frame"
     );
     Ok(())
 }
