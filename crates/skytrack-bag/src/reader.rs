@@ -123,6 +123,8 @@ struct FileState {
     path: PathBuf,
     size: u64,
     schemas: HashMap<u16, String>,
+    /// `ros2msg` definition text by type name.
+    schema_texts: HashMap<String, String>,
     channels: HashMap<u16, ChannelInfo>,
     counts: BTreeMap<u16, u64>,
     start: u64,
@@ -136,7 +138,7 @@ impl FileState {
         match opcode {
             op::SCHEMA => {
                 let schema = records::parse_schema(body).map_err(bad)?;
-                self.schemas.insert(schema.id, schema.name);
+                self.add_schema(schema);
             }
             op::CHANNEL => {
                 let ch = records::parse_channel(body).map_err(bad)?;
@@ -146,6 +148,13 @@ impl FileState {
             _ => {}
         }
         Ok(())
+    }
+
+    fn add_schema(&mut self, schema: records::SchemaRec) {
+        if let Some(text) = schema.ros2msg {
+            self.schema_texts.entry(schema.name.clone()).or_insert(text);
+        }
+        self.schemas.insert(schema.id, schema.name);
     }
 
     fn add_channel(&mut self, ch: records::ChannelRec) -> Result<(), String> {
@@ -221,6 +230,14 @@ impl BagReader {
     /// Damage found at open; empty for an intact bag.
     pub fn damage(&self) -> &[Damage] {
         &self.damage
+    }
+
+    /// The `ros2msg` definition the bag stores for `type_name` (e.g. `sensor_msgs/msg/Image`),
+    /// to copy a topic into another bag with [`crate::BagWriter::write_raw`].
+    pub fn schema_text(&self, type_name: &str) -> Option<&str> {
+        self.files
+            .iter()
+            .find_map(|f| f.schema_texts.get(type_name).map(String::as_str))
     }
 
     /// Topics over all files, sorted by name.
@@ -337,6 +354,7 @@ impl BagReader {
             path: path.clone(),
             size,
             schemas: HashMap::new(),
+            schema_texts: HashMap::new(),
             channels: HashMap::new(),
             counts: BTreeMap::new(),
             start: u64::MAX,
@@ -357,6 +375,7 @@ impl BagReader {
                         reason: format!("summary unusable ({reason}); scanned the file instead"),
                     });
                     state.schemas.clear();
+                    state.schema_texts.clear();
                     state.channels.clear();
                     state.counts.clear();
                     state.message_count = 0;
@@ -396,7 +415,7 @@ impl BagReader {
             return Err("messages but no chunk indexes".into());
         }
         for schema in summary.schemas {
-            state.schemas.insert(schema.id, schema.name);
+            state.add_schema(schema);
         }
         for ch in summary.channels {
             state.add_channel(ch)?;

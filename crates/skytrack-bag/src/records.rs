@@ -159,15 +159,20 @@ impl<'a> Fields<'a> {
 pub(crate) struct SchemaRec {
     pub id: u16,
     pub name: String,
+    /// The definition text, when the encoding is `ros2msg` and the text is UTF-8.
+    pub ros2msg: Option<String>,
 }
 
 pub(crate) fn parse_schema(body: &[u8]) -> Result<SchemaRec, String> {
     let mut f = Fields::new(body, "schema");
     let id = f.u16()?;
     let name = f.string()?;
-    let _encoding = f.sized()?;
-    let _data = f.sized()?;
-    Ok(SchemaRec { id, name })
+    let encoding = f.sized()?;
+    let data = f.sized()?;
+    let ros2msg = (encoding == b"ros2msg")
+        .then(|| std::str::from_utf8(data).ok().map(str::to_string))
+        .flatten();
+    Ok(SchemaRec { id, name, ros2msg })
 }
 
 /// Channel record, without its metadata map (which we skip, bounds-checked).

@@ -6,6 +6,8 @@ use skytrack_msgs::sensor_msgs::Image;
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
 
+use skytrack_msgs::RosMessage;
+
 use crate::{BagError, BagReader, BagWriter, Compression, ReaderOptions, WriterOptions};
 
 fn image(i: u64) -> Image {
@@ -101,6 +103,11 @@ fn round_trips_every_compression_as_file_and_directory() {
                     assert_eq!(m.publish_time, 1000 * i + 1);
                 }
             }
+            assert_eq!(
+                bag.schema_text("tf2_msgs/msg/TFMessage"),
+                Some(TFMessage::schema_text().as_str())
+            );
+            assert_eq!(bag.schema_text("nope/msg/Nope"), None);
             let only_tf: Vec<_> = bag
                 .messages(Some(&["/tf"]))
                 .expect("messages")
