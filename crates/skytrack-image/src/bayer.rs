@@ -49,8 +49,9 @@ impl BayerPattern {
         }
     }
 
-    /// The OpenCV 5 `cvtColor` code suffix for this layout. OpenCV's older names are shifted by one
-    /// pixel: ROS `bayer_rggb8` is `COLOR_BayerBG2BGR` (= `COLOR_BayerRGGB2BGR` in OpenCV >= 5).
+    /// The letters of OpenCV's legacy `COLOR_Bayer??2BGR` code for this layout. They are shifted
+    /// by one pixel from ROS names: ROS `bayer_rggb8` is `COLOR_BayerBG2BGR` (which OpenCV 5 also
+    /// spells `COLOR_BayerRGGB2BGR`).
     pub fn opencv_legacy_name(self) -> &'static str {
         match self {
             BayerPattern::Rggb => "BG",
@@ -160,7 +161,7 @@ multiversion! {
     /// Interior output rows `first..` of a BGR demosaic into `band`.
     fn bgr_band(src: &[u8], width: usize, step: usize, pattern: BayerPattern, first: usize, band: &mut [u8]) {
         let mut s = Scratch::new(width);
-        for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+        for (i, out_row) in band.chunks_exact_mut((width * 3).max(1)).enumerate() {
             let y = first + i;
             let (above, cur, below) = rows3(src, y, width, step);
             let k = pattern.row_kind(y);
@@ -204,7 +205,7 @@ multiversion! {
         let mut vs = vec![0u16; width];
         let green_even: Vec<u32> = (0..width).map(|x| if x % 2 == 0 { u32::MAX } else { 0 }).collect();
         let green_odd: Vec<u32> = green_even.iter().map(|m| !m).collect();
-        for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
+        for (i, out_row) in band.chunks_exact_mut(width.max(1)).enumerate() {
             let y = first + i;
             let (above, cur, below) = rows3(src, y, width, step);
             let k = pattern.row_kind(y);

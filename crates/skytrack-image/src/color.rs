@@ -84,7 +84,7 @@ fn gray_rows_as<const BPP: usize, const B: usize, const R: usize>(
     first: usize,
     band: &mut [u8],
 ) {
-    for (i, out_row) in band.chunks_exact_mut(width).enumerate() {
+    for (i, out_row) in band.chunks_exact_mut(width.max(1)).enumerate() {
         let s = (first + i) * step;
         let row = &src[s..s + width * BPP];
         for (px, g) in row.chunks_exact(BPP).zip(out_row.iter_mut()) {
@@ -128,7 +128,7 @@ fn bgr_rows_as<const BPP: usize, const B: usize, const R: usize>(
     first: usize,
     band: &mut [u8],
 ) {
-    for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+    for (i, out_row) in band.chunks_exact_mut((width * 3).max(1)).enumerate() {
         let s = (first + i) * step;
         let row = &src[s..s + width * BPP];
         if BPP == 3 && B == 0 {
@@ -165,7 +165,7 @@ pub(crate) fn mono16_to_gray(
     big_endian: bool,
 ) -> Vec<u8> {
     let mut out = crate::frame::alloc(width * height);
-    for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
+    for (y, out_row) in out.chunks_exact_mut(width.max(1)).enumerate() {
         let row = &src[y * step..y * step + width * 2];
         for (px, o) in row.chunks_exact(2).zip(out_row.iter_mut()) {
             let v = if big_endian {

@@ -119,7 +119,7 @@ multiversion! {
     fn bgr_band(src: &[u8], width: usize, step: usize, packing: Packing, first: usize, band: &mut [u8]) {
         let plane = || vec![0u8; width];
         let mut scratch = Scratch { y: plane(), u: plane(), v: plane(), b: plane(), g: plane(), r: plane() };
-        for (i, out_row) in band.chunks_exact_mut(width * 3).enumerate() {
+        for (i, out_row) in band.chunks_exact_mut((width * 3).max(1)).enumerate() {
             let s = (first + i) * step;
             let row = &src[s..s + width * 2];
             match packing {
@@ -142,7 +142,7 @@ pub(crate) fn to_gray(
 ) -> Vec<u8> {
     let yi = packing.offsets()[0];
     let mut out = crate::frame::alloc(width * height);
-    for (y, out_row) in out.chunks_exact_mut(width).enumerate() {
+    for (y, out_row) in out.chunks_exact_mut(width.max(1)).enumerate() {
         let row = &src[y * step + yi..y * step + width * 2];
         for (o, &luma) in out_row.iter_mut().zip(row.iter().step_by(2)) {
             *o = sat((luma as i32 - 16).max(0) * CY + HALF);

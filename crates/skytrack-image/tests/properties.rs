@@ -268,3 +268,33 @@ fn owned_decode_keeps_the_buffer() {
     assert_eq!(frame.data().as_ptr(), ptr);
     assert_eq!((frame.stride(), frame), (18, img));
 }
+
+#[test]
+fn empty_frames_encode_without_panicking() {
+    for (w, h) in [(0, 0), (0, 4), (4, 0)] {
+        let img = Image8::from_vec(w, h, 3, vec![]).unwrap();
+        for enc in SUPPORTED_ENCODINGS {
+            let padded = encode_image_with(
+                &img,
+                enc,
+                EncodeOptions {
+                    row_padding: 2,
+                    ..Default::default()
+                },
+            );
+            if let Ok(msg) = padded {
+                assert!(
+                    decode_image(&msg, "/t", Target::Bgr).is_err(),
+                    "{enc} {w}x{h} decodes as non-empty"
+                );
+            }
+        }
+        for fmt in [
+            CompressedFormat::Png,
+            CompressedFormat::Jpeg { quality: 75 },
+        ] {
+            let _ = encode_compressed(&img, fmt);
+        }
+        assert_eq!(skytrack_image::to_gray(&img).data().len(), 0);
+    }
+}
