@@ -160,6 +160,13 @@ fn we_read_bags_written_by_rosbags_and_mcap_ros2() {
                 "{}: {topic}: decoded message differs",
                 path.display()
             );
+            assert!(
+                bag.schema_text(m.type_name())
+                    .is_some_and(|t| !t.is_empty()),
+                "{}: no ros2msg schema for {}",
+                path.display(),
+                m.type_name()
+            );
         }
         let topics = bag.topics();
         assert_eq!(
