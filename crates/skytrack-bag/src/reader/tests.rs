@@ -414,3 +414,13 @@ fn chunk_size_limit_is_enforced() {
 fn rand_chacha_free_rng(seed: u64) -> rand::rngs::StdRng {
     rand::rngs::StdRng::seed_from_u64(seed)
 }
+
+/// The pipeline reads on one thread and hands messages to others.
+#[test]
+fn reader_types_can_move_between_threads() {
+    fn assert_send<T: Send>() {}
+    assert_send::<BagReader>();
+    assert_send::<crate::MessageIter>();
+    assert_send::<crate::RawMessage>();
+    assert_send::<BagWriter>();
+}
