@@ -141,7 +141,7 @@ pub fn replay(
             continue;
         }
         if kept.contains(&message.topic) {
-            copy_raw(&mut writer, &message).map_err(out_err)?;
+            copy_raw(&mut writer, &input, &message).map_err(out_err)?;
             summary.kept_messages += 1;
             continue;
         }
@@ -216,8 +216,16 @@ pub fn replay(
     Ok(summary)
 }
 
-fn copy_raw(writer: &mut BagWriter, message: &RawMessage) -> Result<(), skytrack_bag::BagError> {
-    let schema = skytrack_msgs::known_schema(&message.type_name).unwrap_or_default();
+/// Copies a message unchanged, with the input's own schema text (or ours for a known type).
+fn copy_raw(
+    writer: &mut BagWriter,
+    input: &BagReader,
+    message: &RawMessage,
+) -> Result<(), skytrack_bag::BagError> {
+    let schema = match input.schema_text(&message.type_name) {
+        Some(text) if !text.is_empty() => text.to_string(),
+        _ => skytrack_msgs::known_schema(&message.type_name).unwrap_or_default(),
+    };
     writer.write_raw_with_times(
         &message.topic,
         &message.type_name,
