@@ -30,3 +30,9 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   .venv/bin/pip install -q -r scripts/requirements-test.txt
   echo "$want" > "$stamp"
 fi
+
+# The ball stage loads ONNX Runtime from the onnxruntime wheel in .venv (found by skytrack itself).
+if ! ls .venv/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* >/dev/null 2>&1; then
+  echo "setup: onnxruntime's shared library is missing from .venv" >&2
+  exit 1
+fi
