@@ -8,7 +8,10 @@ use std::process::{Command, Output};
 
 /// The workspace root (two levels above this crate).
 pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap_or_else(|_| PathBuf::from("../.."))
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap_or_else(|_| PathBuf::from("../.."))
 }
 
 /// The Python interpreter of the test venv: `$SKYTRACK_PYTHON`, else `<root>/.venv/bin/python`.
@@ -17,7 +20,11 @@ pub fn python() -> PathBuf {
         return PathBuf::from(p);
     }
     let p = workspace_root().join(".venv/bin/python");
-    assert!(p.exists(), "no Python venv at {}: run scripts/test.sh once to create it (or set SKYTRACK_PYTHON)", p.display());
+    assert!(
+        p.exists(),
+        "no Python venv at {}: run scripts/test.sh once to create it (or set SKYTRACK_PYTHON)",
+        p.display()
+    );
     p
 }
 
