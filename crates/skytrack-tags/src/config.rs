@@ -31,6 +31,9 @@ pub struct TagsConfig {
     /// How far (1 sigma, degrees) a tag or robot is expected to turn between processed frames.
     pub previous_pose_sigma_deg: f64,
     pub tracking: TrackingConfig,
+    /// Re-fit the four border edges on the full-resolution image, in undistorted coordinates
+    /// (`crate::subpixel`); lowers corner and pose error (docs/bench/tags-accuracy.md).
+    pub refine_corners: bool,
 }
 
 impl Default for TagsConfig {
@@ -52,6 +55,7 @@ impl Default for TagsConfig {
             normal_prior: Some(NormalPrior::default()),
             previous_pose_sigma_deg: 20.0,
             tracking: TrackingConfig::default(),
+            refine_corners: true,
         }
     }
 }

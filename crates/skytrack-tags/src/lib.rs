@@ -15,6 +15,7 @@ pub mod pose;
 pub mod render;
 pub mod ros;
 pub mod stage;
+pub mod subpixel;
 pub mod tracker;
 
 pub use camera::{Pinhole, TagCamera};

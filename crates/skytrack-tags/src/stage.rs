@@ -348,7 +348,17 @@ impl TagStage {
         }
         frame.duplicates = duplicates;
 
-        for d in kept {
+        for mut d in kept {
+            if self.config.refine_corners
+                && let Some(c) = crate::subpixel::refine_corners(
+                    image,
+                    camera,
+                    &d.corners,
+                    &crate::subpixel::EdgeRefine::default(),
+                )
+            {
+                d.corners = c;
+            }
             let (size, robot) = match self.owner.get(&d.id) {
                 Some(&(ri, size)) => (size, Some(self.robots[ri].name.clone())),
                 None => (self.config.size, None),
