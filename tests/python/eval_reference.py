@@ -17,6 +17,7 @@ holding /tf (tf2_msgs/TFMessage, parent `field`, children named as the skytrack 
 them) plus /ground_truth/tf and /ground_truth/visibility copied from BAG, so `skytrack eval`
 scores it exactly as it scores our output. Prints one summary line.
 """
+import os
 import sys
 import time
 from pathlib import Path
@@ -216,6 +217,10 @@ def main():
     if frames == 0:
         fail(f'no images on {image_topic} in {bag}')
     print(f'reference: {frames} frames, {detections} poses, {seconds / frames * 1000:.1f} ms/frame -> {out_dir}')
+    sys.stdout.flush()
+    # pupil_apriltags 1.0.4 corrupts the heap when a tag16h5 detector is freed ("malloc():
+    # mismatching next->prev_size" at exit); everything is written and closed by now.
+    os._exit(0)
 
 
 if __name__ == '__main__':

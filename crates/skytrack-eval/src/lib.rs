@@ -323,6 +323,8 @@ pub struct Record {
     pub tilt_deg: f64,
     /// Field position of the ground truth, metres.
     pub position: [f64; 3],
+    /// The object's z axis (a tag's normal) in the field frame.
+    pub normal: [f64; 3],
     /// The true report paired with it, if any.
     pub estimate: Option<String>,
     pub error_3d_mm: Option<f64>,
@@ -534,6 +536,10 @@ pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
             visible,
             tilt_deg,
             position: position(gt),
+            normal: {
+                let z = gt.rotation * Vector3::z();
+                [z.x, z.y, z.z]
+            },
             estimate: None,
             error_3d_mm: None,
             error_2d_mm: None,

@@ -60,11 +60,11 @@ fn project_normalized(camera: &dyn TagCamera, q: &Point2<f64>) -> Option<Point2<
     camera.project(&Vector3::new(q.x, q.y, 1.0))
 }
 
-/// Where along `normal` (pointing from the black border out to the white margin) the profile
-/// crosses half-way between its dark and bright ends, within `radius`: for any symmetric blur
-/// (defocus, pixel area, motion along the edge) that is the edge itself, where a gradient
-/// maximum of interpolated samples is biased by the pixel phase. Returns the offset and the
-/// contrast; None without a clear single rise.
+/// Where along `normal` (pointing from the black border out to the white margin) the edge is,
+/// within `radius`, from the dark area of the intensity profile; a gradient maximum or a
+/// half-level crossing of interpolated samples is biased by up to 0.125 px by the pixel phase,
+/// which does not average out along an edge aligned with the pixel grid. Returns the offset and
+/// the contrast; None without a clear rise.
 fn edge_offset(
     image: &GrayView<'_>,
     p: &Point2<f64>,
@@ -84,16 +84,18 @@ fn edge_offset(
     if contrast < params.min_gradient * radius {
         return None;
     }
-    let mid = 0.5 * (dark + bright);
-    // The crossing next to the steepest rise (a data bit or noise may cross elsewhere).
-    let steepest = (0..len - 1)
-        .max_by(|&a, &b| (profile[a + 1] - profile[a]).total_cmp(&(profile[b + 1] - profile[b])))?;
-    let crossing = |i: usize| profile[i] <= mid && profile[i + 1] > mid;
-    let i = (0..len - 1)
-        .filter(|&i| crossing(i))
-        .min_by_key(|&i| i.abs_diff(steepest))?;
-    let frac = (mid - profile[i]) / (profile[i + 1] - profile[i]);
-    Some(((i as f64 + frac - f64::from(n)) * h, contrast))
+    // The dark area under the profile (trapezoids of the bilinear samples) is where a step
+    // from dark to bright lies: unbiased for any pixel phase, since pixels integrate area and
+    // blur preserves it.
+    let dark_area: f64 = (0..len - 1)
+        .map(|i| {
+            let a = ((bright - profile[i]) / contrast).clamp(0.0, 1.0);
+            let b = ((bright - profile[i + 1]) / contrast).clamp(0.0, 1.0);
+            0.5 * (a + b) * h
+        })
+        .sum();
+    let offset = dark_area - f64::from(n) * h;
+    (offset.abs() < radius).then_some((offset, contrast))
 }
 
 /// Weighted total-least-squares line through normalized points: (a, b, c) with a x + b y + c = 0
@@ -270,6 +272,21 @@ mod tests {
             cx: 50.0,
             cy: 50.0,
         };
+        // Axis-aligned edges at one pixel phase: no averaging of phase errors along them
+        // (positions on the 1/8 px grid of the 8 x 8 supersampling, so the image is exact).
+        let square = [
+            Point2::new(30.375, 70.125),
+            Point2::new(70.125, 70.125),
+            Point2::new(70.125, 30.375),
+            Point2::new(30.375, 30.375),
+        ];
+        let img2 = render(100, 100, &square);
+        let view2 = GrayView::new(&img2, 100, 100, 100).unwrap();
+        let start = square.map(|c| c + Vector2::new(0.3, -0.2));
+        let refined = refine_corners(&view2, &camera, &start, &EdgeRefine::default()).unwrap();
+        for (r, t) in refined.iter().zip(&square) {
+            assert!((r - t).norm() < 0.02, "{r} vs {t}");
+        }
         let noisy = [
             truth[0] + Vector2::new(0.4, -0.3),
             truth[1] + Vector2::new(-0.3, -0.4),

@@ -1,0 +1,114 @@
+//! End to end: `skytrack synth` -> `skytrack replay` -> `skytrack-eval`, on short versions of
+//! the accuracy benchmark's scenes, asserting the accuracy the benchmark measured
+//! (docs/bench/tags-accuracy.md) with the margins noted at each bound.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use skytrack_eval::{EvalOptions, Evaluation, ObjectClass, evaluate_bag};
+
+fn skytrack(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_skytrack"))
+        .args(args)
+        .output()
+        .expect("cannot start skytrack");
+    assert!(
+        out.status.success(),
+        "skytrack {args:?} failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Renders `scene` with `frames` frames, replays it with the config synth wrote, and scores it.
+fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluation) {
+    let bag = dir.join(scene);
+    let out = dir.join(format!("{scene}.mcap"));
+    let (bag_s, out_s) = (bag.to_str().unwrap(), out.to_str().unwrap());
+    skytrack(&[
+        "synth",
+        "--scene",
+        scene,
+        "--frames",
+        &frames.to_string(),
+        "--seed",
+        "1",
+        "--out",
+        bag_s,
+    ]);
+    let config = bag.join("config.yaml");
+    skytrack(&[
+        "replay",
+        "--config",
+        config.to_str().unwrap(),
+        "--input",
+        bag_s,
+        "--output",
+        out_s,
+    ]);
+    let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
+    assert_eq!(e.stamps, frames as usize, "{scene}: ground-truth stamps");
+    assert!(e.false_reports.is_empty(), "{scene}: {:?}", e.false_reports);
+    assert_eq!(e.flips(), 0, "{scene}: flipped poses");
+    (out, e)
+}
+
+#[test]
+fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
+    let dir = tempfile::tempdir().unwrap();
+
+    // grid: one flat tag at 15 places across the image, clean sensor. Benchmark: mean 0.34 mm,
+    // max 1.45 mm, orientation mean 0.058 deg, max 0.43 deg; the mean bounds are the goals.
+    let (out, e) = synth_replay_eval(dir.path(), "grid", 15);
+    let s = e.score(ObjectClass::FreeTag).unwrap();
+    assert_eq!(s.recall(), Some(1.0), "grid recall {s:?}");
+    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    assert!(p.mean <= 1.0 && p.max <= 2.0, "grid 3D error {p:?}");
+    assert!(
+        o.mean <= 0.1 && o.max <= 0.6,
+        "grid orientation error {o:?}"
+    );
+
+    // The CLI prints the same numbers.
+    let text = skytrack(&["eval", "--input", out.to_str().unwrap()]);
+    assert!(
+        text.contains("free tags: recall of visible") && text.contains("100.0 % (15)"),
+        "{text}"
+    );
+
+    // tilt: the centre tag from 0 to 70 degrees in 2.5-degree steps (the corner tag turns away
+    // from the camera beyond about 25 degrees). Every centre frame is detected. Benchmark: mean
+    // 0.66 mm, max 3.6 mm, orientation mean 0.33 deg, max 3.4 deg (frontal views).
+    let (_, e) = synth_replay_eval(dir.path(), "tilt", 29);
+    let centre: Vec<_> = e.records.iter().filter(|r| r.name == "tag25h9:0").collect();
+    assert_eq!(centre.len(), 29);
+    for r in &centre {
+        assert!(
+            r.estimate.is_some(),
+            "centre tag at tilt {:.1} deg not detected",
+            r.tilt_deg
+        );
+    }
+    let max_tilt = centre.iter().map(|r| r.tilt_deg).fold(0.0, f64::max);
+    assert!((max_tilt - 70.0).abs() < 1e-6, "{max_tilt}");
+    let s = e.score(ObjectClass::FreeTag).unwrap();
+    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    assert!(p.mean <= 1.0 && p.max <= 4.5, "tilt 3D error {p:?}");
+    assert!(
+        o.mean <= 0.45 && o.max <= 4.0,
+        "tilt orientation error {o:?}"
+    );
+
+    // thesis: 4 walking robots, realistic sensor, 4 frames. Benchmark (40 frames): mean 1.41 mm,
+    // max 6.5 mm, orientation mean 0.088 deg, max 0.51 deg.
+    let (_, e) = synth_replay_eval(dir.path(), "thesis", 4);
+    let s = e.score(ObjectClass::Robot).unwrap();
+    assert_eq!(s.recall(), Some(1.0), "thesis recall {s:?}");
+    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    assert!(p.mean <= 2.0 && p.max <= 7.0, "thesis 3D error {p:?}");
+    assert!(
+        o.mean <= 0.15 && o.max <= 0.6,
+        "thesis orientation error {o:?}"
+    );
+}
