@@ -7,7 +7,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 mod eval_cmd;
+mod play_cmd;
 mod replay_cmd;
+mod run_cmd;
 mod synth_cmd;
 
 #[derive(Parser)]
@@ -34,6 +36,10 @@ enum Command {
     Replay(replay_cmd::ReplayArgs),
     /// Score an output bag's /tf against its ground truth: recall, false reports, pose errors.
     Eval(eval_cmd::EvalArgs),
+    /// Live ROS 2 node on DDS: camera topics in; /tf, /tf_static, /detections, /diagnostics out.
+    Run(run_cmd::RunArgs),
+    /// Publish a bag's messages onto DDS at recorded speed, like `ros2 bag play`.
+    Play(play_cmd::PlayArgs),
 }
 
 #[derive(Subcommand)]
@@ -75,5 +81,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Synth(args) => synth_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Eval(args) => eval_cmd::run(args),
+        Command::Run(args) => run_cmd::run(args),
+        Command::Play(args) => play_cmd::run(args),
     }
 }

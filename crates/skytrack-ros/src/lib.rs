@@ -1,0 +1,155 @@
+//! skytrack on ROS 2 over DDS, through `ros2-client` (RustDDS underneath).
+//!
+//! - [`live::run_live`]: the node behind `skytrack run`. An ingest thread takes images and
+//!   CameraInfo from DDS; images go into a one-slot [`mailbox::Mailbox`] that drops the oldest
+//!   waiting frame, never the newest, so a slow frame never makes the node fall behind; the
+//!   processing loop runs [`skytrack_pipeline::FrameProcessor`] and publishes `/tf`,
+//!   `/tf_static` (transient-local), `/detections` and `/diagnostics` (once a second).
+//! - [`play::play`]: the core of `skytrack play`, like `ros2 bag play`: a bag's CDR payloads
+//!   go onto DDS verbatim, at recorded speed times a rate.
+//! - [`env::DdsEnv`]: `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE`,
+//!   which `ros2-client` does not read by itself. Localhost-only participants announce and
+//!   join multicast on 127.0.0.1 alone.
+//!
+//! Hand-written on purpose: the raw-payload writer of `play` (a RustDDS `SerializerAdapter`
+//! over bytes), because `ros2-client` publishers only take serde types and re-encoding every
+//! message of a bag would need every message type compiled in.
+
+pub mod diagnostics;
+pub mod env;
+pub mod live;
+pub mod mailbox;
+pub mod play;
+pub mod qos;
+
+pub use env::DdsEnv;
+pub use live::{LiveOptions, LiveSummary, run_live};
+pub use play::{PlayOptions, PlaySummary, play};
+pub use qos::InputQos;
+
+/// DDS-side topic names of the outputs (the contract's).
+pub const TF_TOPIC: &str = "/tf";
+pub const TF_STATIC_TOPIC: &str = "/tf_static";
+pub const DETECTIONS_TOPIC: &str = "/detections";
+pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RosError {
+    #[error("environment variable {name}={value:?}: {reason}")]
+    Env {
+        name: &'static str,
+        value: String,
+        reason: String,
+    },
+    #[error("cannot create the DDS participant on domain {domain_id}: {reason}")]
+    Participant { domain_id: u16, reason: String },
+    #[error("cannot create the ROS node {name}: {reason}")]
+    Node { name: String, reason: String },
+    #[error("invalid ROS topic name {topic:?}: {reason}")]
+    TopicName { topic: String, reason: String },
+    #[error("cannot create {what} on topic {topic} ({type_name}): {reason}")]
+    Endpoint {
+        what: &'static str,
+        topic: String,
+        type_name: String,
+        reason: String,
+    },
+    #[error(
+        "invalid ROS message type name {type_name:?} on topic {topic}: expected package/msg/Type"
+    )]
+    TypeName { topic: String, type_name: String },
+    #[error("pipeline: {0}")]
+    Pipeline(#[from] skytrack_pipeline::PipelineError),
+    #[error("bag {path}: {source}")]
+    Bag {
+        path: String,
+        source: skytrack_bag::BagError,
+    },
+    #[error(
+        "bag {path}: message on {topic} at log time {log_time} ns is not little-endian CDR (encapsulation {header:02x?}); only CDR_LE payloads can be played"
+    )]
+    Encapsulation {
+        path: String,
+        topic: String,
+        log_time: u64,
+        header: Vec<u8>,
+    },
+    #[error("cannot publish on {topic}: {reason}")]
+    Publish { topic: String, reason: String },
+    #[error("invalid play rate {0}: must be a finite number above 0")]
+    Rate(f64),
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        what: &'static str,
+        source: std::io::Error,
+    },
+    #[error("{what} thread panicked")]
+    ThreadPanicked { what: &'static str },
+    #[error("cannot poll the DDS readers: {0}")]
+    Poll(std::io::Error),
+}
+
+/// `package/msg/Type` (as in bags and `RosMessage::TYPE_NAME`) to `ros2-client`'s type name.
+pub fn message_type_name(
+    topic: &str,
+    type_name: &str,
+) -> Result<ros2_client::MessageTypeName, RosError> {
+    let bad = || RosError::TypeName {
+        topic: topic.to_string(),
+        type_name: type_name.to_string(),
+    };
+    let mut parts = type_name.split('/');
+    let (Some(package), Some(kind), Some(name), None) =
+        (parts.next(), parts.next(), parts.next(), parts.next())
+    else {
+        return Err(bad());
+    };
+    if package.is_empty() || name.is_empty() || kind != "msg" {
+        return Err(bad());
+    }
+    Ok(ros2_client::MessageTypeName::new(package, name))
+}
+
+/// A fully-qualified ROS topic name (`/camera/image_raw`) as `ros2-client` wants it.
+pub fn topic_name(topic: &str) -> Result<ros2_client::Name, RosError> {
+    ros2_client::Name::parse(topic).map_err(|e| RosError::TopicName {
+        topic: topic.to_string(),
+        reason: format!("{e:?}"),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn type_names_map_to_dds_names() {
+        let t = message_type_name("/camera/image_raw", "sensor_msgs/msg/Image").unwrap();
+        assert_eq!(t.dds_msg_type(), "sensor_msgs::msg::dds_::Image_");
+        let t = message_type_name("/tf", "tf2_msgs/msg/TFMessage").unwrap();
+        assert_eq!(t.dds_msg_type(), "tf2_msgs::msg::dds_::TFMessage_");
+    }
+
+    #[test]
+    fn malformed_type_names_are_refused_with_the_topic() {
+        for bad in [
+            "sensor_msgs/Image",
+            "",
+            "a/srv/B",
+            "/msg/X",
+            "a/msg/",
+            "a/msg/B/c",
+        ] {
+            let e = message_type_name("/x", bad).unwrap_err().to_string();
+            assert!(e.contains("/x") && e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn topic_names_become_rt_dds_names() {
+        let n = topic_name("/camera/image_raw").unwrap();
+        let node = ros2_client::NodeName::new("/", "skytrack").unwrap();
+        assert_eq!(n.to_dds_name("rt", &node, ""), "rt/camera/image_raw");
+        assert!(topic_name("//bad").is_err());
+    }
+}

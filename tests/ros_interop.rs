@@ -1,0 +1,336 @@
+//! `skytrack run` against an independent DDS implementation (Cyclone DDS, from Python), all
+//! inside a network namespace the test creates: a Cyclone publisher sends a synthetic bag's
+//! sensor_msgs/Image and CameraInfo as a best-effort camera would; a Cyclone subscriber receives
+//! /tf, /tf_static and /diagnostics; the poses must be the ones `skytrack replay` computes for
+//! the same frames.
+
+#[path = "ros_netns.rs"]
+mod netns;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use netns::{Netns, Proc, wait_line};
+use serde_json::Value;
+use skytrack_msgs::tf2_msgs::TFMessage;
+
+const FRAMES: usize = 10;
+
+fn skytrack() -> &'static str {
+    env!("CARGO_BIN_EXE_skytrack")
+}
+
+fn run_ok(cmd: &mut Command, what: &str) -> String {
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {what}: {e}"));
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A synthetic thesis bag with raw bgr8 images, and replay's output for it.
+fn bag_and_replay(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let bag = dir.join("bag");
+    run_ok(
+        // mono8: a 2048x1536 bgr8 frame (9 MB) in best-effort fragments overflows the default
+        // socket buffers; a camera that big needs net.core.rmem_max raised (as with any DDS).
+        Command::new(skytrack())
+            .args([
+                "synth",
+                "--scene",
+                "thesis",
+                "--encoding",
+                "mono8",
+                "--frames",
+            ])
+            .arg(FRAMES.to_string())
+            .arg("--out")
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let replayed = dir.join("replay.mcap");
+    run_ok(
+        Command::new(skytrack())
+            .arg("replay")
+            .arg("--config")
+            .arg(bag.join("config.yaml"))
+            .arg("--input")
+            .arg(&bag)
+            .arg("--output")
+            .arg(&replayed),
+        "skytrack replay",
+    );
+    (bag, replayed)
+}
+
+type Pose = ([f64; 3], [f64; 4]);
+
+/// stamp -> (frame_id, child) -> pose, from replay's bag.
+fn replay_tf(path: &Path, topic: &str) -> BTreeMap<u64, BTreeMap<(String, String), Pose>> {
+    let reader = skytrack_bag::BagReader::open(path).expect("replay output opens");
+    let mut out: BTreeMap<u64, BTreeMap<(String, String), Pose>> = BTreeMap::new();
+    for m in reader.messages(Some(&[topic])).expect("messages") {
+        let m: TFMessage = m.expect("message").decode().expect("TFMessage");
+        for t in m.transforms {
+            let tr = &t.transform;
+            out.entry(t.header.stamp.as_nanos()).or_default().insert(
+                (t.header.frame_id.clone(), t.child_frame_id.clone()),
+                (
+                    [tr.translation.x, tr.translation.y, tr.translation.z],
+                    [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w],
+                ),
+            );
+        }
+    }
+    out
+}
+
+fn json_poses(msg: &Value) -> (Option<u64>, BTreeMap<(String, String), Pose>) {
+    let mut stamp = None;
+    let mut poses = BTreeMap::new();
+    for t in msg.as_array().expect("tf message is a list") {
+        stamp = t["stamp_ns"].as_u64();
+        let f = |v: &Value, i: usize| v[i].as_f64().expect("number");
+        poses.insert(
+            (
+                t["frame_id"].as_str().expect("frame_id").to_string(),
+                t["child"].as_str().expect("child").to_string(),
+            ),
+            (
+                [f(&t["t"], 0), f(&t["t"], 1), f(&t["t"], 2)],
+                [f(&t["q"], 0), f(&t["q"], 1), f(&t["q"], 2), f(&t["q"], 3)],
+            ),
+        );
+    }
+    (stamp, poses)
+}
+
+fn assert_same_poses(
+    what: &str,
+    got: &BTreeMap<(String, String), Pose>,
+    want: &BTreeMap<(String, String), Pose>,
+) {
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>(),
+        "{what}: frames differ"
+    );
+    for (k, (t, q)) in got {
+        let (wt, wq) = &want[k];
+        for i in 0..3 {
+            assert!(
+                (t[i] - wt[i]).abs() < 1e-9,
+                "{what} {k:?}: translation {t:?} vs {wt:?}"
+            );
+        }
+        for i in 0..4 {
+            assert!(
+                (q[i] - wq[i]).abs() < 1e-9,
+                "{what} {k:?}: rotation {q:?} vs {wq:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn live_node_matches_replay_against_cyclone_dds() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (bag, replayed) = bag_and_replay(dir.path());
+    let want_tf = replay_tf(&replayed, "/tf");
+    let want_static = replay_tf(&replayed, "/tf_static");
+    assert_eq!(want_tf.len(), FRAMES, "replay gives one /tf per frame");
+    assert!(
+        want_tf
+            .values()
+            .any(|p| p.keys().any(|(_, c)| c.starts_with("robot_"))),
+        "replay tracks robots in the thesis scene: {want_tf:?}"
+    );
+
+    let ns = Netns::new("interop");
+    let mut node_cmd = ns.command(skytrack());
+    node_cmd
+        .arg("run")
+        .arg("--config")
+        .arg(bag.join("config.yaml"))
+        .env("RUST_LOG", "info");
+    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.path().join("run.log"));
+    let node_out = node.lines();
+
+    let mut sub_cmd = ns.python("ros_sub.py");
+    sub_cmd.args(["--expect", &FRAMES.to_string(), "--timeout", "120"]);
+    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
+    let sub_out = sub.lines();
+    wait_line(
+        &sub_out,
+        Duration::from_secs(60),
+        "the Cyclone subscriber matching skytrack's /tf and /tf_static",
+        &[&node, &sub],
+        |l| l.contains("\"ready\""),
+    );
+
+    let mut pub_cmd = ns.python("ros_pub.py");
+    pub_cmd
+        .arg(&bag)
+        .args(["--rate", "3", "--reliability", "best_effort"]);
+    let published = run_ok(&mut pub_cmd, "ros_pub.py (Cyclone camera publisher)");
+    let published: Value = serde_json::from_str(published.trim()).expect("publisher JSON");
+    let published: Vec<u64> = published["published"]
+        .as_array()
+        .expect("published list")
+        .iter()
+        .map(|v| v.as_u64().expect("stamp"))
+        .collect();
+    assert_eq!(published.len(), FRAMES);
+
+    let line = wait_line(
+        &sub_out,
+        Duration::from_secs(120),
+        "the subscriber's report",
+        &[&node, &sub],
+        |l| l.starts_with("{\"tf\""),
+    );
+    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
+
+    node.terminate();
+    let status = node
+        .wait_timeout(Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("skytrack run ignored SIGTERM\n{}", node.log_text()));
+    assert!(
+        status.success(),
+        "skytrack run exited {status}\n{}",
+        node.log_text()
+    );
+    let summary = wait_line(
+        &node_out,
+        Duration::from_secs(5),
+        "skytrack run's summary",
+        &[&node],
+        |l| l.starts_with("ran "),
+    );
+
+    // Every frame was processed (3 Hz is far below what the node can do), none dropped.
+    let tf = got["tf"].as_array().expect("tf list");
+    assert!(
+        summary.contains(&format!("received {FRAMES} images and {FRAMES} CameraInfo"))
+            && summary.contains(&format!("processed {FRAMES} frames"))
+            && summary.contains("dropped 0")
+            && summary.contains(" 0 without an exact CameraInfo"),
+        "{summary}\n{}",
+        node.log_text()
+    );
+    assert_eq!(tf.len(), FRAMES, "one /tf per frame\n{}", node.log_text());
+    let mut seen = Vec::new();
+    for msg in tf {
+        let (stamp, poses) = json_poses(msg);
+        let Some(stamp) = stamp else {
+            // An empty TFMessage carries no stamp; replay must then have had nothing either.
+            assert!(
+                want_tf.values().any(BTreeMap::is_empty),
+                "empty /tf but replay had poses"
+            );
+            continue;
+        };
+        let want = want_tf
+            .get(&stamp)
+            .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a frame of the bag"));
+        assert_same_poses(&format!("/tf at {stamp}"), &poses, want);
+        seen.push(stamp);
+    }
+    let nonempty: Vec<u64> = want_tf
+        .iter()
+        .filter(|(_, p)| !p.is_empty())
+        .map(|(s, _)| *s)
+        .collect();
+    assert_eq!(seen, nonempty, "the frames with poses, in order");
+    assert!(published.iter().all(|s| want_tf.contains_key(s)));
+
+    // /tf_static: the camera's pose, as replay writes it (the stamp is the node's start time).
+    let statics = got["tf_static"].as_array().expect("tf_static list");
+    assert!(
+        !statics.is_empty(),
+        "/tf_static not received (transient local)"
+    );
+    let (_, got_static) = json_poses(&statics[0]);
+    let want_static = want_static
+        .values()
+        .next()
+        .expect("replay wrote /tf_static");
+    assert_same_poses("/tf_static", &got_static, want_static);
+
+    // /diagnostics: counters as the summary says.
+    let diags = got["diagnostics"].as_array().expect("diagnostics");
+    assert!(!diags.is_empty(), "no /diagnostics");
+    let last = &diags[diags.len() - 1][0];
+    assert_eq!(last["name"], "skytrack: skytrack");
+    assert_eq!(last["values"]["frames processed"], FRAMES.to_string());
+    assert_eq!(last["values"]["frames dropped (back-pressure)"], "0");
+    assert_eq!(last["values"]["images received"], FRAMES.to_string());
+    drop(sub);
+}
+
+#[test]
+fn a_reliable_reader_reports_a_best_effort_camera_as_incompatible() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = dir.path().join("bag");
+    run_ok(
+        Command::new(skytrack())
+            .args([
+                "synth",
+                "--scene",
+                "thesis",
+                "--encoding",
+                "mono8",
+                "--frames",
+                "2",
+                "--out",
+            ])
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let ns = Netns::new("qos");
+    let mut node_cmd = ns.command(skytrack());
+    node_cmd
+        .arg("run")
+        .arg("--config")
+        .arg(bag.join("config.yaml"))
+        .args(["--qos", "reliable"]);
+    let mut node = Proc::spawn(
+        node_cmd,
+        "skytrack run --qos reliable",
+        &dir.path().join("run.log"),
+    );
+    let _node_out = node.lines();
+    let out = ns
+        .python("ros_pub.py")
+        .arg(&bag)
+        .args(["--reliability", "best_effort", "--match-timeout", "6"])
+        .output()
+        .expect("ros_pub.py runs");
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "a best-effort writer must not match a reliable reader: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    node.terminate();
+    assert!(
+        node.wait_timeout(Duration::from_secs(20)).is_some(),
+        "skytrack run ignored SIGTERM"
+    );
+    let log = node.log_text();
+    assert!(
+        log.contains("incompatible QoS")
+            && log.contains("/camera/image_raw")
+            && log.contains("BEST_EFFORT")
+            && log.contains("--qos sensor-data"),
+        "no clear QoS warning:\n{log}"
+    );
+}
