@@ -52,6 +52,8 @@ pub(crate) struct Hit {
     /// Local coordinates (planar shapes) or the hit point (others).
     pub local: V3,
     pub normal: V3,
+    /// Whether the ray hit the side the normal points to (a tag's printed face).
+    pub front: bool,
 }
 
 impl Shape {
@@ -76,19 +78,13 @@ impl Shape {
         match self {
             Shape::Quad { pose, half, .. } => {
                 let (t, local) = plane_hit(pose, o, d)?;
-                (local.x.abs() <= *half && local.y.abs() <= *half).then(|| Hit {
-                    t,
-                    local,
-                    normal: pose.rotation * V3::z(),
-                })
+                (local.x.abs() <= *half && local.y.abs() <= *half)
+                    .then(|| planar(t, local, pose, d))
             }
             Shape::Disc { pose, radius, .. } => {
                 let (t, local) = plane_hit(pose, o, d)?;
-                (local.x * local.x + local.y * local.y <= radius * radius).then(|| Hit {
-                    t,
-                    local,
-                    normal: pose.rotation * V3::z(),
-                })
+                (local.x * local.x + local.y * local.y <= radius * radius)
+                    .then(|| planar(t, local, pose, d))
             }
             Shape::Sphere { centre, radius, .. } => {
                 let oc = o - centre;
@@ -107,12 +103,23 @@ impl Shape {
                     t,
                     local: p,
                     normal: (p - centre) / *radius,
+                    front: true,
                 })
             }
             Shape::Cylinder {
                 base, radius, top, ..
             } => cylinder_hit(base, *radius, *top, o, d),
         }
+    }
+}
+
+fn planar(t: f64, local: V3, pose: &Isometry3<f64>, d: &V3) -> Hit {
+    let normal = pose.rotation * V3::z();
+    Hit {
+        t,
+        local,
+        normal,
+        front: d.dot(&normal) < 0.0,
     }
 }
 
@@ -152,6 +159,7 @@ fn cylinder_hit(base: &V3, r: f64, top: f64, o: &V3, d: &V3) -> Option<Hit> {
                     t,
                     local: p,
                     normal,
+                    front: true,
                 });
             }
         }
@@ -166,6 +174,7 @@ fn cylinder_hit(base: &V3, r: f64, top: f64, o: &V3, d: &V3) -> Option<Hit> {
                     t,
                     local: p,
                     normal: V3::z(),
+                    front: true,
                 });
             }
         }

@@ -302,7 +302,7 @@ impl Shader<'_> {
                 half,
                 texture: QuadTexture::Cells { n, cells },
                 ..
-            } => {
+            } if hit.front => {
                 let cell = 2.0 * half / *n as f64;
                 let col =
                     (((hit.local.x + half) / cell).floor() as i64).clamp(0, *n as i64 - 1) as usize;
@@ -312,6 +312,11 @@ impl Shader<'_> {
                 let albedo = if v >= 128 { 0.88 } else { 0.05 };
                 let s = albedo * self.lambert(&hit.normal);
                 ([s, s, s], if v >= 128 { 1 } else { 2 })
+            }
+            Shape::Quad { .. } => {
+                // The back of a tag plate: plain grey, no pattern.
+                let s = 0.3 * self.lambert(&hit.normal);
+                ([s, s, s], 3)
             }
             Shape::Disc { colour, .. } => {
                 let s = self.lambert(&hit.normal);
@@ -348,7 +353,7 @@ impl Shader<'_> {
         candidates: &[u16],
         o: &V3,
         d: &V3,
-    ) -> ([f32; 3], u64, Option<usize>) {
+    ) -> ([f32; 3], u64, Option<(usize, bool)>) {
         let mut best: Option<(usize, Hit)> = None;
         for &i in candidates {
             let i = i as usize;
@@ -362,7 +367,7 @@ impl Shader<'_> {
         match (best, ground_t) {
             (Some((i, h)), g) if g.is_none_or(|g| h.t < g) => {
                 let (c, region) = self.object(&objs[i], &h);
-                (c, ((i as u64 + 1) << 8) | region, Some(i))
+                (c, ((i as u64 + 1) << 8) | region, Some((i, h.front)))
             }
             (_, Some(g)) => {
                 let (c, region) = self.ground(objs, &(o + d * g));
@@ -598,12 +603,18 @@ pub(crate) fn render_with(
                     (acc.map(|a| a / (EDGE_SAMPLES * EDGE_SAMPLES) as f32), hit)
                 };
                 row[px * 3..px * 3 + 3].copy_from_slice(&colour);
-                if let Some(Role::Tracked(n)) = hit.map(|i| mid[i].role) {
+                // Only a tag's printed face counts as seeing it.
+                if let Some((i, true)) = hit
+                    && let Role::Tracked(n) = mid[i].role
+                {
                     counts[n].0 += 1;
                 }
                 for &i in cands {
                     if let Role::Tracked(n) = mid[i as usize].role
-                        && mid[i as usize].shape.intersect(&o, &centre).is_some()
+                        && mid[i as usize]
+                            .shape
+                            .intersect(&o, &centre)
+                            .is_some_and(|h| h.front)
                     {
                         counts[n].1 += 1;
                     }
