@@ -34,4 +34,4 @@ robots:
     tags:
       - {id: 7, tag_to_robot: {translation: [0.0, 0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
       - {id: 8, tag_to_robot: {translation: [0.0, -0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
-balls: {radius: 0.07}                      # model: path to an ONNX file; default is the bundled model
+balls: {radius: 0.07, enabled: true}       # model: path to an ONNX file; default is the bundled model

@@ -10,3 +10,5 @@ mkdir -p "$(dirname "$out")"
 rm -f "$out"
 target/release/skytrack replay --config bags/thesis_short/config.yaml --input bags/thesis_short --output "$out"
 target/release/skytrack bag info "$out"
+# Score the output against the bag's exact ground truth.
+target/release/skytrack eval --input "$out"

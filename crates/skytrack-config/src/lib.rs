@@ -247,6 +247,13 @@ pub struct BallsConfig {
     /// Path to an ONNX model; the bundled `models/ball.onnx` when omitted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model: Option<PathBuf>,
+    /// Run the ball detector at all (extension; a tag-only set-up saves the CPU).
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+}
+
+fn default_true() -> bool {
+    true
 }
 
 impl Default for BallsConfig {
@@ -254,6 +261,7 @@ impl Default for BallsConfig {
         Self {
             radius: default_ball_radius(),
             model: None,
+            enabled: true,
         }
     }
 }

@@ -40,6 +40,8 @@ pub enum PipelineError {
         path: String,
         source: skytrack_camera::CameraError,
     },
+    #[error("ball stage: {0}")]
+    Balls(#[from] skytrack_balls::BallError),
     #[error("tag stage: {0}")]
     Tags(#[from] skytrack_tags::TagError),
     #[error("undistort: {0}")]

@@ -1,6 +1,7 @@
 //! One camera's per-frame work, shared by replay and the live node: decode, pair with the
 //! calibration, undistort, detect and solve tags, convert to ROS outputs.
 
+use skytrack_balls::{BallReport, BallStage, BallStageConfig};
 use skytrack_camera::CameraModel;
 use skytrack_config::{Config, UndistortModeConfig};
 use skytrack_image::{Image8, Target};
@@ -37,6 +38,7 @@ pub struct FrameOutput {
     pub tf: TFMessage,
     pub detections: AprilTagDetectionArray,
     pub tags: TagFrame,
+    pub balls: Vec<BallReport>,
 }
 
 /// Why a frame produced nothing; the stream goes on.
@@ -51,6 +53,9 @@ pub struct FrameProcessor {
     mode: UndistortMode,
     undistorter: Option<Undistorter>,
     stage: TagStage,
+    /// `None` when balls are disabled; the stage itself is built once a calibration is known.
+    ball_config: Option<BallStageConfig>,
+    balls: Option<BallStage>,
     field_from_camera: nalgebra::Isometry3<f64>,
 }
 
@@ -79,6 +84,14 @@ impl FrameProcessor {
             &config.stage_robots(),
             field_from_camera,
         )?;
+        let ball_config = config.balls.enabled.then(|| {
+            let model = config
+                .balls
+                .model
+                .clone()
+                .unwrap_or_else(skytrack_balls::default_model_path);
+            BallStageConfig::new(config.balls.radius, model)
+        });
         Ok(Self {
             camera,
             info_topic: config.camera.info_topic.clone(),
@@ -86,6 +99,8 @@ impl FrameProcessor {
             mode,
             undistorter: None,
             stage,
+            ball_config,
+            balls: None,
             field_from_camera,
         })
     }
@@ -114,9 +129,20 @@ impl FrameProcessor {
         input: FrameInput<'_>,
     ) -> Result<Result<FrameOutput, Skipped>, PipelineError> {
         let stamp = input.stamp();
-        let gray = match decode_gray(topic, input) {
+        // Balls need colour; tags take the luma of the same decode.
+        let target = if self.ball_config.is_some() {
+            Target::Bgr
+        } else {
+            Target::Gray
+        };
+        let decoded = match decode(topic, input, target) {
             Ok(g) => g,
             Err(reason) => return Ok(Err(Skipped(reason))),
+        };
+        let gray = if decoded.channels() == 1 {
+            decoded.clone()
+        } else {
+            skytrack_image::to_gray(&decoded)
         };
         let Some(model) = self.camera.model_for(topic, stamp) else {
             return Ok(Err(Skipped(format!(
@@ -147,6 +173,9 @@ impl FrameProcessor {
                 self.stage.reset();
             }
             self.undistorter = Some(Undistorter::new(self.mode, model)?);
+            if let Some(cfg) = &self.ball_config {
+                self.balls = Some(BallStage::new(cfg.clone(), model, self.field_from_camera)?);
+            }
         }
         let Some(undistort) = self.undistorter.as_ref() else {
             return Ok(Err(Skipped("no undistort stage".into())));
@@ -154,24 +183,35 @@ impl FrameProcessor {
         let (image, image_model) = undistort.process(&gray)?;
         let view = GrayView::from_image8(&image)?;
         let tags = self.stage.process(&view, image_model)?;
-        let tf = skytrack_tags::ros::to_tf_message(&tags, stamp, &self.field_from_camera);
+        // Balls run on the raw colour image with the raw model (placement undistorts points).
+        let balls = match self.balls.as_mut() {
+            Some(stage) => stage.process(&decoded, stamp.as_nanos())?,
+            None => Vec::new(),
+        };
+        let mut tf = skytrack_tags::ros::to_tf_message(&tags, stamp, &self.field_from_camera);
+        tf.transforms.extend(skytrack_balls::to_transforms(
+            &balls,
+            stamp.as_nanos(),
+            "field",
+        ));
         let detections = skytrack_tags::ros::to_detection_array(&tags, stamp, &self.camera_frame);
         Ok(Ok(FrameOutput {
             stamp,
             tf,
             detections,
             tags,
+            balls,
         }))
     }
 }
 
-fn decode_gray(topic: &str, input: FrameInput<'_>) -> Result<Image8, String> {
+fn decode(topic: &str, input: FrameInput<'_>, target: Target) -> Result<Image8, String> {
     match input {
         FrameInput::Raw(msg) => {
-            skytrack_image::decode_image(msg, topic, Target::Gray).map_err(|e| e.to_string())
+            skytrack_image::decode_image(msg, topic, target).map_err(|e| e.to_string())
         }
         FrameInput::Compressed(msg) => {
-            skytrack_image::decode_compressed(msg, topic, Target::Gray).map_err(|e| e.to_string())
+            skytrack_image::decode_compressed(msg, topic, target).map_err(|e| e.to_string())
         }
     }
 }

@@ -191,6 +191,7 @@ pub fn replay(
         }
         summary.robot_reports += output.tags.robots.len() as u64;
         summary.tag_reports += output.tags.observations.len() as u64;
+        summary.ball_reports += output.balls.len() as u64;
         writer
             .write(TF_TOPIC, message.log_time, &output.tf)
             .map_err(out_err)?;

@@ -238,6 +238,7 @@ fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> 
             balls: BallsConfig {
                 radius: scene.ball_radius,
                 model: None,
+                enabled: true,
             },
         };
         let name = if i == 0 {
