@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Benchmark peer for `skytrack run`: a Cyclone DDS camera that publishes a bag's images and
+CameraInfo at a fixed rate and a /tf subscriber in the same process, so that one clock measures
+each frame's latency from image write to the /tf of that stamp.
+
+usage: ros_latency.py BAG --rate HZ [--frames N] [--repeat K]
+
+Prints one JSON line: {"rate", "achieved_hz", "sent", "received", "latency_ms": [...],
+"write_ms": [...]}. latency_ms: from the image write's return to skytrack's publication of that
+frame's /tf (its DDS source timestamp; same machine, same wall clock), so it is transport in +
+processing, and not this script's slow Python receive loop. write_ms: how long Cyclone's
+Python write of one image took (serialization), which bounds the rate this camera achieves.
+Stamps are rewritten per repeat so each sent frame is unique.
+"""
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import ros_types as rt
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+from rosbags.highlevel import AnyReader
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("bag")
+    ap.add_argument("--rate", type=float, required=True)
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--image-topic", default="/camera/image_raw")
+    ap.add_argument("--info-topic", default="/camera/camera_info")
+    a = ap.parse_args()
+    frames = []
+    with AnyReader([Path(a.bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic in (a.image_topic, a.info_topic)]
+        infos = {}
+        for conn, _t, raw in reader.messages(connections=conns):
+            if conn.topic == a.info_topic:
+                m = rt.CameraInfo.deserialize(bytes(raw))
+                infos[rt.stamp_ns(m.header.stamp)] = m
+            else:
+                m = rt.Image.deserialize(bytes(raw))
+                m.data = bytes(m.data)
+                frames.append(m)
+    pairs = [(img, infos[rt.stamp_ns(img.header.stamp)]) for img in frames]
+
+    dp = DomainParticipant(rt.domain_id())
+    qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5))
+    wi = DataWriter(dp, Topic(dp, rt.dds_topic(a.image_topic), rt.Image), qos=qos)
+    wc = DataWriter(dp, Topic(dp, rt.dds_topic(a.info_topic), rt.CameraInfo), qos=qos)
+    tf = DataReader(
+        dp,
+        Topic(dp, rt.dds_topic("/tf"), rt.TFMessage),
+        qos=Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(1000)),
+    )
+    end = time.monotonic() + 30
+    while not (wi.get_matched_subscriptions() and wc.get_matched_subscriptions() and tf.get_matched_publications()):
+        if time.monotonic() > end:
+            sys.exit("skytrack run did not match within 30 s")
+        time.sleep(0.05)
+    time.sleep(0.5)
+
+    sent = {}
+    recv = {}
+    write_ms = []
+    started = time.monotonic()
+    period = 1.0 / a.rate
+    next_t = time.monotonic()
+    n = 0
+    for k in range(a.repeat):
+        for img, info in pairs:
+            # a unique stamp per sent frame: the bag's, shifted by the repeat count
+            s = rt.stamp_ns(img.header.stamp) + k * 10**9 * 1000
+            t = rt.Time(s // 10**9, s % 10**9)
+            img.header.stamp = t
+            info.header.stamp = t
+            wc.write(info)
+            w0 = time.time()
+            wi.write(img)
+            sent[s] = time.time()
+            write_ms.append((sent[s] - w0) * 1e3)
+            n += 1
+            next_t += period
+            while True:
+                for m in tf.take(N=100):
+                    if m.transforms:
+                        recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
+                left = next_t - time.monotonic()
+                if left <= 0:
+                    break
+                time.sleep(min(left, 0.002))
+    achieved = n / (time.monotonic() - started)
+    end = time.monotonic() + 5
+    while time.monotonic() < end and len(recv) < len(sent):
+        for m in tf.take(N=100):
+            if m.transforms:
+                recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
+        time.sleep(0.002)
+    lat = [(recv[s] - sent[s]) * 1e3 for s in sent if s in recv]
+    print(
+        json.dumps(
+            {"rate": a.rate, "achieved_hz": achieved, "sent": len(sent), "received": len(lat), "latency_ms": lat, "write_ms": write_ms}
+        ),
+        flush=True,
+    )
+
+
+if __name__ == "__main__":
+    main()
