@@ -112,3 +112,39 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
         "thesis orientation error {o:?}"
     );
 }
+
+/// The same `grid` frames through the `remap` undistort mode (detection on rectified images):
+/// measured 0.31 mm mean / 1.1 mm max, 0.093 deg mean; bounded by the goals.
+#[test]
+fn grid_in_remap_mode_reaches_the_goals() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("grid");
+    let bag_s = bag.to_str().unwrap();
+    skytrack(&[
+        "synth", "--scene", "grid", "--frames", "15", "--seed", "1", "--out", bag_s,
+    ]);
+    let text = std::fs::read_to_string(bag.join("config.yaml")).unwrap();
+    assert!(text.contains("mode: points"), "{text}");
+    let config = dir.path().join("remap.yaml");
+    std::fs::write(&config, text.replace("mode: points", "mode: remap")).unwrap();
+    let out = dir.path().join("remap.mcap");
+    skytrack(&[
+        "replay",
+        "--config",
+        config.to_str().unwrap(),
+        "--input",
+        bag_s,
+        "--output",
+        out.to_str().unwrap(),
+    ]);
+    let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
+    assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
+    let s = e.score(ObjectClass::FreeTag).unwrap();
+    assert_eq!(s.recall(), Some(1.0), "remap recall {s:?}");
+    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    assert!(p.mean <= 1.0 && p.max <= 2.0, "remap 3D error {p:?}");
+    assert!(
+        o.mean <= 0.1 && o.max <= 0.6,
+        "remap orientation error {o:?}"
+    );
+}
