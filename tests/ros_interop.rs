@@ -334,3 +334,64 @@ fn a_reliable_reader_reports_a_best_effort_camera_as_incompatible() {
         "no clear QoS warning:\n{log}"
     );
 }
+
+#[test]
+fn images_without_a_camera_info_of_their_stamp_are_warned_about_and_still_processed() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = dir.path().join("bag");
+    run_ok(
+        Command::new(skytrack())
+            .args([
+                "synth",
+                "--scene",
+                "thesis",
+                "--encoding",
+                "mono8",
+                "--frames",
+                "2",
+                "--out",
+            ])
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let ns = Netns::new("pairing");
+    let mut node_cmd = ns.command(skytrack());
+    node_cmd
+        .arg("run")
+        .arg("--config")
+        .arg(bag.join("config.yaml"))
+        .args(["--info-wait-ms", "50"]);
+    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.path().join("run.log"));
+    let node_out = node.lines();
+    run_ok(
+        ns.python("ros_pub.py")
+            .arg(&bag)
+            .args(["--rate", "2", "--info-offset-ns", "1000"]),
+        "ros_pub.py with shifted CameraInfo stamps",
+    );
+    node.terminate();
+    let status = node.wait_timeout(Duration::from_secs(20));
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "skytrack run: {status:?}\n{}",
+        node.log_text()
+    );
+    let summary = wait_line(
+        &node_out,
+        Duration::from_secs(5),
+        "summary",
+        &[&node],
+        |l| l.starts_with("ran "),
+    );
+    assert!(
+        summary.contains("processed 2 frames") && summary.contains("2 without an exact CameraInfo"),
+        "{summary}"
+    );
+    let log = node.log_text();
+    // The first image: its stamp, both topics and the CameraInfo stamp used instead.
+    assert!(
+        log.contains("image on /camera/image_raw at 1700000000.000000000 s has no CameraInfo on /camera/camera_info with the same stamp")
+            && log.contains("using the newest CameraInfo (1700000000.000001000 s)"),
+        "no clear pairing warning:\n{log}"
+    );
+}

@@ -125,7 +125,11 @@ fn play_publishes_a_bag_that_cyclone_dds_receives_intact_at_the_rate() {
         "all images arrive\n{}",
         echo.log_text()
     );
-    assert_eq!(got_infos.len(), FRAMES, "all CameraInfo arrive, once: {got_infos:?}");
+    assert_eq!(
+        got_infos.len(),
+        FRAMES,
+        "all CameraInfo arrive, once: {got_infos:?}"
+    );
     for (g, want) in got_images.iter().zip(&images) {
         assert_eq!(
             g["stamp_ns"].as_u64(),

@@ -56,7 +56,7 @@ def main():
             ready = True
             print(json.dumps({"ready": True}), flush=True)
         for topic, r in readers.items():
-            for m in r.take(N=100):
+            for m in rt.valid(r.take(N=100)):
                 s = summary(m)
                 s["recv"] = time.monotonic()
                 got[topic].append(s)

@@ -88,7 +88,7 @@ def main():
             n += 1
             next_t += period
             while True:
-                for m in tf.take(N=100):
+                for m in rt.valid(tf.take(N=100)):
                     if m.transforms:
                         recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
                 left = next_t - time.monotonic()
@@ -98,7 +98,7 @@ def main():
     achieved = n / (time.monotonic() - started)
     end = time.monotonic() + 5
     while time.monotonic() < end and len(recv) < len(sent):
-        for m in tf.take(N=100):
+        for m in rt.valid(tf.take(N=100)):
             if m.transforms:
                 recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
         time.sleep(0.002)

@@ -4,6 +4,7 @@ CameraInfo with Cyclone DDS, an independent DDS implementation, the way a camera
 
 usage: ros_pub.py BAG [--image-topic T] [--info-topic T] [--rate HZ] [--frames N]
                       [--reliability best_effort|reliable] [--match-timeout S]
+                      [--info-offset-ns N]
 
 Each frame: its CameraInfo, then its image (same stamp, as the bag has them), then a pause of
 1/rate. Waits first until skytrack's readers have matched both writers. Prints one JSON line:
@@ -33,6 +34,9 @@ def main():
     ap.add_argument("--frames", type=int, default=0, help="0: all")
     ap.add_argument("--reliability", choices=["best_effort", "reliable"], default="best_effort")
     ap.add_argument("--match-timeout", type=float, default=20.0)
+    ap.add_argument(
+        "--info-offset-ns", type=int, default=0, help="shift CameraInfo stamps (to test unpaired frames)"
+    )
     a = ap.parse_args()
 
     with AnyReader([Path(a.bag)]) as reader:
@@ -87,6 +91,9 @@ def main():
         s = rt.stamp_ns(img.header.stamp)
         info = infos.get(s)
         if info is not None:
+            if a.info_offset_ns:
+                t = rt.stamp_ns(info.header.stamp) + a.info_offset_ns
+                info.header.stamp = rt.Time(t // 10**9, t % 10**9)
             info_writer.write(info)
         img.header.stamp = rt.Time(img.header.stamp.sec, img.header.stamp.nanosec)
         image_writer.write(img)

@@ -68,12 +68,12 @@ def main():
         if not ready and tf.get_matched_publications() and tf_static.get_matched_publications():
             ready = True
             print(json.dumps({"ready": True}), flush=True)
-        for m in tf.take(N=100):
+        for m in rt.valid(tf.take(N=100)):
             out["tf"].append(tf_json(m))
             last_tf = time.monotonic()
-        for m in tf_static.take(N=100):
+        for m in rt.valid(tf_static.take(N=100)):
             out["tf_static"].append(tf_json(m))
-        for m in diag.take(N=100):
+        for m in rt.valid(diag.take(N=100)):
             out["diagnostics"].append(
                 [
                     {

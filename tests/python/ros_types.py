@@ -154,3 +154,8 @@ def stamp_ns(t: Time) -> int:
 
 def domain_id() -> int:
     return int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+
+
+def valid(samples):
+    """Data samples only: a reader also returns sample-less state changes (a writer went away)."""
+    return [m for m in samples if m.sample_info.valid_data]

@@ -274,6 +274,12 @@ fn wall_time() -> Time {
     Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
 }
 
+/// A stamp as `sec.nanosec`, exactly: an f64 of seconds since 1970 cannot hold nanoseconds, and
+/// stamps that differ by less than a microsecond must still read differently in a warning.
+fn exact(t: Time) -> String {
+    format!("{}.{:09}", t.sec, t.nanosec)
+}
+
 const POLL_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// The ingest thread: takes everything the readers have whenever one of them wakes up.
@@ -331,8 +337,8 @@ fn ingest(
 fn put_frame(mailbox: &Mailbox<Frame>, frame: Frame, topic: &str) {
     if let Some(old) = mailbox.put(frame) {
         debug!(
-            "dropped the waiting image on {topic} at {:.9} for a newer one",
-            old.stamp().as_secs_f64()
+            "dropped the waiting image on {topic} at {} for a newer one",
+            exact(old.stamp())
         );
     }
 }
@@ -446,16 +452,16 @@ impl Work<'_> {
         if let Some(more) = self.unpaired_log.ready() {
             match self.info_stamps.back() {
                 Some(newest) => warn!(
-                    "image on {topic} at {:.9} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({:.9} s){}",
-                    stamp.as_secs_f64(),
+                    "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
+                    exact(stamp),
                     self.info_topic,
                     self.info_wait.as_millis(),
-                    newest.as_secs_f64(),
+                    exact(*newest),
                     more_note(more)
                 ),
                 None => warn!(
-                    "image on {topic} at {:.9} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                    stamp.as_secs_f64(),
+                    "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
+                    exact(stamp),
                     self.info_topic,
                     more_note(more)
                 ),
@@ -490,8 +496,8 @@ impl Work<'_> {
                 self.totals.skipped += 1;
                 if let Some(more) = self.skip_log.ready() {
                     warn!(
-                        "skipped the image on {topic} at {:.9} s: {reason}{}",
-                        stamp.as_secs_f64(),
+                        "skipped the image on {topic} at {} s: {reason}{}",
+                        exact(stamp),
                         more_note(more)
                     );
                 }
@@ -500,8 +506,8 @@ impl Work<'_> {
                 self.totals.failed += 1;
                 if let Some(more) = self.fail_log.ready() {
                     error!(
-                        "processing the image on {topic} at {:.9} s failed: {e}{}",
-                        stamp.as_secs_f64(),
+                        "processing the image on {topic} at {} s failed: {e}{}",
+                        exact(stamp),
                         more_note(more)
                     );
                 }
@@ -577,4 +583,19 @@ fn processing_loop(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamps_print_exactly() {
+        let t = Time {
+            sec: 1_700_000_000,
+            nanosec: 1_000,
+        };
+        assert_eq!(exact(t), "1700000000.000001000");
+        assert_eq!(exact(Time::default()), "0.000000000");
+    }
 }
