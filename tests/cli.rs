@@ -123,7 +123,57 @@ fn replay_of_the_bundled_bag_tracks_every_robot() {
         .output()
         .unwrap();
     let info = String::from_utf8_lossy(&info.stdout);
-    for topic in ["/tf ", "/tf_static", "/detections", "/ground_truth/tf"] {
+    for topic in [
+        "/tf ",
+        "/tf_static",
+        "/detections",
+        "/balls",
+        "/ground_truth/tf",
+    ] {
         assert!(info.contains(topic), "{topic} missing in\n{info}");
     }
+    // An independent reader (rosbags) decodes /balls as soccer_vision_3d_msgs/BallArray from the
+    // definitions we stored, and its balls are the ball_<n> frames of /tf.
+    let out_s = out_path.to_str().unwrap();
+    let balls: serde_json::Value = serde_json::from_str(&skytrack_pypeer::run_stdout(
+        "read_topic.py",
+        &[out_s, "/balls"],
+    ))
+    .unwrap();
+    let tf: serde_json::Value = serde_json::from_str(&skytrack_pypeer::run_stdout(
+        "read_topic.py",
+        &[out_s, "/tf"],
+    ))
+    .unwrap();
+    let (balls, tf) = (balls.as_array().unwrap(), tf.as_array().unwrap());
+    assert_eq!(balls.len(), 8);
+    let mut seen = 0;
+    for (b, t) in balls.iter().zip(tf) {
+        assert_eq!(b["type"], "soccer_vision_3d_msgs/msg/BallArray");
+        assert_eq!(b["msg"]["header"]["frame_id"], "field");
+        assert_eq!(
+            b["msg"]["header"]["stamp"],
+            t["msg"]["transforms"][0]["header"]["stamp"]
+        );
+        let frames: Vec<&serde_json::Value> = t["msg"]["transforms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|x| x["child_frame_id"].as_str().unwrap().starts_with("ball_"))
+            .collect();
+        let listed = b["msg"]["balls"].as_array().unwrap();
+        assert_eq!(listed.len(), frames.len());
+        for (ball, frame) in listed.iter().zip(frames) {
+            for axis in ["x", "y", "z"] {
+                assert_eq!(
+                    ball["center"][axis],
+                    frame["transform"]["translation"][axis]
+                );
+            }
+            let c = ball["confidence"]["confidence"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&c), "{c}");
+            seen += 1;
+        }
+    }
+    assert!(seen >= 6, "balls reported in only {seen} of 8 frames");
 }

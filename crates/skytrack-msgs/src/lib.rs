@@ -13,6 +13,7 @@ mod definition;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod sensor_msgs;
+pub mod soccer_vision_3d_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
 
@@ -93,6 +94,9 @@ pub fn known_schema(type_name: &str) -> Option<String> {
         diagnostic_msgs::KeyValue,
         diagnostic_msgs::DiagnosticStatus,
         diagnostic_msgs::DiagnosticArray,
+        soccer_vision_3d_msgs::Confidence,
+        soccer_vision_3d_msgs::Ball,
+        soccer_vision_3d_msgs::BallArray,
     );
     None
 }

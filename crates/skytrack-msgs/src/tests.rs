@@ -195,6 +195,11 @@ proptest! {
         round_trip(&AprilTagDetectionArray { header: h, detections: d })
     }
     #[test] fn diagnostic_array_round_trips(v in diag()) { round_trip(&v) }
+    #[test] fn ball_array_round_trips(h in header(), b in proptest::collection::vec((point(), -1f32..1.0), 0..5)) {
+        use crate::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
+        let balls = b.into_iter().map(|(center, confidence)| Ball { center, confidence: Confidence { confidence } }).collect();
+        round_trip(&BallArray { header: h, balls })
+    }
 
     /// Arbitrary bytes never panic the decoder; they decode or give an error.
     #[test] fn garbage_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {

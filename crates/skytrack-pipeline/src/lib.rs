@@ -10,8 +10,8 @@ mod replay;
 pub use camera_source::CameraSource;
 pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
 pub use replay::{
-    DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC, TF_TOPIC,
-    replay,
+    BALLS_TOPIC, DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC,
+    TF_TOPIC, replay,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +40,8 @@ pub enum PipelineError {
         path: String,
         source: skytrack_camera::CameraError,
     },
+    #[error("{0} panicked")]
+    StagePanicked(&'static str),
     #[error("ball stage: {0}")]
     Balls(#[from] skytrack_balls::BallError),
     #[error("tag stage: {0}")]

@@ -7,7 +7,10 @@ use skytrack_config::{Config, UndistortModeConfig};
 use skytrack_image::{Image8, Target};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::geometry_msgs::Point;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
+use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_tags::{GrayView, TagFrame, TagStage};
 use skytrack_undistort::{UndistortMode, Undistorter};
@@ -39,6 +42,8 @@ pub struct FrameOutput {
     pub detections: AprilTagDetectionArray,
     pub tags: TagFrame,
     pub balls: Vec<BallReport>,
+    /// The balls for `/balls` (soccer_vision_3d_msgs/BallArray, frame `field`).
+    pub ball_array: BallArray,
 }
 
 /// Why a frame produced nothing; the stream goes on.
@@ -180,14 +185,28 @@ impl FrameProcessor {
         let Some(undistort) = self.undistorter.as_ref() else {
             return Ok(Err(Skipped("no undistort stage".into())));
         };
-        let (image, image_model) = undistort.process(&gray)?;
-        let view = GrayView::from_image8(&image)?;
-        let tags = self.stage.process(&view, image_model)?;
-        // Balls run on the raw colour image with the raw model (placement undistorts points).
-        let balls = match self.balls.as_mut() {
-            Some(stage) => stage.process(&decoded, stamp.as_nanos())?,
-            None => Vec::new(),
-        };
+        // Tags and balls on the same frame in parallel: tags on the (rectified) gray image,
+        // balls on the raw colour image with the raw model (placement undistorts points).
+        let tag_stage = &mut self.stage;
+        let ball_stage = self.balls.as_mut();
+        let (tags, balls) = std::thread::scope(|scope| {
+            let balls =
+                ball_stage.map(|stage| scope.spawn(|| stage.process(&decoded, stamp.as_nanos())));
+            let tags = undistort
+                .process(&gray)
+                .map_err(PipelineError::from)
+                .and_then(|(image, image_model)| {
+                    let view = GrayView::from_image8(&image)?;
+                    Ok(tag_stage.process(&view, image_model)?)
+                });
+            let balls = match balls.map(|h| h.join()) {
+                None => Ok(Vec::new()),
+                Some(Ok(result)) => result.map_err(PipelineError::from),
+                Some(Err(_)) => Err(PipelineError::StagePanicked("ball stage")),
+            };
+            (tags, balls)
+        });
+        let (tags, balls) = (tags?, balls?);
         let mut tf = skytrack_tags::ros::to_tf_message(&tags, stamp, &self.field_from_camera);
         tf.transforms.extend(skytrack_balls::to_transforms(
             &balls,
@@ -195,12 +214,32 @@ impl FrameProcessor {
             "field",
         ));
         let detections = skytrack_tags::ros::to_detection_array(&tags, stamp, &self.camera_frame);
+        let ball_array = BallArray {
+            header: Header {
+                stamp,
+                frame_id: "field".into(),
+            },
+            balls: balls
+                .iter()
+                .map(|b| Ball {
+                    center: Point {
+                        x: b.position_in_field.x,
+                        y: b.position_in_field.y,
+                        z: b.position_in_field.z,
+                    },
+                    confidence: Confidence {
+                        confidence: b.confidence,
+                    },
+                })
+                .collect(),
+        };
         Ok(Ok(FrameOutput {
             stamp,
             tf,
             detections,
             tags,
             balls,
+            ball_array,
         }))
     }
 }

@@ -12,6 +12,7 @@ use crate::processor::{FrameInput, FrameProcessor, Skipped};
 pub const TF_TOPIC: &str = "/tf";
 pub const TF_STATIC_TOPIC: &str = "/tf_static";
 pub const DETECTIONS_TOPIC: &str = "/detections";
+pub const BALLS_TOPIC: &str = "/balls";
 /// Input topics that are always carried into the output when present.
 const ALWAYS_KEPT: &[&str] = &["/ground_truth/tf", "/ground_truth/visibility"];
 
@@ -197,6 +198,9 @@ pub fn replay(
             .map_err(out_err)?;
         writer
             .write(DETECTIONS_TOPIC, message.log_time, &output.detections)
+            .map_err(out_err)?;
+        writer
+            .write(BALLS_TOPIC, message.log_time, &output.ball_array)
             .map_err(out_err)?;
         summary.frames += 1;
         progress(ReplayProgress {
