@@ -11,9 +11,10 @@ use skytrack_config::{
 };
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use skytrack_msgs::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
+
+use skytrack_tags::ros::transform_stamped;
 
 use crate::SynthError;
 use crate::render::{CameraRays, TagTextures, render_with};
@@ -143,31 +144,6 @@ pub fn write_scene(
     })
 }
 
-fn transform(parent: &str, child: String, stamp: Time, pose: &Isometry3<f64>) -> TransformStamped {
-    let t = pose.translation.vector;
-    let q = pose.rotation.quaternion();
-    TransformStamped {
-        header: Header {
-            stamp,
-            frame_id: parent.into(),
-        },
-        child_frame_id: child,
-        transform: Transform {
-            translation: Vector3 {
-                x: t.x,
-                y: t.y,
-                z: t.z,
-            },
-            rotation: Quaternion {
-                x: q.i,
-                y: q.j,
-                z: q.k,
-                w: q.w,
-            },
-        },
-    }
-}
-
 /// Exact poses at the frame's stamp (mid-exposure), named as skytrack names its output.
 pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
     let t = scene.frame_time(frame);
@@ -175,13 +151,18 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
     let mut transforms = Vec::new();
     for r in &scene.robots {
         let field_from_robot = r.field_from_tag.at(t) * r.tag_from_robot;
-        transforms.push(transform("field", r.name.clone(), stamp, &field_from_robot));
+        transforms.push(transform_stamped(
+            stamp,
+            "field",
+            &r.name,
+            &field_from_robot,
+        ));
     }
     for tag in &scene.tags {
-        transforms.push(transform(
-            "field",
-            scene.tag_frame(tag.id),
+        transforms.push(transform_stamped(
             stamp,
+            "field",
+            &scene.tag_frame(tag.id),
             &tag.field_from_tag.at(t),
         ));
     }
@@ -190,10 +171,10 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
             b.field_from_ball.at(t).translation,
             nalgebra::UnitQuaternion::identity(),
         );
-        transforms.push(transform(
-            "field",
-            format!("ball_{}", b.number),
+        transforms.push(transform_stamped(
             stamp,
+            "field",
+            &format!("ball_{}", b.number),
             &centre,
         ));
     }
