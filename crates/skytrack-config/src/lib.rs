@@ -5,9 +5,11 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 pub use skytrack_tags::TagsConfig;
+/// A rigid pose: translation in metres, rotation as a quaternion `[x, y, z, w]`.
+pub use skytrack_tags::config::PoseConfig;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -88,66 +90,29 @@ pub enum UndistortModeConfig {
     Remap,
 }
 
-/// A rigid pose: translation in metres, rotation as a quaternion `[x, y, z, w]`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PoseConfig {
-    pub translation: [f64; 3],
-    pub rotation: [f64; 4],
-}
-
-impl Default for PoseConfig {
-    fn default() -> Self {
-        Self {
-            translation: [0.0; 3],
-            rotation: [0.0, 0.0, 0.0, 1.0],
-        }
+/// Checks a pose from the file: finite numbers and a unit quaternion `[x, y, z, w]`.
+fn validate_pose(pose: &PoseConfig, origin: &str, key: &str) -> Result<(), ConfigError> {
+    let invalid = |message: String| ConfigError::Invalid {
+        origin: origin.into(),
+        key: key.into(),
+        message,
+    };
+    if pose
+        .translation
+        .iter()
+        .chain(pose.rotation.iter())
+        .any(|v| !v.is_finite())
+    {
+        return Err(invalid("values must be finite numbers".into()));
     }
-}
-
-impl PoseConfig {
-    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
-        let t = iso.translation.vector;
-        let q = iso.rotation.quaternion();
-        Self {
-            translation: [t.x, t.y, t.z],
-            rotation: [q.i, q.j, q.k, q.w],
-        }
+    let norm = pose.rotation.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() > 1e-3 {
+        return Err(invalid(format!(
+            "rotation {:?} is not a unit quaternion [x, y, z, w] (norm {norm:.6})",
+            pose.rotation
+        )));
     }
-
-    /// The pose as an isometry; the quaternion is normalized (its norm was checked at load).
-    pub fn isometry(&self) -> Isometry3<f64> {
-        let [x, y, z, w] = self.rotation;
-        let [tx, ty, tz] = self.translation;
-        Isometry3::from_parts(
-            Translation3::new(tx, ty, tz),
-            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
-        )
-    }
-
-    fn validate(&self, origin: &str, key: &str) -> Result<(), ConfigError> {
-        let invalid = |message: String| ConfigError::Invalid {
-            origin: origin.into(),
-            key: key.into(),
-            message,
-        };
-        if self
-            .translation
-            .iter()
-            .chain(self.rotation.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(invalid("values must be finite numbers".into()));
-        }
-        let norm = self.rotation.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if (norm - 1.0).abs() > 1e-3 {
-            return Err(invalid(format!(
-                "rotation {:?} is not a unit quaternion [x, y, z, w] (norm {norm:.6})",
-                self.rotation
-            )));
-        }
-        Ok(())
-    }
+    Ok(())
 }
 
 /// One robot. The contract's form names a single tag (`tag_id`, `size`, `tag_to_robot`); robots
@@ -219,18 +184,13 @@ impl RobotConfig {
         let tags = self
             .tag_list()
             .into_iter()
-            .map(|(id, size, tag_from_robot)| {
-                let robot_from_tag =
-                    PoseConfig::from_isometry(&tag_from_robot.isometry().inverse());
-                skytrack_tags::config::RobotTagConfig {
+            .map(
+                |(id, size, tag_from_robot)| skytrack_tags::config::RobotTagConfig {
                     id,
                     size,
-                    robot_from_tag: skytrack_tags::config::PoseConfig {
-                        translation: robot_from_tag.translation,
-                        rotation: robot_from_tag.rotation,
-                    },
-                }
-            })
+                    robot_from_tag: PoseConfig::from_isometry(&tag_from_robot.isometry().inverse()),
+                },
+            )
             .collect();
         skytrack_tags::RobotConfig {
             name: self.name.clone(),
@@ -336,9 +296,7 @@ impl Config {
         positive("field.width", self.field.width)?;
         positive("tags.size", self.tags.size)?;
         positive("balls.radius", self.balls.radius)?;
-        self.camera
-            .pose_in_field
-            .validate(origin, "camera.pose_in_field")?;
+        validate_pose(&self.camera.pose_in_field, origin, "camera.pose_in_field")?;
         for topic in [
             ("camera.image_topic", &self.camera.image_topic),
             ("camera.info_topic", &self.camera.info_topic),
@@ -401,7 +359,7 @@ impl Config {
                 if let Some(size) = size {
                     positive(&format!("{tag_key}.size"), size)?;
                 }
-                pose.validate(origin, &format!("{tag_key}.tag_to_robot"))?;
+                validate_pose(&pose, origin, &format!("{tag_key}.tag_to_robot"))?;
                 if let Some(&(_, other)) = worn.iter().find(|(w, _)| *w == id) {
                     return Err(invalid(
                         &format!("{tag_key}.tag_id"),

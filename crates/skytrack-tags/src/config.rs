@@ -206,6 +206,26 @@ impl Default for PoseConfig {
 }
 
 impl PoseConfig {
+    pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
+        let t = iso.translation.vector;
+        let q = iso.rotation.quaternion();
+        Self {
+            translation: [t.x, t.y, t.z],
+            rotation: [q.i, q.j, q.k, q.w],
+        }
+    }
+
+    /// The pose with its quaternion normalized; for values already validated (see
+    /// [`PoseConfig::to_isometry`] for the checking version).
+    pub fn isometry(&self) -> Isometry3<f64> {
+        let [x, y, z, w] = self.rotation;
+        let [tx, ty, tz] = self.translation;
+        Isometry3::from_parts(
+            Translation3::new(tx, ty, tz),
+            UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+        )
+    }
+
     /// `field` names the config key in the error.
     pub fn to_isometry(&self, field: &str) -> Result<Isometry3<f64>, TagError> {
         let [x, y, z, w] = self.rotation;

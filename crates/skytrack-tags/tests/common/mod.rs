@@ -44,7 +44,9 @@ pub fn scene(camera: &dyn TagCamera, tags: &[(&TagBitmap, f64, Isometry3<f64>)])
             camera_from_tag: c_from_f * f_from_t,
         })
         .collect();
-    render(camera, W, H, 150, 3, &placed)
+    // 6 x 6 samples a pixel: with 3 x 3, an axis-aligned edge renders up to 1/6 px off its
+    // true place, which the sub-pixel corner refinement then measures faithfully (8.6 mm at 2.7 m).
+    render(camera, W, H, 150, 6, &placed)
 }
 
 /// A pinhole with one radial coefficient, x_d = x (1 + k r^2): a raw, distorted image.
