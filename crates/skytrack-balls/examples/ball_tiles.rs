@@ -101,12 +101,14 @@ fn thesis_k() -> (Matrix3<f64>, Distortion) {
     )
 }
 
-/// A random scene whose single camera sees a `size` x `size` window; returns the window's
-/// origin in the scaled full image and the scale.
+/// A tile's window: its origin (x, y) in the scaled full image, and the scale.
+type Window = (u32, u32, f64);
+
+/// A random scene whose single camera sees a `size` x `size` window; returns the window.
 fn random_scene(
     rng: &mut ChaCha8Rng,
     size: u32,
-) -> Result<(Scene, (u32, u32, f64)), Box<dyn std::error::Error>> {
+) -> Result<(Scene, Window), Box<dyn std::error::Error>> {
     let (k, distortion) = thesis_k();
     // Log-uniform scale: a 7 cm ball at 3.3 m spans about 51 px at scale 1.
     let scale = (rng.random_range((0.2f64).ln()..(1.15f64).ln())).exp();
