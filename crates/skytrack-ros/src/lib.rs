@@ -31,6 +31,7 @@ pub use qos::InputQos;
 pub const TF_TOPIC: &str = "/tf";
 pub const TF_STATIC_TOPIC: &str = "/tf_static";
 pub const DETECTIONS_TOPIC: &str = "/detections";
+pub const BALLS_TOPIC: &str = "/balls";
 pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
 
 #[derive(Debug, thiserror::Error)]

@@ -29,8 +29,8 @@ use crate::env::DdsEnv;
 use crate::mailbox::Mailbox;
 use crate::qos::{self, InputQos, QosWatch};
 use crate::{
-    DETECTIONS_TOPIC, DIAGNOSTICS_TOPIC, RosError, TF_STATIC_TOPIC, TF_TOPIC, message_type_name,
-    topic_name,
+    BALLS_TOPIC, DETECTIONS_TOPIC, DIAGNOSTICS_TOPIC, RosError, TF_STATIC_TOPIC, TF_TOPIC,
+    message_type_name, topic_name,
 };
 
 /// How the node is set up; the topics themselves come from the [`Config`].
@@ -94,6 +94,7 @@ struct Writers {
     tf: Publisher<TFMessage>,
     tf_static: Publisher<TFMessage>,
     detections: Publisher<AprilTagDetectionArray>,
+    balls: Publisher<skytrack_msgs::soccer_vision_3d_msgs::BallArray>,
     diagnostics: Publisher<DiagnosticArray>,
 }
 
@@ -138,6 +139,7 @@ pub fn run_live(
         tf: advertise(&mut node, TF_TOPIC, &qos::tf_profile())?,
         tf_static: advertise(&mut node, TF_STATIC_TOPIC, &qos::tf_static_profile())?,
         detections: advertise(&mut node, DETECTIONS_TOPIC, &qos::default_profile())?,
+        balls: advertise(&mut node, BALLS_TOPIC, &qos::default_profile())?,
         diagnostics: advertise(&mut node, DIAGNOSTICS_TOPIC, &qos::default_profile())?,
     };
     let mut watch = QosWatch::default();
@@ -145,7 +147,7 @@ pub fn run_live(
         watch.watch(t, &input);
     }
     info!(
-        "node /{} on domain {}{}: {} or {} with {} ({} QoS) -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {DIAGNOSTICS_TOPIC}",
+        "node /{} on domain {}{}: {} or {} with {} ({} QoS) -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
         options.node_name,
         env.domain_id,
         if env.localhost_only {
@@ -485,7 +487,8 @@ impl Work<'_> {
             Ok(Ok(out)) => {
                 self.totals.processed += 1;
                 let sent = publish(&writers.tf, TF_TOPIC, out.tf)
-                    .and_then(|()| publish(&writers.detections, DETECTIONS_TOPIC, out.detections));
+                    .and_then(|()| publish(&writers.detections, DETECTIONS_TOPIC, out.detections))
+                    .and_then(|()| publish(&writers.balls, BALLS_TOPIC, out.ball_array));
                 if let Err(e) = sent
                     && let Some(more) = self.publish_log.ready()
                 {
