@@ -216,26 +216,39 @@ pub fn run_live(
     })
 }
 
+/// The error for a subscription or publisher of `M` on `topic` that could not be made.
+fn endpoint_error<M: RosMessage>(what: &'static str, topic: &str, reason: String) -> RosError {
+    RosError::Endpoint {
+        what,
+        topic: topic.to_string(),
+        type_name: M::TYPE_NAME.to_string(),
+        reason,
+    }
+}
+
+/// The DDS topic behind a subscription or publisher of `M`.
+fn endpoint_topic<M: RosMessage>(
+    node: &Node,
+    what: &'static str,
+    topic: &str,
+    profile: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic, RosError> {
+    node.create_topic(
+        &topic_name(topic)?,
+        message_type_name(topic, M::TYPE_NAME)?,
+        profile,
+    )
+    .map_err(|e| endpoint_error::<M>(what, topic, format!("{e:?}")))
+}
+
 fn subscribe<M: RosMessage + 'static>(
     node: &mut Node,
     topic: &str,
     profile: &QosProfile,
 ) -> Result<Subscription<M>, RosError> {
-    let endpoint_err = |reason: String| RosError::Endpoint {
-        what: "subscription",
-        topic: topic.to_string(),
-        type_name: M::TYPE_NAME.to_string(),
-        reason,
-    };
-    let t = node
-        .create_topic(
-            &topic_name(topic)?,
-            message_type_name(topic, M::TYPE_NAME)?,
-            profile,
-        )
-        .map_err(|e| endpoint_err(format!("{e:?}")))?;
+    let t = endpoint_topic::<M>(node, "subscription", topic, profile)?;
     node.create_subscription::<M>(&t, Some(profile.clone()))
-        .map_err(|e| endpoint_err(format!("{e:?}")))
+        .map_err(|e| endpoint_error::<M>("subscription", topic, format!("{e:?}")))
 }
 
 fn advertise<M: RosMessage>(
@@ -243,21 +256,9 @@ fn advertise<M: RosMessage>(
     topic: &str,
     profile: &QosProfile,
 ) -> Result<Publisher<M>, RosError> {
-    let endpoint_err = |reason: String| RosError::Endpoint {
-        what: "publisher",
-        topic: topic.to_string(),
-        type_name: M::TYPE_NAME.to_string(),
-        reason,
-    };
-    let t = node
-        .create_topic(
-            &topic_name(topic)?,
-            message_type_name(topic, M::TYPE_NAME)?,
-            profile,
-        )
-        .map_err(|e| endpoint_err(format!("{e:?}")))?;
+    let t = endpoint_topic::<M>(node, "publisher", topic, profile)?;
     node.create_publisher::<M>(&t, Some(profile.clone()))
-        .map_err(|e| endpoint_err(format!("{e:?}")))
+        .map_err(|e| endpoint_error::<M>("publisher", topic, format!("{e:?}")))
 }
 
 fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(), RosError> {
