@@ -13,6 +13,7 @@ mod definition;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod sensor_msgs;
+pub mod skytrack_msgs;
 pub mod soccer_vision_3d_msgs;
 pub mod std_msgs;
 pub mod tf2_msgs;
@@ -97,6 +98,11 @@ pub fn known_schema(type_name: &str) -> Option<String> {
         soccer_vision_3d_msgs::Confidence,
         soccer_vision_3d_msgs::Ball,
         soccer_vision_3d_msgs::BallArray,
+        skytrack_msgs::TagObservation,
+        skytrack_msgs::RobotObservation,
+        skytrack_msgs::TagObservations,
+        skytrack_msgs::BallObservation,
+        skytrack_msgs::BallObservations,
     );
     None
 }
