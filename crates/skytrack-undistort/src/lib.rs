@@ -14,7 +14,7 @@ use serde::Deserialize;
 use skytrack_camera::CameraModel;
 use skytrack_image::{Image8, ImageError};
 
-pub use remap::RemapTable;
+pub use remap::{RemapTable, kernel_name};
 
 /// Errors of the undistort stage.
 #[derive(Debug, thiserror::Error)]

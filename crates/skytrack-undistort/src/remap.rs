@@ -12,6 +12,43 @@ use skytrack_camera::RectifyMap;
 
 use crate::UndistortError;
 
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+/// Which remap kernel runs; chosen once per call from what the CPU offers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kernel {
+    /// Portable code, and the reference the vector kernels are tested against.
+    Scalar,
+    /// `x86::row_c1` / `x86::row_c3`; only ever made when the CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Kernel {
+    /// The fastest kernel this CPU runs (the detection is cached by std).
+    fn best() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if x86::available() {
+            return Kernel::Avx2;
+        }
+        Kernel::Scalar
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Kernel::Scalar => "scalar",
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => "avx2",
+        }
+    }
+}
+
+/// The name of the remap kernel this CPU runs (`avx2` or `scalar`), for logs and benchmarks.
+pub fn kernel_name() -> &'static str {
+    Kernel::best().name()
+}
+
 const INTER_BITS: u32 = 5;
 const INTER_TAB_SIZE: i32 = 1 << INTER_BITS;
 /// The output pixel reads only zeros (its taps are all outside the source, or the map is NaN).
@@ -191,18 +228,42 @@ impl RemapTable {
         dst: &mut [u8],
         dst_stride: usize,
     ) -> Result<(), UndistortError> {
-        self.check(src, src_stride, channels, dst, dst_stride)?;
-        let rows = 0..self.height as usize;
-        match channels {
-            1 => self.remap_rows::<1>(src, src_stride, dst, dst_stride, rows),
-            _ => self.remap_rows::<3>(src, src_stride, dst, dst_stride, rows),
-        }
-        Ok(())
+        self.remap_with(Kernel::best(), src, src_stride, channels, dst, dst_stride)
     }
 
     /// [`RemapTable::remap`] over row bands on the rayon thread pool.
     pub fn remap_parallel(
         &self,
+        src: &[u8],
+        src_stride: usize,
+        channels: usize,
+        dst: &mut [u8],
+        dst_stride: usize,
+    ) -> Result<(), UndistortError> {
+        self.remap_parallel_with(Kernel::best(), src, src_stride, channels, dst, dst_stride)
+    }
+
+    fn remap_with(
+        &self,
+        kernel: Kernel,
+        src: &[u8],
+        src_stride: usize,
+        channels: usize,
+        dst: &mut [u8],
+        dst_stride: usize,
+    ) -> Result<(), UndistortError> {
+        self.check(src, src_stride, channels, dst, dst_stride)?;
+        let rows = 0..self.height as usize;
+        match channels {
+            1 => self.remap_rows::<1>(kernel, src, src_stride, dst, dst_stride, rows),
+            _ => self.remap_rows::<3>(kernel, src, src_stride, dst, dst_stride, rows),
+        }
+        Ok(())
+    }
+
+    fn remap_parallel_with(
+        &self,
+        kernel: Kernel,
         src: &[u8],
         src_stride: usize,
         channels: usize,
@@ -220,18 +281,18 @@ impl RemapTable {
                 let start = band * BAND;
                 let rows = start..(start + BAND).min(h);
                 match channels {
-                    1 => self.remap_rows::<1>(src, src_stride, chunk, dst_stride, rows),
-                    _ => self.remap_rows::<3>(src, src_stride, chunk, dst_stride, rows),
+                    1 => self.remap_rows::<1>(kernel, src, src_stride, chunk, dst_stride, rows),
+                    _ => self.remap_rows::<3>(kernel, src, src_stride, chunk, dst_stride, rows),
                 }
             });
         Ok(())
     }
 
-    /// Output rows `rows` into `dst`, whose first row is `rows.start`. Callers have checked the
-    /// buffer sizes, and interior entries have all four taps inside the source by construction,
-    /// so the indexing below cannot go out of bounds.
+    /// Output rows `rows` into `dst`, whose first row is `rows.start`, with `kernel`. Callers
+    /// have checked the buffer sizes.
     fn remap_rows<const C: usize>(
         &self,
+        kernel: Kernel,
         src: &[u8],
         src_stride: usize,
         dst: &mut [u8],
@@ -240,60 +301,86 @@ impl RemapTable {
     ) {
         let w = self.width as usize;
         for (i, y) in rows.enumerate() {
-            let Some(out) = dst.get_mut(i * dst_stride..i * dst_stride + w * C) else {
+            let (Some(out), Some(xy), Some(code)) = (
+                dst.get_mut(i * dst_stride..i * dst_stride + w * C),
+                self.xy.get(y * w..(y + 1) * w),
+                self.code.get(y * w..(y + 1) * w),
+            ) else {
                 return;
             };
-            let xy = &self.xy[y * w..(y + 1) * w];
-            let code = &self.code[y * w..(y + 1) * w];
-            for ((px, &[sx, sy]), &c) in out.chunks_exact_mut(C).zip(xy).zip(code) {
-                if c & (OUTSIDE | PARTIAL) == 0 {
-                    let [w00, w01, w10, w11] = WEIGHTS[usize::from(c & FRACTION_MASK)];
-                    let o = usize::from(sy) * src_stride + usize::from(sx) * C;
+            match kernel {
+                Kernel::Scalar => self.row_scalar::<C>(src, src_stride, xy, code, out),
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `Kernel::Avx2` is only made after `x86::available()` said yes.
+                Kernel::Avx2 => unsafe {
                     if C == 3 {
-                        // the three channels in 21-bit lanes of one u64: four multiplies per
-                        // pixel instead of twelve (a lane peaks at 1024 * 255 + 512 < 2^21)
-                        let lanes =
-                            |x: u64| (x & 0xFF) | (x & 0xFF00) << 13 | (x & 0xFF_0000) << 26;
-                        let (t, b) = match (
-                            src.get(o..o + 8),
-                            src.get(o + src_stride..o + src_stride + 8),
-                        ) {
-                            (Some(t), Some(b)) => (le_u64(t), le_u64(b)),
-                            _ => (
-                                le_u48(&src[o..o + 6]),
-                                le_u48(&src[o + src_stride..o + src_stride + 6]),
-                            ),
-                        };
-                        let v = u64::from(w00) * lanes(t)
-                            + u64::from(w01) * lanes(t >> 24)
-                            + u64::from(w10) * lanes(b)
-                            + u64::from(w11) * lanes(b >> 24)
-                            + LANE_ROUNDING;
-                        px[0] = (v >> 10) as u8;
-                        px[1] = (v >> 31) as u8;
-                        px[2] = (v >> 52) as u8;
+                        x86::row_c3(self, src, src_stride, xy, code, out)
                     } else {
-                        let top = &src[o..o + 2 * C];
-                        let bottom = &src[o + src_stride..o + src_stride + 2 * C];
-                        let (w00, w01, w10, w11) = (
-                            u32::from(w00),
-                            u32::from(w01),
-                            u32::from(w10),
-                            u32::from(w11),
-                        );
-                        for k in 0..C {
-                            let v = w00 * u32::from(top[k])
-                                + w01 * u32::from(top[C + k])
-                                + w10 * u32::from(bottom[k])
-                                + w11 * u32::from(bottom[C + k]);
-                            px[k] = ((v + 512) >> 10) as u8;
-                        }
+                        x86::row_c1(self, src, src_stride, xy, code, out)
                     }
-                } else if c & OUTSIDE != 0 {
-                    px.fill(0);
+                },
+            }
+        }
+    }
+
+    /// The portable kernel: output pixels `out` (`C` bytes each) for the table entries `xy`,
+    /// `code`. Interior entries have all four taps inside the source by construction, so the
+    /// indexing below cannot go out of bounds.
+    fn row_scalar<const C: usize>(
+        &self,
+        src: &[u8],
+        src_stride: usize,
+        xy: &[[u16; 2]],
+        code: &[u16],
+        out: &mut [u8],
+    ) {
+        for ((px, &[sx, sy]), &c) in out.chunks_exact_mut(C).zip(xy).zip(code) {
+            if c & (OUTSIDE | PARTIAL) == 0 {
+                let [w00, w01, w10, w11] = WEIGHTS[usize::from(c & FRACTION_MASK)];
+                let o = usize::from(sy) * src_stride + usize::from(sx) * C;
+                if C == 3 {
+                    // the three channels in 21-bit lanes of one u64: four multiplies per
+                    // pixel instead of twelve (a lane peaks at 1024 * 255 + 512 < 2^21)
+                    let lanes = |x: u64| (x & 0xFF) | (x & 0xFF00) << 13 | (x & 0xFF_0000) << 26;
+                    let (t, b) = match (
+                        src.get(o..o + 8),
+                        src.get(o + src_stride..o + src_stride + 8),
+                    ) {
+                        (Some(t), Some(b)) => (le_u64(t), le_u64(b)),
+                        _ => (
+                            le_u48(&src[o..o + 6]),
+                            le_u48(&src[o + src_stride..o + src_stride + 6]),
+                        ),
+                    };
+                    let v = u64::from(w00) * lanes(t)
+                        + u64::from(w01) * lanes(t >> 24)
+                        + u64::from(w10) * lanes(b)
+                        + u64::from(w11) * lanes(b >> 24)
+                        + LANE_ROUNDING;
+                    px[0] = (v >> 10) as u8;
+                    px[1] = (v >> 31) as u8;
+                    px[2] = (v >> 52) as u8;
                 } else {
-                    self.partial::<C>(src, src_stride, px, sx, sy, c);
+                    let top = &src[o..o + 2 * C];
+                    let bottom = &src[o + src_stride..o + src_stride + 2 * C];
+                    let (w00, w01, w10, w11) = (
+                        u32::from(w00),
+                        u32::from(w01),
+                        u32::from(w10),
+                        u32::from(w11),
+                    );
+                    for k in 0..C {
+                        let v = w00 * u32::from(top[k])
+                            + w01 * u32::from(top[C + k])
+                            + w10 * u32::from(bottom[k])
+                            + w11 * u32::from(bottom[C + k]);
+                        px[k] = ((v + 512) >> 10) as u8;
+                    }
                 }
+            } else if c & OUTSIDE != 0 {
+                px.fill(0);
+            } else {
+                self.partial::<C>(src, src_stride, px, sx, sy, c);
             }
         }
     }
@@ -457,6 +544,213 @@ mod tests {
         let identity =
             RemapTable::from_map(&map(4, 3, |x, y| (x as f32, y as f32)), 4, 3).expect("table");
         assert!(identity.is_identity());
+    }
+
+    /// splitmix64: a few lines of deterministic test randomness, rather than new
+    /// dev-dependencies in the shared lock file.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+
+        /// Uniform in `lo..hi`.
+        fn float(&mut self, lo: f32, hi: f32) -> f32 {
+            lo + (hi - lo) * (self.next() >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// Every kernel this CPU runs; on x86-64 that must include AVX2, so the vector kernel
+    /// cannot go untested unnoticed.
+    fn kernels() -> Vec<Kernel> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert!(
+                x86::available(),
+                "this x86-64 CPU has no AVX2: the vector remap kernel is not tested"
+            );
+            vec![Kernel::Scalar, Kernel::Avx2]
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        vec![Kernel::Scalar]
+    }
+
+    /// Runs every kernel, serial and parallel, on one case and checks them against the scalar
+    /// kernel, including that row padding in `dst` is left alone.
+    #[allow(clippy::too_many_arguments)]
+    fn agree(
+        table: &RemapTable,
+        src: &[u8],
+        src_stride: usize,
+        c: usize,
+        dst_stride: usize,
+        case: &str,
+    ) {
+        let (w, h) = (table.width() as usize, table.height() as usize);
+        let len = (h - 1) * dst_stride + w * c;
+        let mut expected = vec![0xA5u8; len];
+        table
+            .remap_with(
+                Kernel::Scalar,
+                src,
+                src_stride,
+                c,
+                &mut expected,
+                dst_stride,
+            )
+            .expect("scalar remap");
+        for kernel in kernels() {
+            let mut serial = vec![0xA5u8; len];
+            table
+                .remap_with(kernel, src, src_stride, c, &mut serial, dst_stride)
+                .expect("remap");
+            let mut parallel = vec![0xA5u8; len];
+            table
+                .remap_parallel_with(kernel, src, src_stride, c, &mut parallel, dst_stride)
+                .expect("remap");
+            for (label, got) in [("serial", &serial), ("parallel", &parallel)] {
+                if let Some(i) = (0..len).find(|&i| got[i] != expected[i]) {
+                    let (y, x) = (i / dst_stride, (i % dst_stride) / c);
+                    panic!(
+                        "{case}: {} {label} differs from scalar at pixel ({x}, {y}) channel {}: \
+                         {} vs {}",
+                        kernel.name(),
+                        (i % dst_stride) % c,
+                        got[i],
+                        expected[i]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn vector_and_scalar_kernels_agree_on_random_maps() {
+        let mut rng = Rng(0x5EED_0003);
+        for case in 0..400 {
+            let c = if case % 2 == 0 { 1 } else { 3 };
+            let sw = 2 + rng.below(40) as u32;
+            let sh = 2 + rng.below(30) as u32;
+            // odd widths and widths around the 8-pixel block
+            let w = 1 + rng.below(45) as u32;
+            let h = 1 + rng.below(12) as u32;
+            let src_stride = sw as usize * c + rng.below(3) as usize * rng.below(9) as usize;
+            // the source buffer ends right after its last pixel, so gathers near the bottom
+            // right corner must take the bounded path
+            let src_len = (sh as usize - 1) * src_stride + sw as usize * c;
+            let src: Vec<u8> = (0..src_len).map(|_| rng.next() as u8).collect();
+            let dst_stride = w as usize * c + rng.below(2) as usize * 5;
+            let margin = rng.float(0.0, 4.0);
+            // mostly inside the source or near its border, some NaN, far away or integral
+            let value = |rng: &mut Rng, size: u32| match rng.below(40) {
+                0 => f32::NAN,
+                1 => 1e30,
+                2 => -1e30,
+                3 => rng.below(u64::from(size) + 1) as f32,
+                _ => rng.float(-margin, size as f32 + margin),
+            };
+            let mut map_x = Vec::new();
+            let mut map_y = Vec::new();
+            for _ in 0..w * h {
+                map_x.push(value(&mut rng, sw));
+                map_y.push(value(&mut rng, sh));
+            }
+            let m = RectifyMap {
+                width: w,
+                height: h,
+                map_x,
+                map_y,
+            };
+            let table = RemapTable::from_map(&m, sw, sh).expect("table");
+            agree(
+                &table,
+                &src,
+                src_stride,
+                c,
+                dst_stride,
+                &format!(
+                    "case {case}: {c} channels, source {sw}x{sh} stride {src_stride}, output {w}x{h}"
+                ),
+            );
+        }
+    }
+
+    /// Blocks of eight without border pixels take the vector path: with black (NaN, far)
+    /// pixels among them, and at the bottom right source pixel, where the gathers of a
+    /// tight source buffer would overrun and the block must fall back.
+    #[test]
+    fn vector_blocks_with_black_pixels_and_at_the_source_end() {
+        let (sw, sh) = (9u32, 5u32);
+        let m = map(16, 3, |x, y| match y {
+            0 if x % 3 == 1 => (f32::NAN, 1.0),
+            0 if x % 5 == 2 => (-1e30, 2.0),
+            0 => (0.25 + x as f32 * 0.4, 1.6),
+            1 => (sw as f32 - 2.0 + x as f32 / 17.0, sh as f32 - 1.97),
+            _ => (6.5 - x as f32 * 0.3, 3.0 - x as f32 * 0.15),
+        });
+        let table = RemapTable::from_map(&m, sw, sh).expect("table");
+        assert!(
+            table.code.iter().all(|&c| c & PARTIAL == 0),
+            "test map must have no border pixels"
+        );
+        for c in [1usize, 3] {
+            let src: Vec<u8> = (0..(sw * sh) as usize * c)
+                .map(|i| (37 + i * 101 % 211) as u8)
+                .collect();
+            agree(
+                &table,
+                &src,
+                sw as usize * c,
+                c,
+                16 * c,
+                "black and end pixels",
+            );
+            let mut dst = vec![0u8; 16 * 3 * c];
+            table
+                .remap(&src, sw as usize * c, c, &mut dst, 16 * c)
+                .expect("remap");
+            for i in 0..16 * 3 {
+                // (NaN has no float reference: it is black)
+                let expected = if m.map_x[i].is_nan() {
+                    vec![0; c]
+                } else {
+                    reference(&src, sw as usize, sh as usize, c, m.map_x[i], m.map_y[i])
+                };
+                assert_eq!(
+                    &dst[i * c..(i + 1) * c],
+                    &expected[..],
+                    "{c} channels, pixel {i}"
+                );
+            }
+        }
+    }
+
+    /// A smooth, mostly interior map like a real rectification, wide enough for many blocks.
+    #[test]
+    fn vector_and_scalar_kernels_agree_on_a_lens_like_map() {
+        let (sw, sh) = (203u32, 77u32);
+        for c in [1usize, 3] {
+            let src: Vec<u8> = (0..sw as usize * sh as usize * c)
+                .map(|i| (i.wrapping_mul(2_654_435_761) >> 7) as u8)
+                .collect();
+            let m = map(211, 81, |x, y| {
+                let (u, v) = (x as f32 / 105.0 - 1.0, y as f32 / 40.0 - 1.0);
+                let r2 = u * u + v * v;
+                let s = 1.0 - 0.12 * r2;
+                (101.0 + 104.0 * u * s, 38.0 + 41.0 * v * s)
+            });
+            let table = RemapTable::from_map(&m, sw, sh).expect("table");
+            agree(&table, &src, sw as usize * c, c, 211 * c, "lens-like map");
+        }
     }
 
     #[test]
