@@ -36,6 +36,8 @@ CHANNELS = ["score", "centre_x_cell", "centre_y_cell", "width_px", "height_px"]
 # A ball counts as a training positive when this much of its silhouette is visible in the tile;
 # balls below it are neither positives nor negatives (their box is ignored in the loss).
 MIN_SEEN = 0.35
+# Cells around the centre cell (each side) whose offset and size are supervised too.
+NEIGHBOURS = 1
 
 
 def conv(cin, cout, stride=1, dilation=1):
@@ -131,7 +133,12 @@ def augment(im, b, rng, crop):
 
 
 def targets(b, h, w):
-    """CenterNet targets at stride 4: Gaussian heatmap, ignore mask, centre offset, log size."""
+    """CenterNet targets at stride 4: Gaussian heatmap, ignore mask, centre offset, log size.
+
+    Offset and size are supervised not only at the centre cell but also at its 8 neighbours
+    (weighted by the heatmap there, as in TTFNet): the decoder's peak often lands one cell off
+    for a ball whose centre sits near a cell border, and an untrained neighbour then gives a box
+    that misses IoU 0.8. The neighbours' offset targets lie outside [0, 1), which is fine."""
     gh, gw = h // STRIDE, w // STRIDE
     heat = np.zeros((gh, gw), np.float32)
     weight = np.ones((gh, gw), np.float32)
@@ -153,8 +160,13 @@ def targets(b, h, w):
         g = np.exp(-((xs - ix) ** 2 + (ys - iy) ** 2) / (2 * sigma * sigma))
         heat = np.maximum(heat, g)
         heat[iy, ix] = 1.0
-        reg[:, iy, ix] = [gx - ix, gy - iy, math.log(bw / STRIDE), math.log(bh / STRIDE)]
-        regmask[iy, ix] = 1.0
+        for jy in range(max(0, iy - NEIGHBOURS), min(gh, iy + NEIGHBOURS + 1)):
+            for jx in range(max(0, ix - NEIGHBOURS), min(gw, ix + NEIGHBOURS + 1)):
+                wgt = 1.0 if (jx, jy) == (ix, iy) else float(g[jy, jx])
+                # A cell shared by two balls regresses the one it is closer to (higher weight).
+                if wgt > regmask[jy, jx]:
+                    reg[:, jy, jx] = [gx - jx, gy - jy, math.log(bw / STRIDE), math.log(bh / STRIDE)]
+                    regmask[jy, jx] = wgt
     return heat, weight, reg, regmask
 
 
@@ -191,8 +203,9 @@ def loss_fn(y, heat, weight, reg, regmask):
     n = pos.sum().clamp(min=1.0)
     focal = (pos_loss.sum() + neg_loss.sum()) / n
     m = regmask.unsqueeze(1)
-    off = (F.l1_loss(y[:, 1:3], reg[:, 0:2], reduction="none") * m).sum() / n
-    size = (F.l1_loss(y[:, 3:5], reg[:, 2:4], reduction="none") * m).sum() / n
+    nreg = regmask.sum().clamp(min=1.0)
+    off = (F.l1_loss(y[:, 1:3], reg[:, 0:2], reduction="none") * m).sum() / nreg
+    size = (F.l1_loss(y[:, 3:5], reg[:, 2:4], reduction="none") * m).sum() / nreg
     return focal + off + 2.0 * size, (focal.item(), off.item(), size.item())
 
 
@@ -289,6 +302,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", default="models")
     ap.add_argument("--resume", help="state dict to start from (a second, fine-tuning run)")
+    ap.add_argument("--eval-every", type=int, default=4, help="held-out AP every N epochs")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -302,7 +316,11 @@ def main():
     model = BallNet()
     if args.resume:
         model.load_state_dict(torch.load(args.resume))
+        # The starting point's own numbers, to check it is the model it claims to be.
+        metrics = evaluate(Exported(model), hold_images, hold_boxes)
+        print(f"resumed from {args.resume}: " + " ".join(f"{k} {v:.4f}" for k, v in metrics.items()), flush=True)
     print(f"parameters: {sum(p.numel() for p in model.parameters())}", flush=True)
+    os.makedirs(os.path.join(args.out, "training"), exist_ok=True)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     steps_per_epoch = len(images) // args.batch
     total = steps_per_epoch * args.epochs
@@ -322,15 +340,16 @@ def main():
             parts += p
         parts /= steps_per_epoch
         msg = f"epoch {epoch + 1}/{args.epochs} focal {parts[0]:.3f} offset {parts[1]:.3f} size {parts[2]:.3f} ({time.time() - start:.0f} s)"
-        if epoch + 1 == args.epochs or (epoch + 1) % 4 == 0:
+        if epoch + 1 == args.epochs or (epoch + 1) % args.eval_every == 0:
             metrics = evaluate(Exported(model), hold_images, hold_boxes)
             msg += " " + " ".join(f"{k} {v:.3f}" for k, v in metrics.items())
         print(msg, flush=True)
+        # The last epoch's weights, so that a run cut short can still be resumed.
+        torch.save(model.state_dict(), os.path.join(args.out, "training", "ball_last.pt"))
     wall = time.time() - start
     model.eval()
     exported = Exported(model)
     metrics = evaluate(exported, hold_images, hold_boxes)
-    os.makedirs(args.out, exist_ok=True)
     torch.save(model.state_dict(), os.path.join(args.out, "training", "ball.pt"))
     onnx_path = os.path.join(args.out, "ball.onnx")
     dummy = torch.zeros(1, 3, 128, 160)

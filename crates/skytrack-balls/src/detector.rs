@@ -354,6 +354,56 @@ impl BallDetector {
             .collect())
     }
 
+    /// Runs the network on a ready `[1, 3, height, width]` input tensor (sides multiples of the
+    /// contract's `multiple`) and returns the raw `[1, 5, height/4, width/4]` head, for checking
+    /// this runtime against another one on the very same tensor.
+    pub fn run_tensor(
+        &mut self,
+        input: &[f32],
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<f32>, BallError> {
+        let m = self.contract.input.multiple;
+        if width == 0
+            || height == 0
+            || !width.is_multiple_of(m)
+            || !height.is_multiple_of(m)
+            || input.len() != 3 * (width * height) as usize
+        {
+            return Err(BallError::Input(format!(
+                "input tensor of {} values for {width}x{height}: need 3 * width * height values,                  sides positive multiples of {m}",
+                input.len()
+            )));
+        }
+        let tensor = Tensor::from_array((
+            [1usize, 3, height as usize, width as usize],
+            input.to_vec().into_boxed_slice(),
+        ))
+        .map_err(|e| self.model_error(e))?;
+        let input_name = self.contract.input.name.clone();
+        let output_name = self.contract.output.name.clone();
+        let outputs = self
+            .session
+            .run(ort::inputs![input_name.as_str() => tensor])
+            .map_err(|e| BallError::Model {
+                path: self.model_path.clone(),
+                message: e.to_string(),
+            })?;
+        let value = outputs
+            .get(output_name.as_str())
+            .ok_or_else(|| BallError::Model {
+                path: self.model_path.clone(),
+                message: format!("no output {output_name}"),
+            })?;
+        let (_, data) = value
+            .try_extract_tensor::<f32>()
+            .map_err(|e| BallError::Model {
+                path: self.model_path.clone(),
+                message: e.to_string(),
+            })?;
+        Ok(data.to_vec())
+    }
+
     fn model_error(&self, e: ort::Error) -> BallError {
         BallError::Model {
             path: self.model_path.clone(),

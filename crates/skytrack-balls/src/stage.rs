@@ -1,7 +1,19 @@
-//! The ball stage: whole-frame search at a low rate (shrunk), tracked crops at full resolution
-//! every frame, placement on the field, size check, tracking.
+//! The ball stage: whole-frame search at a low rate (shrunk) on a worker thread, tracked crops at
+//! full resolution every frame on the caller's thread, placement on the field, size check,
+//! tracking.
+//!
+//! The whole-frame pass is slow (about 10 frame periods at 36 frames/s on one core), so it runs on
+//! a worker thread that owns its own ONNX Runtime session. It is started at frame k and its
+//! proposals are used at frame k + lag, a fixed number of frames later; the caller blocks there if
+//! it is not done yet. So the output depends only on the input frames, never on the machine's
+//! load: replay is deterministic. Proposals are `lag` frames old when they arrive, so a new ball
+//! is first followed through the frames kept since then (full-resolution crops, a few ms each)
+//! to where it is now.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
+use std::sync::mpsc;
+use std::thread::JoinHandle;
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Matrix2, Matrix3, Point2, Point3, Vector2, Vector3};
@@ -27,6 +39,10 @@ pub struct BallStageConfig {
     pub model: PathBuf,
     /// Whole-frame search every this many frames (1 = every frame).
     pub full_frame_interval: u32,
+    /// Frames from the start of a whole-frame pass (on the worker thread) to the frame that uses
+    /// its proposals; 0 runs it inline. Capped at `full_frame_interval` (one pass in flight).
+    /// The first frame always waits for its own pass.
+    pub full_frame_lag: u32,
     /// The whole frame is shrunk by this integer factor for the search.
     pub full_frame_shrink: u32,
     /// Side of the full-resolution crops searched around tracked and proposed balls, px.
@@ -37,6 +53,7 @@ pub struct BallStageConfig {
     /// Boxes whose size differs from a ball's expected projected size at that place by more
     /// than this factor are rejected (flat discs, robots' feet seen at the wrong scale).
     pub size_tolerance: f64,
+    /// ONNX Runtime threads of each session (the caller's and the worker's).
     pub threads: usize,
     pub tracker: TrackerOptions,
 }
@@ -47,6 +64,7 @@ impl BallStageConfig {
             radius,
             model,
             full_frame_interval: 8,
+            full_frame_lag: 8,
             full_frame_shrink: 2,
             crop_size: 128,
             score_threshold: 0.35,
@@ -55,6 +73,14 @@ impl BallStageConfig {
             threads: 1,
             tracker: TrackerOptions::default(),
         }
+    }
+
+    fn interval(&self) -> u64 {
+        self.full_frame_interval.max(1) as u64
+    }
+
+    fn lag(&self) -> u64 {
+        (self.full_frame_lag as u64).min(self.interval())
     }
 }
 
@@ -99,20 +125,132 @@ impl BallReport {
 /// Timings of the last `process` call.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimings {
-    /// Whole-frame pass, when it ran.
+    /// The worker's time for the whole-frame pass whose proposals this frame used.
     pub full_frame_ms: Option<f64>,
+    /// Time this frame's caller waited for that pass (0 when it was done in time).
+    pub full_frame_wait_ms: f64,
     pub crop_ms: f64,
+    /// Crops run on this frame (tracked, proposed, and second crops for cut boxes).
     pub crops: usize,
+    /// Crops run on kept earlier frames to follow newly proposed balls to this frame.
+    pub catch_up_crops: usize,
+    /// The caller's time in `process`.
     pub total_ms: f64,
+}
+
+struct FullFrameJob {
+    frame: u64,
+    image: Image8,
+}
+
+struct FullFrameResult {
+    frame: u64,
+    detections: Result<Vec<Detection>, BallError>,
+    ms: f64,
+}
+
+/// The whole-frame pass's thread with its own ONNX Runtime session.
+struct FullFrameWorker {
+    jobs: Option<mpsc::Sender<FullFrameJob>>,
+    results: mpsc::Receiver<FullFrameResult>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl FullFrameWorker {
+    fn start(
+        mut detector: BallDetector,
+        shrink: u32,
+        options: DecodeOptions,
+    ) -> Result<Self, BallError> {
+        let (jobs, job_rx) = mpsc::channel::<FullFrameJob>();
+        let (result_tx, results) = mpsc::channel();
+        let handle = std::thread::Builder::new()
+            .name("skytrack-balls-full".into())
+            .spawn(move || {
+                for job in job_rx {
+                    let t = Instant::now();
+                    let region = Region::whole(&job.image, shrink);
+                    let detections = detector.detect(&job.image, region, &options);
+                    let result = FullFrameResult {
+                        frame: job.frame,
+                        detections,
+                        ms: t.elapsed().as_secs_f64() * 1e3,
+                    };
+                    if result_tx.send(result).is_err() {
+                        break;
+                    }
+                }
+            })
+            .map_err(|e| BallError::Runtime(format!("cannot start the whole-frame thread: {e}")))?;
+        Ok(Self {
+            jobs: Some(jobs),
+            results,
+            handle: Some(handle),
+        })
+    }
+
+    fn submit(&self, frame: u64, image: &Image8) -> Result<(), BallError> {
+        self.jobs
+            .as_ref()
+            .and_then(|j| {
+                j.send(FullFrameJob {
+                    frame,
+                    image: image.clone(),
+                })
+                .ok()
+            })
+            .ok_or_else(|| BallError::Runtime("the whole-frame thread has stopped".into()))
+    }
+
+    /// Blocks until the pass started at `frame` is done.
+    fn wait(&self, frame: u64) -> Result<FullFrameResult, BallError> {
+        let result = self
+            .results
+            .recv()
+            .map_err(|_| BallError::Runtime("the whole-frame thread has stopped".into()))?;
+        if result.frame != frame {
+            return Err(BallError::Runtime(format!(
+                "whole-frame pass of frame {} arrived when frame {frame} was due",
+                result.frame
+            )));
+        }
+        Ok(result)
+    }
+}
+
+impl Drop for FullFrameWorker {
+    fn drop(&mut self) {
+        // Closing the job channel ends the thread's loop.
+        self.jobs = None;
+        if let Some(h) = self.handle.take()
+            && h.join().is_err()
+        {
+            tracing::error!("the whole-frame thread panicked");
+        }
+    }
+}
+
+/// A frame kept for following newly proposed balls: image, stamp and the centres of the balls
+/// found in it.
+struct KeptFrame {
+    frame: u64,
+    image: Image8,
+    found: Vec<Point2<f64>>,
 }
 
 pub struct BallStage {
     config: BallStageConfig,
     detector: BallDetector,
+    worker: FullFrameWorker,
     camera: CameraModel,
     field_from_camera: Isometry3<f64>,
     tracker: Tracker,
-    frames_since_full: u32,
+    /// Frames processed so far (the index of the next one).
+    frame: u64,
+    /// The whole-frame pass in flight: (started at, due at).
+    pending: Option<(u64, u64)>,
+    /// The last `lag` frames, oldest first.
+    kept: VecDeque<KeptFrame>,
     timings: StageTimings,
 }
 
@@ -128,16 +266,38 @@ impl BallStage {
                 config.radius
             )));
         }
+        if config.crop_size < 16 {
+            return Err(BallError::Config(format!(
+                "ball crop size {} px is below 16",
+                config.crop_size
+            )));
+        }
         let detector = BallDetector::load(&config.model, config.threads)?;
+        let worker = FullFrameWorker::start(
+            BallDetector::load(&config.model, config.threads)?,
+            config.full_frame_shrink.max(1),
+            Self::decode_options(&config),
+        )?;
         Ok(Self {
             tracker: Tracker::new(config.tracker.clone()),
-            frames_since_full: u32::MAX,
             config,
             detector,
+            worker,
             camera: camera.clone(),
             field_from_camera,
+            frame: 0,
+            pending: None,
+            kept: VecDeque::new(),
             timings: StageTimings::default(),
         })
+    }
+
+    fn decode_options(config: &BallStageConfig) -> DecodeOptions {
+        DecodeOptions {
+            score_threshold: config.score_threshold,
+            nms_iou: 0.3,
+            max_detections: config.max_balls * 2,
+        }
     }
 
     pub fn timings(&self) -> StageTimings {
@@ -148,9 +308,89 @@ impl BallStage {
         &self.tracker
     }
 
+    pub fn config(&self) -> &BallStageConfig {
+        &self.config
+    }
+
     fn project_field(&self, p: &Vector3<f64>) -> Option<Point2<f64>> {
         let c = self.field_from_camera.inverse() * Point3::from(*p);
         self.camera.project(&c.coords)
+    }
+
+    /// Waits for the pass started at `started` and turns its detections into crop centres for
+    /// the current frame: balls already found in that frame are left to their tracks, new ones
+    /// are followed through the kept frames since then.
+    fn consume_full_frame(
+        &mut self,
+        started: u64,
+        centres: &mut Vec<Point2<f64>>,
+        timings: &mut StageTimings,
+    ) -> Result<(), BallError> {
+        let t = Instant::now();
+        let result = self.worker.wait(started)?;
+        timings.full_frame_wait_ms += t.elapsed().as_secs_f64() * 1e3;
+        timings.full_frame_ms = Some(result.ms);
+        let detections = result.detections?;
+        let margin = self.config.crop_size as f64 / 4.0;
+        let known: Vec<Point2<f64>> = self
+            .kept
+            .iter()
+            .find(|k| k.frame == started)
+            .map(|k| k.found.clone())
+            .unwrap_or_default();
+        for d in detections {
+            let p = Point2::new(d.cx, d.cy);
+            if known.iter().any(|c| (c - p).norm() <= margin) {
+                continue;
+            }
+            let Some(now) = self.follow(started, p, timings)? else {
+                continue;
+            };
+            if centres.iter().all(|c| (c - now).norm() > margin) {
+                centres.push(now);
+            }
+        }
+        Ok(())
+    }
+
+    /// Follows a ball seen at `p` in frame `from` through the kept frames after it (crops around
+    /// the position predicted from the last two finds) and predicts it into the current frame;
+    /// `None` when it is lost on the way.
+    fn follow(
+        &mut self,
+        from: u64,
+        p: Point2<f64>,
+        timings: &mut StageTimings,
+    ) -> Result<Option<Point2<f64>>, BallError> {
+        let options = Self::decode_options(&self.config);
+        let side = self.config.crop_size;
+        let (mut pos, mut vel) = (p, Vector2::zeros());
+        let mut missed = 0u32;
+        for k in self.kept.iter().filter(|k| k.frame > from) {
+            let predicted = pos + vel;
+            let region = Region::around(&k.image, predicted.x, predicted.y, side);
+            timings.catch_up_crops += 1;
+            let found = self.detector.detect(&k.image, region, &options)?;
+            let nearest = found
+                .iter()
+                .map(|d| Point2::new(d.cx, d.cy))
+                .min_by(|a, b| (a - predicted).norm().total_cmp(&(b - predicted).norm()));
+            match nearest {
+                Some(q) if (q - predicted).norm() <= side as f64 / 2.0 => {
+                    vel = (q - pos) / (missed + 1) as f64;
+                    pos = q;
+                    missed = 0;
+                }
+                _ => {
+                    missed += 1;
+                    if missed > 2 {
+                        return Ok(None);
+                    }
+                    pos = predicted;
+                }
+            }
+        }
+        Ok(Some(pos + vel))
     }
 
     /// Processes one BGR image taken at `stamp_ns`.
@@ -165,11 +405,16 @@ impl BallStage {
                 self.camera.height()
             )));
         }
-        let options = DecodeOptions {
-            score_threshold: self.config.score_threshold,
-            nms_iou: 0.3,
-            max_detections: self.config.max_balls * 2,
-        };
+        if image.channels() != 3 {
+            return Err(BallError::Input(format!(
+                "ball stage needs a 3-channel BGR image, got {} channels",
+                image.channels()
+            )));
+        }
+        let frame = self.frame;
+        self.frame += 1;
+        let mut timings = StageTimings::default();
+        let options = Self::decode_options(&self.config);
         self.tracker.predict(stamp_ns);
         let r = self.config.radius;
         // Crop centres: predicted tracks, then whole-frame proposals not already covered.
@@ -179,62 +424,27 @@ impl BallStage {
             .iter()
             .filter_map(|t| self.project_field(&Vector3::new(t.state[0], t.state[1], r)))
             .collect();
-        let mut full_frame_ms = None;
-        self.frames_since_full = self.frames_since_full.saturating_add(1);
-        if self.frames_since_full >= self.config.full_frame_interval.max(1) {
-            self.frames_since_full = 0;
-            let t = Instant::now();
-            let shrink = self.config.full_frame_shrink.max(1);
-            let found = self
-                .detector
-                .detect(image, Region::whole(image, shrink), &options)?;
-            let margin = self.config.crop_size as f64 / 4.0;
-            for d in found {
-                let p = Point2::new(d.cx, d.cy);
-                if centres.iter().all(|c| (c - p).norm() > margin) {
-                    centres.push(p);
-                }
+        if let Some((started, due)) = self.pending
+            && due == frame
+        {
+            self.pending = None;
+            self.consume_full_frame(started, &mut centres, &mut timings)?;
+        }
+        if frame.is_multiple_of(self.config.interval()) && self.pending.is_none() {
+            self.worker.submit(frame, image)?;
+            // The first frame has nothing else to go on.
+            let lag = if frame == 0 { 0 } else { self.config.lag() };
+            if lag == 0 {
+                self.consume_full_frame(frame, &mut centres, &mut timings)?;
+            } else {
+                self.pending = Some((frame, frame + lag));
             }
-            full_frame_ms = Some(t.elapsed().as_secs_f64() * 1e3);
         }
         let t = Instant::now();
-        let mut regions: Vec<Region> = Vec::new();
-        for c in &centres {
-            let region = Region::around(image, c.x, c.y, self.config.crop_size);
-            // A ball well inside an existing crop needs no second one.
-            let inner = self.config.crop_size as f64 / 4.0;
-            let covered = regions.iter().any(|q| {
-                c.x >= q.x as f64 + inner
-                    && c.y >= q.y as f64 + inner
-                    && c.x <= (q.x + q.width) as f64 - inner
-                    && c.y <= (q.y + q.height) as f64 - inner
-            });
-            if !covered {
-                regions.push(region);
-            }
-        }
-        let mut detections = Vec::new();
-        for region in &regions {
-            let found = self.detector.detect(image, *region, &options)?;
-            // Boxes cut by the crop's edge (not the image's) are left to a crop that holds them.
-            let edge = 2.0;
-            detections.extend(found.into_iter().filter(|d| {
-                let inside = |lo: u32, len: u32, c: f64, half: f64, max: u32| {
-                    (lo == 0 || c - half >= lo as f64 - 0.5 + edge)
-                        && (lo + len == max || c + half <= (lo + len) as f64 - 0.5 - edge)
-                };
-                inside(region.x, region.width, d.cx, d.width / 2.0, image.width())
-                    && inside(
-                        region.y,
-                        region.height,
-                        d.cy,
-                        d.height / 2.0,
-                        image.height(),
-                    )
-            }));
-        }
+        let (detections, crops) = self.search_crops(image, &centres, &options)?;
+        timings.crops = crops;
         let detections = nms(detections, 0.3, self.config.max_balls * 2);
-        let crop_ms = t.elapsed().as_secs_f64() * 1e3;
+        timings.crop_ms = t.elapsed().as_secs_f64() * 1e3;
         let mut placed = Vec::new();
         for d in detections {
             let size = (d.width + d.height) / 2.0;
@@ -280,6 +490,22 @@ impl BallStage {
         let numbers = self
             .tracker
             .update(stamp_ns, &measurements, self.config.max_balls);
+        // Kept for following balls a later whole-frame pass proposes (all placed boxes, tracked
+        // or not: a proposal near one of them is a ball the crops already see).
+        let lag = self.config.lag() as usize;
+        if lag > 0 {
+            self.kept.push_back(KeptFrame {
+                frame,
+                image: image.clone(),
+                found: placed
+                    .iter()
+                    .map(|(d, _)| Point2::new(d.cx, d.cy))
+                    .collect(),
+            });
+            while self.kept.len() > lag {
+                self.kept.pop_front();
+            }
+        }
         let mut reports: Vec<BallReport> = placed
             .into_iter()
             .zip(numbers)
@@ -294,13 +520,85 @@ impl BallStage {
             })
             .collect();
         reports.sort_by_key(|r| r.number);
-        self.timings = StageTimings {
-            full_frame_ms,
-            crop_ms,
-            crops: regions.len(),
-            total_ms: start.elapsed().as_secs_f64() * 1e3,
-        };
+        timings.total_ms = start.elapsed().as_secs_f64() * 1e3;
+        self.timings = timings;
         Ok(reports)
+    }
+
+    /// Full-resolution crops around `centres`. A box cut by its crop's edge (not the image's) is
+    /// left to a crop that holds it whole; when no crop does (a fast ball far from where its
+    /// track predicted it), a second crop is centred on it.
+    fn search_crops(
+        &mut self,
+        image: &Image8,
+        centres: &[Point2<f64>],
+        options: &DecodeOptions,
+    ) -> Result<(Vec<Detection>, usize), BallError> {
+        let side = self.config.crop_size;
+        let inner = side as f64 / 4.0;
+        let mut regions: Vec<Region> = Vec::new();
+        let add = |regions: &mut Vec<Region>, c: &Point2<f64>| -> bool {
+            // A ball well inside an existing crop needs no second one.
+            let covered = regions.iter().any(|q| {
+                c.x >= q.x as f64 + inner
+                    && c.y >= q.y as f64 + inner
+                    && c.x <= (q.x + q.width) as f64 - inner
+                    && c.y <= (q.y + q.height) as f64 - inner
+            });
+            if !covered {
+                regions.push(Region::around(image, c.x, c.y, side));
+            }
+            !covered
+        };
+        for c in centres {
+            add(&mut regions, c);
+        }
+        let (w, h) = (image.width(), image.height());
+        let edge = 2.0;
+        let holds = |region: &Region, d: &Detection| {
+            let inside = |lo: u32, len: u32, c: f64, half: f64, max: u32| {
+                (lo == 0 || c - half >= lo as f64 - 0.5 + edge)
+                    && (lo + len == max || c + half <= (lo + len) as f64 - 0.5 - edge)
+            };
+            inside(region.x, region.width, d.cx, d.width / 2.0, w)
+                && inside(region.y, region.height, d.cy, d.height / 2.0, h)
+        };
+        let mut detections = Vec::new();
+        let mut cut = Vec::new();
+        let first = regions.len();
+        for region in &regions {
+            for d in self.detector.detect(image, *region, options)? {
+                if holds(region, &d) {
+                    detections.push(d);
+                } else {
+                    cut.push(d);
+                }
+            }
+        }
+        let mut extra = Vec::new();
+        for d in cut.iter().take(self.config.max_balls) {
+            let whole = regions.iter().chain(&extra).any(|q| {
+                let half = (d.width.max(d.height) / 2.0).max(1.0);
+                let q: &Region = q;
+                d.cx - half >= q.x as f64 + edge
+                    && d.cy - half >= q.y as f64 + edge
+                    && d.cx + half <= (q.x + q.width) as f64 - 1.0 - edge
+                    && d.cy + half <= (q.y + q.height) as f64 - 1.0 - edge
+            });
+            if !whole {
+                let mut one = Vec::new();
+                add(&mut one, &Point2::new(d.cx, d.cy));
+                extra.extend(one);
+            }
+        }
+        for region in &extra {
+            for d in self.detector.detect(image, *region, options)? {
+                if holds(region, &d) {
+                    detections.push(d);
+                }
+            }
+        }
+        Ok((detections, first + extra.len()))
     }
 
     /// Expected box of a ball at a field position (for tools and tests).

@@ -1,6 +1,7 @@
 //! Renders a synthetic match (rolling balls, walking robots, realistic sensor) frame by frame,
-//! runs the ball stage at the camera rate with the whole frame searched only every few frames,
-//! and checks recall, error and that numbers stay with their balls.
+//! runs the ball stage at the camera rate with the whole frame searched only every few frames
+//! (on the stage's worker thread), and checks recall, error, that numbers stay with their balls
+//! and that a second run gives the same reports.
 
 use std::collections::HashMap;
 
@@ -13,7 +14,10 @@ fn match_scene_recall_error_and_numbering() {
     let cam = scene.cameras[0].clone();
     let mut config = BallStageConfig::new(scene.ball_radius, default_model_path());
     config.full_frame_interval = 6;
-    let mut stage = BallStage::new(config, &cam.model, cam.field_from_camera).unwrap();
+    let mut stage = BallStage::new(config.clone(), &cam.model, cam.field_from_camera).unwrap();
+    // Every frame's reports, for the second run below.
+    let mut first_run = Vec::new();
+    let mut images = Vec::new();
     let (mut visible, mut found, mut false_reports) = (0, 0, 0);
     let mut errors = Vec::new();
     // ball_<truth> -> reported numbers.
@@ -26,6 +30,8 @@ fn match_scene_recall_error_and_numbering() {
             .unwrap();
         let stamp = scene.frame_stamp_ns(f);
         let reports = stage.process(&image, stamp).unwrap();
+        first_run.push(reports.clone());
+        images.push((image, stamp));
         let tf = to_tf_message(&reports, stamp);
         assert_eq!(tf.transforms.len(), reports.len());
         let t = scene.frame_time(f);
@@ -77,6 +83,17 @@ fn match_scene_recall_error_and_numbering() {
     assert!(recall >= 0.9, "recall {recall} ({found}/{visible})");
     assert!(mean <= 0.025, "mean error {mean} m");
     assert_eq!(false_reports, 0, "reports more than 0.3 m from any ball");
+    // Replay is deterministic: the whole-frame pass runs on its own thread, but its proposals
+    // are used a fixed number of frames later, so a second run (here with the caller slowed
+    // down, so the worker is always done early) gives exactly the same reports.
+    let mut again = BallStage::new(config, &cam.model, cam.field_from_camera).unwrap();
+    for (f, (image, stamp)) in images.iter().enumerate() {
+        if f % 3 == 0 {
+            std::thread::sleep(std::time::Duration::from_millis(300));
+        }
+        let reports = again.process(image, *stamp).unwrap();
+        assert_eq!(reports, first_run[f], "frame {f}: second run differs");
+    }
     for (ball, ns) in numbers {
         let first = ns[0];
         assert!(

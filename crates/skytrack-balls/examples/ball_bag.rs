@@ -1,0 +1,131 @@
+//! Runs the ball stage alone on a synthetic bag (`skytrack synth` output: images, CameraInfo,
+//! `/ground_truth/tf`, `/ground_truth/visibility`) and prints, frame by frame, every ball's
+//! ground truth, visibility and nearest report, then recall as `skytrack eval` counts it (visible
+//! = at least half of the ball seen, found = a report within 0.3 m). For finding out why a bag's
+//! ball recall differs from the bench's:
+//! `cargo run --release -p skytrack-balls --example ball_bag -- BAG [RADIUS_M] [--interval N]`.
+
+use std::collections::HashMap;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use skytrack_bag::BagReader;
+use skytrack_balls::{BallStage, BallStageConfig, default_model_path};
+use skytrack_camera::CameraModel;
+use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
+use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
+use skytrack_msgs::tf2_msgs::TFMessage;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().collect();
+    let bag = args
+        .get(1)
+        .ok_or("usage: ball_bag BAG [RADIUS_M] [--interval N]")?;
+    let radius: f64 = args
+        .get(2)
+        .filter(|a| !a.starts_with("--"))
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(0.0725);
+    let interval: Option<u32> = args
+        .iter()
+        .position(|a| a == "--interval")
+        .and_then(|i| args.get(i + 1))
+        .map(|s| s.parse())
+        .transpose()?;
+    let reader = BagReader::open(bag)?;
+    let mut truth: HashMap<u64, Vec<(String, Vector3<f64>)>> = HashMap::new();
+    let mut visible: HashMap<(u64, String), f64> = HashMap::new();
+    let mut images: Vec<(u64, Image)> = Vec::new();
+    let mut info: Option<CameraInfo> = None;
+    for m in reader.messages(None)? {
+        let m = m?;
+        match m.topic.as_str() {
+            "/ground_truth/tf" => {
+                let tf: TFMessage = m.decode()?;
+                for t in tf.transforms {
+                    if t.child_frame_id.starts_with("ball_") {
+                        let v = t.transform.translation;
+                        truth
+                            .entry(t.header.stamp.as_nanos())
+                            .or_default()
+                            .push((t.child_frame_id, Vector3::new(v.x, v.y, v.z)));
+                    }
+                }
+            }
+            "/ground_truth/visibility" => {
+                let d: DiagnosticArray = m.decode()?;
+                for s in d.status {
+                    let f = s
+                        .values
+                        .iter()
+                        .find(|k| k.key == "visible_fraction")
+                        .and_then(|k| k.value.parse().ok())
+                        .unwrap_or(0.0);
+                    visible.insert((d.header.stamp.as_nanos(), s.name), f);
+                }
+            }
+            "/camera/camera_info" if info.is_none() => info = Some(m.decode()?),
+            "/camera/image_raw" => {
+                let im: Image = m.decode()?;
+                images.push((im.header.stamp.as_nanos(), im));
+            }
+            _ => {}
+        }
+    }
+    let info = info.ok_or("no /camera/camera_info")?;
+    let model = CameraModel::from_camera_info(&info)?;
+    // The synthetic scenes' camera: 3.37 m above the centre, looking down (config.yaml).
+    let field_from_camera = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 3.37),
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0)),
+    );
+    let mut config = BallStageConfig::new(radius, default_model_path());
+    if let Some(n) = interval {
+        config.full_frame_interval = n;
+    }
+    let mut stage = BallStage::new(config, &model, field_from_camera)?;
+    let (mut n_visible, mut n_found) = (0, 0);
+    let t0 = images.first().map(|i| i.0).unwrap_or(0);
+    for (stamp, im) in &images {
+        let bgr =
+            skytrack_image::decode_image(im, "/camera/image_raw", skytrack_image::Target::Bgr)?;
+        let reports = stage.process(&bgr, *stamp)?;
+        let timings = stage.timings();
+        let mut line = format!(
+            "{:6.0} ms{}",
+            (*stamp - t0) as f64 * 1e-6,
+            if timings.full_frame_ms.is_some() {
+                " W"
+            } else {
+                "  "
+            }
+        );
+        for (name, p) in truth.get(stamp).map(Vec::as_slice).unwrap_or(&[]) {
+            let vis = visible.get(&(*stamp, name.clone())).copied().unwrap_or(0.0);
+            let nearest = reports
+                .iter()
+                .map(|r| (r.position_in_field - p).norm())
+                .reduce(f64::min);
+            let found = nearest.is_some_and(|d| d < 0.3);
+            if vis >= 0.5 {
+                n_visible += 1;
+                n_found += found as u32;
+            }
+            line += &format!(
+                "  {name} vis {vis:.2} {}",
+                match nearest {
+                    Some(d) if found => format!("{:5.1} mm", d * 1e3),
+                    _ => "  miss  ".into(),
+                }
+            );
+        }
+        line += &format!(" | {} reports, {} crops", reports.len(), timings.crops);
+        println!("{line}");
+    }
+    println!(
+        "recall {:.3} ({n_found}/{n_visible}) over {} frames",
+        n_found as f64 / n_visible.max(1) as f64,
+        images.len()
+    );
+    Ok(())
+}
