@@ -1,10 +1,12 @@
-//! Read throughput of bags of 2048x1536 bgr8 images, from page cache, on one core.
+//! Read throughput of bags of 2048x1536 bgr8 images, from page cache.
 //!
 //! Writes two temporary bags of N images (default 100; first argument overrides): one with
 //! uncompressed chunks, one with zstd chunks. Then reads each with our reader (CRC checks on
-//! and off), and, as the reference, decompresses the zstd bag's chunk bytes (already in
-//! memory) with the `zstd` crate alone. Prints MB/s of message payload (1 MB = 1e6 bytes),
-//! best of 3 runs.
+//! and off; inline, and with 1 and 2 read-ahead helper threads), and, as the reference,
+//! decompresses the zstd bag's chunk bytes (already in memory) with the `zstd` crate alone on
+//! one thread. Also times, on one thread, the steps a read adds to that decompression (file
+//! read, CRC, a copy per message), to show where time goes. Prints MB/s of message payload
+//! (1 MB = 1e6 bytes) and the ratio to the reference, best of 5 interleaved rounds.
 //!
 //! Run: `cargo run --release -p skytrack-bag --example bench_read [N]`
 
@@ -49,10 +51,12 @@ fn best_of<F: FnMut() -> u64>(runs: usize, mut f: F) -> (f64, u64) {
     (best, bytes)
 }
 
-fn read_all(path: &std::path::Path, verify_crc: bool, read_ahead: bool) -> u64 {
+/// Reads every message; `threads` 0: inline, else that many read-ahead helpers.
+fn read_all(path: &std::path::Path, verify_crc: bool, threads: usize) -> u64 {
     let options = ReaderOptions {
         verify_crc,
-        read_ahead,
+        read_ahead: threads > 0,
+        read_threads: threads,
         ..Default::default()
     };
     let bag = BagReader::open_with(path, options).expect("open");
@@ -63,8 +67,9 @@ fn read_all(path: &std::path::Path, verify_crc: bool, read_ahead: bool) -> u64 {
     payload
 }
 
-/// The compressed data of every chunk, read through the summary's chunk indexes.
-fn chunk_payloads(path: &std::path::Path) -> Vec<(Vec<u8>, usize)> {
+/// The compressed data of every chunk (offset in the file, bytes, uncompressed size), read
+/// through the summary's chunk indexes.
+fn chunk_payloads(path: &std::path::Path) -> Vec<(u64, Vec<u8>, usize)> {
     let bytes = std::fs::read(path).expect("read bag");
     let summary = mcap::Summary::read(&bytes)
         .expect("summary")
@@ -78,7 +83,7 @@ fn chunk_payloads(path: &std::path::Path) -> Vec<(Vec<u8>, usize)> {
             let mut buf = vec![0u8; ci.compressed_size as usize];
             file.seek(SeekFrom::Start(offset)).expect("seek");
             file.read_exact(&mut buf).expect("read chunk");
-            (buf, ci.uncompressed_size as usize)
+            (offset, buf, ci.uncompressed_size as usize)
         })
         .collect()
 }
@@ -131,15 +136,15 @@ fn main() {
         raw_size as f64 / zstd_size as f64
     );
     // Warm the page cache.
-    let _ = read_all(&raw_path, false, false);
-    let _ = read_all(&zstd_path, false, false);
+    let _ = read_all(&raw_path, false, 0);
+    let _ = read_all(&zstd_path, false, 0);
 
     let chunks = chunk_payloads(&zstd_path);
-    let payload = read_all(&zstd_path, false, false);
+    let payload = read_all(&zstd_path, false, 0);
     let mut decoder = zstd::bulk::Decompressor::new().expect("zstd");
     let mut out = Vec::new();
     let mut reference = || {
-        for (src, size) in &chunks {
+        for (_, src, size) in &chunks {
             out.clear();
             out.reserve(*size);
             decoder
@@ -148,43 +153,94 @@ fn main() {
         }
         payload
     };
+    // The steps a read adds, each timed alone over the same chunks.
+    let file = File::open(&zstd_path).expect("open");
+    let mut scratch = Vec::new();
+    let mut step_read = || {
+        for (offset, src, _) in &chunks {
+            scratch.resize(src.len(), 0);
+            std::os::unix::fs::FileExt::read_exact_at(&file, &mut scratch, *offset).expect("read");
+        }
+        payload
+    };
+    let decoded: Vec<u8> = {
+        let (_, src, size) = &chunks[0];
+        zstd::bulk::decompress(src, *size).expect("decompress")
+    };
+    let mut step_crc = || {
+        let mut x = 0;
+        for _ in &chunks {
+            x ^= crc32fast::hash(&decoded);
+        }
+        std::hint::black_box(x);
+        payload
+    };
+    let mut step_copy = || {
+        for _ in &chunks {
+            std::hint::black_box(decoded.to_vec());
+        }
+        payload
+    };
 
     // Rounds interleave every case with the reference, so load from other processes on a
     // shared machine hits them alike; each case keeps its best round.
     let mut cases = Vec::new();
     for (label, path) in [("uncompressed", &raw_path), ("zstd", &zstd_path)] {
-        for (threads, read_ahead) in [("1 thread", false), ("read-ahead", true)] {
+        for (threads, n) in [
+            ("inline", 0),
+            ("read-ahead 1 helper", 1),
+            ("read-ahead 2 helpers", 2),
+        ] {
             for (crc, verify) in [("CRC on", true), ("CRC off", false)] {
+                if n > 0 && !verify {
+                    continue;
+                }
                 cases.push((
                     format!("skytrack-bag, {label}, {threads}, {crc}"),
                     path,
-                    read_ahead,
+                    n,
                     verify,
                 ));
             }
         }
     }
     let rounds = 5;
-    let mut best = vec![0f64; cases.len() + 1];
+    let steps = 4;
+    let mut best = vec![0f64; cases.len() + steps];
     let mbps = |(secs, bytes): (f64, u64)| bytes as f64 / 1e6 / secs;
+    let r = cases.len();
     for _ in 0..rounds {
-        for (k, (_, path, read_ahead, verify)) in cases.iter().enumerate() {
-            best[k] = best[k].max(mbps(best_of(1, || read_all(path, *verify, *read_ahead))));
+        for (k, (_, path, threads, verify)) in cases.iter().enumerate() {
+            best[k] = best[k].max(mbps(best_of(1, || read_all(path, *verify, *threads))));
         }
-        let r = cases.len();
         best[r] = best[r].max(mbps(best_of(1, &mut reference)));
+        best[r + 1] = best[r + 1].max(mbps(best_of(1, &mut step_read)));
+        best[r + 2] = best[r + 2].max(mbps(best_of(1, &mut step_crc)));
+        best[r + 3] = best[r + 3].max(mbps(best_of(1, &mut step_copy)));
     }
+    let reference = best[r];
     println!(
-        "{:<52} {:>8}",
+        "{:<56} {:>8} {:>8}",
         format!("case (payload MB/s, best of {rounds})"),
-        "MB/s"
+        "MB/s",
+        "x ref"
     );
     for ((label, ..), speed) in cases.iter().zip(&best) {
-        println!("{label:<52} {speed:>8.0}");
+        println!("{label:<56} {speed:>8.0} {:>8.2}", speed / reference);
     }
     println!(
-        "{:<52} {:>8.0}",
-        "reference: zstd crate alone, same chunks in memory",
-        best[cases.len()]
+        "{:<56} {reference:>8.0} {:>8.2}",
+        "reference: zstd crate alone, 1 thread, chunks in memory", 1.0
     );
+    println!("steps, each alone on one thread (MB/s of payload):");
+    for (k, label) in [
+        "  pread of the compressed chunks (page cache)",
+        "  crc32fast over the decompressed chunks",
+        "  copy of each decompressed message (old reader)",
+    ]
+    .iter()
+    .enumerate()
+    {
+        println!("{label:<56} {:>8.0}", best[r + 1 + k]);
+    }
 }

@@ -40,6 +40,7 @@
 mod error;
 mod info;
 mod metadata;
+mod payload;
 mod reader;
 mod records;
 mod writer;
@@ -47,5 +48,6 @@ mod writer;
 pub use error::BagError;
 pub use info::BagInfo;
 pub use metadata::{BagMetadata, FileMetadata, Qos, TopicMetadata};
+pub use payload::Payload;
 pub use reader::{BagReader, Damage, MessageIter, RawMessage, ReaderOptions, TopicInfo};
 pub use writer::{BagWriter, Compression, WriterOptions};

@@ -1,12 +1,14 @@
 use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, HashMap, HashSet};
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{Receiver, Sender, channel, sync_channel};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
 
 use crate::metadata::BagMetadata;
+use crate::payload::{Payload, SHARE_DIVISOR};
 use crate::records::{self, Decoder, MAGIC, MESSAGE_HEADER, RECORD_PREFIX, RecordIter, op};
 use crate::{BagError, BagInfo};
 
@@ -18,10 +20,14 @@ pub struct ReaderOptions {
     /// Largest chunk (compressed or not) we agree to hold in memory; bounds what a corrupt
     /// length field can make us allocate.
     pub max_chunk_bytes: u64,
-    /// Read and decompress the next chunk on a helper thread while the caller consumes the
-    /// current one, so decompression overlaps with the caller's work (and our copying and CRC
-    /// checks); at most two chunks are in flight beyond those being yielded.
+    /// Read and decompress the next chunks on helper threads while the caller consumes the
+    /// current one, so decompression overlaps with the caller's work (and our CRC checks);
+    /// one chunk per helper is in flight beyond those being yielded.
     pub read_ahead: bool,
+    /// Helper threads for `read_ahead`, each decompressing its own chunks (chunks are
+    /// independent zstd frames, so two helpers decompress about twice as fast as one);
+    /// 0 picks one per spare core, at most 3.
+    pub read_threads: usize,
 }
 
 impl Default for ReaderOptions {
@@ -30,6 +36,7 @@ impl Default for ReaderOptions {
             verify_crc: true,
             max_chunk_bytes: 1 << 30,
             read_ahead: true,
+            read_threads: 0,
         }
     }
 }
@@ -70,7 +77,9 @@ pub struct RawMessage {
     pub type_name: String,
     pub log_time: u64,
     pub publish_time: u64,
-    pub data: Vec<u8>,
+    /// Shares the decompressed chunk when the message is a large part of it (no copy of an
+    /// image frame); see [`Payload`].
+    pub data: Payload,
 }
 
 impl RawMessage {
@@ -298,6 +307,7 @@ impl BagReader {
         for f in &self.files {
             handles.push(File::open(&f.path).map_err(|e| BagError::io(&f.path, e))?);
         }
+        let handles = Arc::new(handles);
         let mut spans: Vec<Span> = self
             .spans
             .iter()
@@ -313,19 +323,12 @@ impl BagReader {
             .cloned()
             .collect();
         spans.sort_by_key(|s| (s.start, s.file, s.offset));
-        let loader = if self.options.read_ahead && spans.len() > 1 {
-            Loader::spawn(
-                handles,
-                self.files.iter().map(|f| f.path.clone()).collect(),
-                spans.clone(),
-                self.options.clone(),
-            )
-        } else {
-            Loader::Inline {
-                handles,
-                decoder: Decoder::default(),
-            }
-        };
+        let loader = Loader::new(
+            handles,
+            self.files.iter().map(|f| f.path.clone()).collect(),
+            spans.clone(),
+            self.options.clone(),
+        );
         Ok(MessageIter {
             files: self.files.clone(),
             loader,
@@ -617,10 +620,35 @@ fn read_summary(
     Ok(Some(summary))
 }
 
-fn read_at(file: &mut File, path: &Path, offset: u64, buf: &mut [u8]) -> Result<(), BagError> {
-    file.seek(SeekFrom::Start(offset))
-        .map_err(|e| BagError::io(path, e))?;
-    file.read_exact(buf).map_err(|e| BagError::io(path, e))
+/// Positional read (no shared file offset), so read-ahead helpers can share one handle.
+fn read_at(file: &File, path: &Path, offset: u64, buf: &mut [u8]) -> Result<(), BagError> {
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::FileExt::read_exact_at(file, buf, offset)
+            .map_err(|e| BagError::io(path, e))
+    }
+    #[cfg(windows)]
+    {
+        let mut done = 0;
+        while done < buf.len() {
+            match std::os::windows::fs::FileExt::seek_read(
+                file,
+                &mut buf[done..],
+                offset + done as u64,
+            ) {
+                Ok(0) => {
+                    return Err(BagError::io(
+                        path,
+                        std::io::Error::from(std::io::ErrorKind::UnexpectedEof),
+                    ));
+                }
+                Ok(n) => done += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(BagError::io(path, e)),
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Walks a file without a usable summary record by record, rebuilding its channel table,
@@ -892,12 +920,12 @@ fn check_crc(data: &[u8], stored: u32, options: &ReaderOptions) -> Result<(), St
 /// The buffers of one loaded span.
 #[derive(Default)]
 struct SpanBuf {
-    /// The raw record (or span) as read from the file.
+    /// The compressed chunk record as read from the file (compressed chunks only).
     raw: Vec<u8>,
-    /// Decompressed records, when the chunk was compressed.
-    decoded: Vec<u8>,
-    use_decoded: bool,
-    /// Records range within `raw` (uncompressed chunks and loose spans).
+    /// The span's records: decompressed, or (uncompressed chunks, loose spans) the record as
+    /// read. Messages large enough share it (see [`Payload`]); it is reused once none does.
+    records: Arc<Vec<u8>>,
+    /// The records' range within `records`.
     range: (usize, usize),
     /// CRC the chunk header stores for its records (0: none).
     crc: u32,
@@ -905,17 +933,23 @@ struct SpanBuf {
 
 impl SpanBuf {
     fn records(&self) -> &[u8] {
-        if self.use_decoded {
-            &self.decoded
-        } else {
-            &self.raw[self.range.0..self.range.1]
-        }
+        self.records.get(self.range.0..self.range.1).unwrap_or(&[])
     }
+}
+
+/// A chunk buffer for writing: the old one when no message holds it any more (its pages are
+/// already mapped), else a fresh one.
+fn unshared(records: &mut Arc<Vec<u8>>) -> &mut Vec<u8> {
+    if Arc::get_mut(records).is_none() {
+        *records = Arc::default();
+    }
+    // Unique now, so this never clones.
+    Arc::make_mut(records)
 }
 
 /// Reads span `span` into `buf` and decompresses it; CRC and records are checked by the caller.
 fn load_span(
-    handle: &mut File,
+    handle: &File,
     path: &Path,
     span: &Span,
     options: &ReaderOptions,
@@ -932,117 +966,182 @@ fn load_span(
     }
     let len = span.len as usize;
     buf.crc = 0;
-    if buf.raw.len() < len {
-        buf.raw.resize(len, 0);
+    buf.range = (0, 0);
+    if span.kind == SpanKind::Loose {
+        let records = unshared(&mut buf.records);
+        records.resize(len, 0);
+        read_at(handle, path, span.offset, records)?;
+        buf.range = (0, len);
+        return Ok(());
     }
-    read_at(handle, path, span.offset, &mut buf.raw[..len])?;
-    match span.kind {
-        SpanKind::Loose => {
-            buf.use_decoded = false;
-            buf.range = (0, len);
-        }
-        SpanKind::Chunk => {
-            let raw = &buf.raw[..len];
-            let body_len = u64::from_le_bytes(raw[1..9].try_into().unwrap_or([0; 8]));
-            if raw[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
-                return Err(BagError::corrupt(
-                    path,
-                    span.offset,
-                    "chunk index points at something that is not that chunk",
-                ));
-            }
-            let chunk = records::parse_chunk(&raw[RECORD_PREFIX..])
-                .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-            if !matches!(chunk.compression, "" | "zstd" | "lz4") {
-                return Err(BagError::UnsupportedCompression {
-                    path: path.to_path_buf(),
-                    offset: span.offset,
-                    compression: chunk.compression.to_string(),
-                });
-            }
-            let crc = chunk.crc;
-            if chunk.compression.is_empty() {
-                decode_chunk(&chunk, options, decoder, &mut Vec::new())
-                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-                let start = RECORD_PREFIX + chunk.data_offset;
-                buf.use_decoded = false;
-                buf.range = (start, len);
-            } else {
-                decode_chunk(&chunk, options, decoder, &mut buf.decoded)
-                    .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-                buf.use_decoded = true;
-            }
-            buf.crc = crc;
-        }
+    // A chunk: read its header first, to learn whether the data needs decompressing (then
+    // the record goes to `raw`) or can be used where it lies (then straight into `records`).
+    let mut prefix = [0u8; RECORD_PREFIX + 8 + 8 + 8 + 4 + 4];
+    if len < prefix.len() {
+        return Err(BagError::corrupt(
+            path,
+            span.offset,
+            format!("chunk record of {len} bytes is shorter than a chunk header"),
+        ));
+    }
+    read_at(handle, path, span.offset, &mut prefix)?;
+    let body_len = u64::from_le_bytes(prefix[1..9].try_into().unwrap_or([0; 8]));
+    if prefix[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
+        return Err(BagError::corrupt(
+            path,
+            span.offset,
+            "chunk index points at something that is not that chunk",
+        ));
+    }
+    let compressed =
+        u32::from_le_bytes(prefix[RECORD_PREFIX + 28..].try_into().unwrap_or([0; 4])) != 0;
+    if compressed {
+        buf.raw.resize(len, 0);
+        read_at(handle, path, span.offset, &mut buf.raw)?;
+        let chunk = parse_loaded(&buf.raw, path, span.offset, compressed)?;
+        let decoded = decode_chunk(&chunk, options, decoder, unshared(&mut buf.records))
+            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+        buf.range = (0, decoded.len());
+        buf.crc = chunk.crc;
+    } else {
+        let records = unshared(&mut buf.records);
+        records.resize(len, 0);
+        read_at(handle, path, span.offset, records)?;
+        let chunk = parse_loaded(records, path, span.offset, compressed)?;
+        decode_chunk(&chunk, options, decoder, &mut Vec::new())
+            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+        buf.range = (RECORD_PREFIX + chunk.data_offset, len);
+        buf.crc = chunk.crc;
     }
     Ok(())
 }
 
+/// The chunk record `raw` as read by [`load_span`], checked against what its header promised.
+fn parse_loaded<'a>(
+    raw: &'a [u8],
+    path: &Path,
+    offset: u64,
+    compressed: bool,
+) -> Result<records::ChunkBody<'a>, BagError> {
+    let chunk = records::parse_chunk(raw.get(RECORD_PREFIX..).unwrap_or(&[]))
+        .map_err(|r| BagError::corrupt(path, offset, r))?;
+    if !matches!(chunk.compression, "" | "zstd" | "lz4") {
+        return Err(BagError::UnsupportedCompression {
+            path: path.to_path_buf(),
+            offset,
+            compression: chunk.compression.to_string(),
+        });
+    }
+    if chunk.compression.is_empty() == compressed {
+        return Err(BagError::corrupt(
+            path,
+            offset,
+            "chunk header changed while it was read (file being rewritten?)",
+        ));
+    }
+    Ok(chunk)
+}
+
 type Loaded = Result<SpanBuf, BagError>;
 
-/// Produces the spans, in order, either on the caller's thread or ahead of it on a helper.
+/// One read-ahead helper: it loads the spans it is sent, in the order sent.
+struct Helper {
+    jobs: Sender<(usize, SpanBuf)>,
+    loaded: Receiver<Loaded>,
+    _thread: JoinHandle<()>,
+}
+
+/// Produces the spans, in order, either on the caller's thread or ahead of it on helpers.
 enum Loader {
     Inline {
-        handles: Vec<File>,
+        handles: Arc<Vec<File>>,
         decoder: Decoder,
     },
-    Ahead {
-        loaded: Receiver<Loaded>,
-        recycle: Sender<SpanBuf>,
-        _worker: JoinHandle<()>,
-    },
+    /// Span `k` is loaded by helper `k % helpers.len()`; each helper has one span in flight
+    /// at a time, so memory stays bounded by one chunk per helper beyond the caller's.
+    Ahead { helpers: Vec<Helper>, spans: usize },
 }
 
 impl Loader {
-    fn spawn(
-        mut handles: Vec<File>,
+    fn new(
+        handles: Arc<Vec<File>>,
         paths: Vec<PathBuf>,
         spans: Vec<Span>,
         options: ReaderOptions,
     ) -> Self {
-        let reopen = paths.clone();
-        let (tx, loaded) = sync_channel::<Loaded>(1);
-        let (recycle, recycled) = channel::<SpanBuf>();
-        let work = move || {
-            let mut decoder = Decoder::default();
-            for span in &spans {
-                let mut buf = recycled.try_recv().unwrap_or_default();
-                let result = load_span(
-                    &mut handles[span.file],
-                    &paths[span.file],
-                    span,
-                    &options,
-                    &mut decoder,
-                    &mut buf,
-                );
-                // The iterator was dropped: stop.
-                if tx.send(result.map(|()| buf)).is_err() {
-                    return;
+        let wanted = if !options.read_ahead || spans.len() < 2 {
+            0
+        } else if options.read_threads > 0 {
+            options.read_threads
+        } else {
+            std::thread::available_parallelism()
+                .map_or(1, |n| n.get().saturating_sub(1))
+                .clamp(1, 3)
+        }
+        .min(spans.len());
+        let spans = Arc::new(spans);
+        let paths = Arc::new(paths);
+        let mut helpers = Vec::with_capacity(wanted);
+        for index in 0..wanted {
+            let (jobs, job_rx) = channel::<(usize, SpanBuf)>();
+            let (tx, loaded) = channel::<Loaded>();
+            let (handles, paths, spans, options) = (
+                Arc::clone(&handles),
+                Arc::clone(&paths),
+                Arc::clone(&spans),
+                options.clone(),
+            );
+            let work = move || {
+                let mut decoder = Decoder::default();
+                for (k, mut buf) in job_rx {
+                    let Some(span) = spans.get(k) else { return };
+                    let (Some(handle), Some(path)) = (handles.get(span.file), paths.get(span.file))
+                    else {
+                        return;
+                    };
+                    let result = load_span(handle, path, span, &options, &mut decoder, &mut buf);
+                    // The iterator was dropped: stop.
+                    if tx.send(result.map(|()| buf)).is_err() {
+                        return;
+                    }
                 }
-            }
-        };
-        match std::thread::Builder::new()
-            .name("bag-read-ahead".into())
-            .spawn(work)
-        {
-            Ok(worker) => Self::Ahead {
-                loaded,
-                recycle,
-                _worker: worker,
-            },
-            Err(e) => {
-                // The handles went with the closure; open the files again and read inline.
-                tracing::warn!(error = %e, "cannot start the read-ahead thread; reading inline");
-                Self::Inline {
-                    handles: reopen.iter().filter_map(|p| File::open(p).ok()).collect(),
-                    decoder: Decoder::default(),
+            };
+            match std::thread::Builder::new()
+                .name(format!("bag-read-ahead-{index}"))
+                .spawn(work)
+            {
+                Ok(thread) => helpers.push(Helper {
+                    jobs,
+                    loaded,
+                    _thread: thread,
+                }),
+                Err(e) => {
+                    tracing::warn!(error = %e, started = helpers.len(), "cannot start a read-ahead thread; using those started");
+                    break;
                 }
             }
         }
+        if helpers.is_empty() {
+            return Self::Inline {
+                handles,
+                decoder: Decoder::default(),
+            };
+        }
+        // Prime each helper with its first span.
+        for (k, helper) in helpers.iter().enumerate() {
+            let _ = helper.jobs.send((k, SpanBuf::default()));
+        }
+        Self::Ahead {
+            helpers,
+            spans: spans.len(),
+        }
     }
 
+    /// Span `order` (loads are asked for in order 0, 1, 2, ...); `buf` is a free buffer to
+    /// reuse.
     fn next(
         &mut self,
+        order: usize,
         span: &Span,
         path: &Path,
         options: &ReaderOptions,
@@ -1050,36 +1149,27 @@ impl Loader {
     ) -> Loaded {
         match self {
             Self::Inline { handles, decoder } => {
-                if handles.len() <= span.file {
+                let Some(handle) = handles.get(span.file) else {
                     return Err(BagError::io(
                         path,
-                        std::io::Error::other(
-                            "file handle unavailable (read-ahead thread failed to start)",
-                        ),
+                        std::io::Error::other("file handle unavailable"),
                     ));
-                }
-                load_span(
-                    &mut handles[span.file],
-                    path,
-                    span,
-                    options,
-                    decoder,
-                    &mut buf,
-                )
-                .map(|()| buf)
+                };
+                load_span(handle, path, span, options, decoder, &mut buf).map(|()| buf)
             }
-            Self::Ahead {
-                loaded, recycle, ..
-            } => {
-                if buf.raw.capacity() > 0 || buf.decoded.capacity() > 0 {
-                    let _ = recycle.send(buf);
-                }
-                loaded.recv().unwrap_or_else(|_| {
+            Self::Ahead { helpers, spans } => {
+                let n = helpers.len();
+                let helper = &helpers[order % n];
+                let result = helper.loaded.recv().unwrap_or_else(|_| {
                     Err(BagError::io(
                         path,
                         std::io::Error::other("read-ahead thread ended early"),
                     ))
-                })
+                });
+                if order + n < *spans {
+                    let _ = helper.jobs.send((order + n, buf));
+                }
+                result
             }
         }
     }
@@ -1131,7 +1221,7 @@ impl MessageIter {
             }
         };
         let old = std::mem::take(&mut self.slots[slot_idx].buf);
-        let result = match self.loader.next(&span, &path, &self.options, old) {
+        let result = match self.loader.next(order, &span, &path, &self.options, old) {
             Ok(buf) => {
                 let slot = &mut self.slots[slot_idx];
                 slot.buf = buf;
@@ -1218,12 +1308,23 @@ impl MessageIter {
                 offset: 0,
                 channel_id: p.channel,
             })?;
+        let payload = &body[MESSAGE_HEADER..];
+        let records = slot.buf.records();
+        // Large messages (an image frame) share the chunk; small ones are copied so a held
+        // `/tf` does not pin a chunk of images.
+        let start = slot.buf.range.0 + p.position + MESSAGE_HEADER;
+        let data = if payload.len().saturating_mul(SHARE_DIVISOR) >= records.len() {
+            Payload::shared(&slot.buf.records, start..start + payload.len())
+        } else {
+            None
+        }
+        .unwrap_or_else(|| Payload::from(payload));
         let msg = RawMessage {
             topic: ch.topic.clone(),
             type_name: ch.type_name.clone(),
             log_time: h.log_time,
             publish_time: h.publish_time,
-            data: body[MESSAGE_HEADER..].to_vec(),
+            data,
         };
         slot.remaining -= 1;
         if slot.remaining == 0 {

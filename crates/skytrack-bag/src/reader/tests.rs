@@ -1,3 +1,4 @@
+use std::collections::HashSet;
 use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
@@ -423,4 +424,84 @@ fn reader_types_can_move_between_threads() {
     assert_send::<crate::MessageIter>();
     assert_send::<crate::RawMessage>();
     assert_send::<BagWriter>();
+}
+
+/// A frame of `len` bytes that differs per `i`, so a reused buffer would show.
+fn big_image(i: u64, len: usize) -> Image {
+    Image {
+        height: 1,
+        width: len as u32 / 3,
+        encoding: "rgb8".into(),
+        step: len as u32,
+        data: (0..len).map(|b| (b as u64 * 7 + i) as u8).collect(),
+        ..image(i)
+    }
+}
+
+/// Large messages share their chunk, small ones are copied; a message still held keeps its
+/// bytes while later chunks are read into recycled buffers, for every helper count.
+#[test]
+fn held_messages_survive_buffer_reuse_with_any_helper_count() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for compression in [Compression::Zstd, Compression::None, Compression::Lz4] {
+        let path = dir.path().join("big.mcap");
+        // One chunk per (tf, frame) pair: the chunk closes once the frame passes its size.
+        let mut w = BagWriter::create(&path, opts(compression, 3100)).expect("create");
+        for i in 0..12u64 {
+            w.write("/tf", 10 * i, &tf(i)).expect("write tf");
+            w.write("/camera/image_raw", 10 * i + 1, &big_image(i, 3000))
+                .expect("write image");
+        }
+        w.finish().expect("finish");
+        for threads in 0..4 {
+            let options = ReaderOptions {
+                read_ahead: threads > 0,
+                read_threads: threads,
+                ..Default::default()
+            };
+            let bag = BagReader::open_with(&path, options).expect("open");
+            let mut held = Vec::new();
+            let mut image_ptrs = Vec::new();
+            for (j, m) in bag.messages(None).expect("iter").enumerate() {
+                let m = m.expect("message");
+                let i = j as u64 / 2;
+                if j % 2 == 1 {
+                    assert!(
+                        m.data.is_shared(),
+                        "{compression:?}/{threads}: frame is shared"
+                    );
+                    assert_eq!(m.decode::<Image>().expect("image"), big_image(i, 3000));
+                    image_ptrs.push(m.data.as_ptr());
+                    // Hold every third frame; drop the others, freeing their buffers.
+                    if i.is_multiple_of(3) {
+                        held.push((i, m));
+                    }
+                } else {
+                    assert!(
+                        !m.data.is_shared(),
+                        "{compression:?}/{threads}: tf is copied"
+                    );
+                    assert_eq!(m.decode::<TFMessage>().expect("tf"), tf(i));
+                }
+            }
+            assert_eq!(held.len(), 4);
+            for (i, m) in &held {
+                assert_eq!(
+                    m.decode::<Image>().expect("held image"),
+                    big_image(*i, 3000),
+                    "{compression:?}/{threads}: held frame {i} intact"
+                );
+            }
+            if threads == 0 {
+                let distinct: HashSet<_> = image_ptrs.iter().collect();
+                assert!(
+                    distinct.len() < image_ptrs.len(),
+                    "{compression:?}: freed chunk buffers are reused"
+                );
+            }
+            let data = held.pop().expect("held").1.data;
+            let expected = skytrack_msgs::encode(&big_image(9, 3000)).expect("encode");
+            assert_eq!(data.into_vec(), expected);
+        }
+    }
 }
