@@ -1,0 +1,257 @@
+//! Frame sources besides a ROS topic, for `skytrack run` on a local camera or recording:
+//!
+//! - [`ImageFiles`]: a folder or glob of image files (png, jpg, pgm/ppm, ...), sorted by path,
+//!   with a ROS camera_calibration YAML; stamps from a configured rate or each file's mtime.
+//! - [`V4l2Camera`]: a V4L2 device (USB camera) delivering YUYV, MJPEG or GREY frames.
+//! - [`BagSource`]: the images and CameraInfo of a bag, at recorded speed or as fast as possible.
+//!
+//! Every source yields [`SourceFrame`]s: an image message as a camera driver would publish it
+//! (so the pipeline decodes it exactly as it decodes DDS input) together with the CameraInfo that
+//! applies to it, stamped like the image. [`Pacer`] replays a recorded timeline at its own speed
+//! (or a multiple of it); live sources are never paced.
+//!
+//! V4L2 goes through `linuxvideo` (pure Rust ioctls) rather than the `v4l` crate: `v4l` generates
+//! its kernel bindings with bindgen at build time, which needs libclang on every build machine,
+//! and this project builds on machines without it.
+
+mod bag;
+mod files;
+#[cfg(all(target_os = "linux", feature = "v4l2"))]
+mod v4l2;
+mod v4l2_format;
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+
+pub use bag::{BagSource, BagSourceOptions};
+pub use files::{FileStamps, ImageFiles, ImageFilesOptions};
+#[cfg(all(target_os = "linux", feature = "v4l2"))]
+pub use v4l2::{V4l2Camera, V4l2Options};
+pub use v4l2_format::{V4l2Pixels, frame_from_v4l2};
+
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    #[error("no image files match {pattern}")]
+    NoFiles { pattern: String },
+    #[error("invalid image file pattern {pattern}: {reason}")]
+    Pattern { pattern: String, reason: String },
+    #[error("cannot read {path}: {source}", path = path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot decode image file {path}: {reason}", path = path.display())]
+    Decode { path: PathBuf, reason: String },
+    #[error("camera calibration: {0}")]
+    Calibration(#[from] skytrack_camera::CameraError),
+    #[error("invalid frame rate {0}: must be a finite number above 0")]
+    Rate(f64),
+    #[error("invalid playback speed {0}: must be a finite number above 0")]
+    Speed(f64),
+    #[error("bag {path}: {source}")]
+    Bag {
+        path: String,
+        source: skytrack_bag::BagError,
+    },
+    #[error(
+        "bag {path} has no images on {image_topic} (sensor_msgs/msg/Image) or {compressed_topic} (sensor_msgs/msg/CompressedImage); its topics: {topics}"
+    )]
+    NoImages {
+        path: String,
+        image_topic: String,
+        compressed_topic: String,
+        topics: String,
+    },
+    #[error("V4L2 device {device}: {reason}")]
+    Device { device: String, reason: String },
+    #[error("V4L2 device {device}: {fourcc} frames are not supported (use YUYV, MJPG or GREY)")]
+    PixelFormat { device: String, fourcc: String },
+    #[error(
+        "V4L2 device {device}: frame of {got} bytes, but {width}x{height} {fourcc} needs {need}"
+    )]
+    FrameSize {
+        device: String,
+        fourcc: String,
+        width: u32,
+        height: u32,
+        got: usize,
+        need: usize,
+    },
+}
+
+/// An image as a camera driver publishes it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FrameImage {
+    Raw(Image),
+    Compressed(CompressedImage),
+}
+
+impl FrameImage {
+    pub fn stamp(&self) -> Time {
+        match self {
+            FrameImage::Raw(m) => m.header.stamp,
+            FrameImage::Compressed(m) => m.header.stamp,
+        }
+    }
+}
+
+/// One frame and the calibration that applies to it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceFrame {
+    /// The image topic it would have on ROS (for logs and the pipeline's messages).
+    pub topic: String,
+    pub image: FrameImage,
+    /// Stamped like the image; `None` when the source has none for it (a bag without
+    /// CameraInfo before this frame): the pipeline then skips it and says why.
+    pub camera_info: Option<CameraInfo>,
+    /// Position on the source's own timeline (log time for a bag, the stamp for files), from
+    /// which [`Pacer`] replays it; `None` for live sources, whose frames come when they come.
+    pub timeline: Option<Duration>,
+}
+
+/// What a source has now.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Next {
+    Frame(Box<SourceFrame>),
+    /// A live source had no frame within its wait (about 100 ms); ask again.
+    Waiting,
+    /// The source ended (the last file, the end of the bag).
+    End,
+}
+
+/// A stream of frames. Recordings return their next frame at once (pace them with [`Pacer`]);
+/// a live camera waits for one, at most about 100 ms, so a caller can notice a stop request.
+pub trait FrameSource: Send {
+    /// What it reads, for logs and errors ("image files /data/*.png", "V4L2 /dev/video0").
+    fn describe(&self) -> String;
+    fn next_frame(&mut self) -> Result<Next, IngestError>;
+}
+
+impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
+    fn describe(&self) -> String {
+        (**self).describe()
+    }
+    fn next_frame(&mut self) -> Result<Next, IngestError> {
+        (**self).next_frame()
+    }
+}
+
+/// How a recorded timeline is replayed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// Each frame when its time has come, `speed` times faster than recorded.
+    Recorded { speed: f64 },
+    /// No waiting.
+    AsFastAsPossible,
+}
+
+impl Pace {
+    pub fn recorded(speed: f64) -> Result<Self, IngestError> {
+        if !(speed.is_finite() && speed > 0.0) {
+            return Err(IngestError::Speed(speed));
+        }
+        Ok(Pace::Recorded { speed })
+    }
+}
+
+/// Sleeps until a frame's time on its timeline has come, measured from the first frame.
+#[derive(Debug)]
+pub struct Pacer {
+    pace: Pace,
+    start: Option<(Instant, Duration)>,
+}
+
+/// Longest single sleep, so that a stop request is noticed during long gaps of a recording.
+const SLEEP_SLICE: Duration = Duration::from_millis(50);
+
+impl Pacer {
+    pub fn new(pace: Pace) -> Self {
+        Self { pace, start: None }
+    }
+
+    /// How long after the first frame this one is due; zero when it is due already.
+    fn due_in(&mut self, timeline: Duration, now: Instant) -> Duration {
+        let Pace::Recorded { speed } = self.pace else {
+            return Duration::ZERO;
+        };
+        let (t0, first) = *self.start.get_or_insert((now, timeline));
+        // A timeline that goes back (unsorted stamps) plays that frame at once.
+        let offset = timeline.saturating_sub(first).as_secs_f64() / speed;
+        (t0 + Duration::from_secs_f64(offset)).saturating_duration_since(now)
+    }
+
+    /// Waits for the frame at `timeline`; `false` when `stop` was set meanwhile.
+    pub fn wait(&mut self, timeline: Option<Duration>, stop: &AtomicBool) -> bool {
+        let Some(timeline) = timeline else {
+            return !stop.load(Ordering::Relaxed);
+        };
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            let left = self.due_in(timeline, Instant::now());
+            if left.is_zero() {
+                return true;
+            }
+            std::thread::sleep(left.min(SLEEP_SLICE));
+        }
+    }
+}
+
+/// The wall clock as a ROS stamp (live sources stamp frames when they arrive).
+pub fn wall_time() -> Time {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pacer_spaces_frames_by_their_timeline_over_speed() {
+        let mut p = Pacer::new(Pace::recorded(2.0).unwrap());
+        let t0 = Instant::now();
+        assert_eq!(p.due_in(Duration::from_secs(10), t0), Duration::ZERO);
+        // 1 s later on the timeline at speed 2: 0.5 s after the first frame.
+        assert_eq!(
+            p.due_in(Duration::from_secs(11), t0),
+            Duration::from_millis(500)
+        );
+        assert_eq!(
+            p.due_in(Duration::from_secs(11), t0 + Duration::from_millis(200)),
+            Duration::from_millis(300)
+        );
+        // Going back on the timeline is due at once.
+        assert_eq!(p.due_in(Duration::from_secs(9), t0), Duration::ZERO);
+    }
+
+    #[test]
+    fn as_fast_as_possible_never_waits_and_stop_ends_a_wait() {
+        let mut p = Pacer::new(Pace::AsFastAsPossible);
+        let stop = AtomicBool::new(false);
+        assert!(p.wait(Some(Duration::from_secs(1000)), &stop));
+        let mut p = Pacer::new(Pace::recorded(1.0).unwrap());
+        assert!(p.wait(Some(Duration::ZERO), &stop));
+        stop.store(true, Ordering::Relaxed);
+        let started = Instant::now();
+        assert!(!p.wait(Some(Duration::from_secs(3600)), &stop));
+        assert!(started.elapsed() < Duration::from_secs(1));
+        assert!(!p.wait(None, &stop));
+    }
+
+    #[test]
+    fn speeds_must_be_positive() {
+        for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let e = Pace::recorded(bad).unwrap_err().to_string();
+            assert!(e.contains(&bad.to_string()), "{e}");
+        }
+    }
+}
