@@ -2,7 +2,7 @@
 //!
 //! Writes two temporary bags of N images (default 100; first argument overrides): one with
 //! uncompressed chunks, one with zstd chunks. Then reads each with our reader (CRC checks on
-//! and off; inline, and with 1 and 2 read-ahead helper threads), and, as the reference,
+//! and off; inline, and with 1, 2 and 3 read-ahead helper threads), and, as the reference,
 //! decompresses the zstd bag's chunk bytes (already in memory) with the `zstd` crate alone on
 //! one thread. Also times, on one thread, the steps a read adds to that decompression (file
 //! read, CRC, a copy per message), to show where time goes. Prints MB/s of message payload
@@ -190,6 +190,7 @@ fn main() {
             ("inline", 0),
             ("read-ahead 1 helper", 1),
             ("read-ahead 2 helpers", 2),
+            ("read-ahead 3 helpers", 3),
         ] {
             for (crc, verify) in [("CRC on", true), ("CRC off", false)] {
                 if n > 0 && !verify {

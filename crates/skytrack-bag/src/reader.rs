@@ -1,5 +1,5 @@
 use std::cmp::Reverse;
-use std::collections::{BTreeMap, BinaryHeap, HashMap, HashSet};
+use std::collections::{BTreeMap, BinaryHeap, HashMap, HashSet, VecDeque};
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -307,7 +307,6 @@ impl BagReader {
         for f in &self.files {
             handles.push(File::open(&f.path).map_err(|e| BagError::io(&f.path, e))?);
         }
-        let handles = Arc::new(handles);
         let mut spans: Vec<Span> = self
             .spans
             .iter()
@@ -956,6 +955,21 @@ fn load_span(
     decoder: &mut Decoder,
     buf: &mut SpanBuf,
 ) -> Result<(), BagError> {
+    if read_span(handle, path, span, options, buf)? {
+        decode_span(path, span.offset, options, decoder, buf)?;
+    }
+    Ok(())
+}
+
+/// Reads span `span` into `buf`: ready to use when uncompressed; `Ok(true)` when the chunk
+/// still needs [`decode_span`].
+fn read_span(
+    handle: &File,
+    path: &Path,
+    span: &Span,
+    options: &ReaderOptions,
+    buf: &mut SpanBuf,
+) -> Result<bool, BagError> {
     if span.len > options.max_chunk_bytes.saturating_add(RECORD_PREFIX as u64) {
         return Err(BagError::ChunkTooLarge {
             path: path.to_path_buf(),
@@ -972,47 +986,80 @@ fn load_span(
         records.resize(len, 0);
         read_at(handle, path, span.offset, records)?;
         buf.range = (0, len);
-        return Ok(());
+        return Ok(false);
     }
-    // A chunk: read its header first, to learn whether the data needs decompressing (then
-    // the record goes to `raw`) or can be used where it lies (then straight into `records`).
+    // A chunk: its header says whether the data needs decompressing (then the record goes to
+    // `raw`) or can be used where it lies (then straight into `records`).
+    let compressed = needs_decoding(handle, path, span)?;
+    if compressed {
+        buf.raw.resize(len, 0);
+        read_at(handle, path, span.offset, &mut buf.raw)?;
+        let chunk = parse_loaded(&buf.raw, path, span.offset, compressed)?;
+        if chunk.uncompressed_size > options.max_chunk_bytes {
+            return Err(BagError::corrupt(
+                path,
+                span.offset,
+                format!(
+                    "chunk of {} bytes uncompressed exceeds the {}-byte limit",
+                    chunk.uncompressed_size, options.max_chunk_bytes
+                ),
+            ));
+        }
+    } else {
+        let records = unshared(&mut buf.records);
+        records.resize(len, 0);
+        read_at(handle, path, span.offset, records)?;
+        let chunk = parse_loaded(records, path, span.offset, compressed)?;
+        decode_chunk(&chunk, options, &mut Decoder::default(), &mut Vec::new())
+            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
+        buf.range = (RECORD_PREFIX + chunk.data_offset, len);
+        buf.crc = chunk.crc;
+    }
+    Ok(compressed)
+}
+
+/// Whether span `span` is a compressed chunk, from its header alone.
+fn needs_decoding(handle: &File, path: &Path, span: &Span) -> Result<bool, BagError> {
+    if span.kind == SpanKind::Loose {
+        return Ok(false);
+    }
     let mut prefix = [0u8; RECORD_PREFIX + 8 + 8 + 8 + 4 + 4];
-    if len < prefix.len() {
+    if span.len < prefix.len() as u64 {
         return Err(BagError::corrupt(
             path,
             span.offset,
-            format!("chunk record of {len} bytes is shorter than a chunk header"),
+            format!(
+                "chunk record of {} bytes is shorter than a chunk header",
+                span.len
+            ),
         ));
     }
     read_at(handle, path, span.offset, &mut prefix)?;
     let body_len = u64::from_le_bytes(prefix[1..9].try_into().unwrap_or([0; 8]));
-    if prefix[0] != op::CHUNK || body_len != (len - RECORD_PREFIX) as u64 {
+    if prefix[0] != op::CHUNK || body_len != span.len - RECORD_PREFIX as u64 {
         return Err(BagError::corrupt(
             path,
             span.offset,
             "chunk index points at something that is not that chunk",
         ));
     }
-    let compressed =
-        u32::from_le_bytes(prefix[RECORD_PREFIX + 28..].try_into().unwrap_or([0; 4])) != 0;
-    if compressed {
-        buf.raw.resize(len, 0);
-        read_at(handle, path, span.offset, &mut buf.raw)?;
-        let chunk = parse_loaded(&buf.raw, path, span.offset, compressed)?;
-        let decoded = decode_chunk(&chunk, options, decoder, unshared(&mut buf.records))
-            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-        buf.range = (0, decoded.len());
-        buf.crc = chunk.crc;
-    } else {
-        let records = unshared(&mut buf.records);
-        records.resize(len, 0);
-        read_at(handle, path, span.offset, records)?;
-        let chunk = parse_loaded(records, path, span.offset, compressed)?;
-        decode_chunk(&chunk, options, decoder, &mut Vec::new())
-            .map_err(|r| BagError::corrupt(path, span.offset, r))?;
-        buf.range = (RECORD_PREFIX + chunk.data_offset, len);
-        buf.crc = chunk.crc;
-    }
+    Ok(u32::from_le_bytes(prefix[RECORD_PREFIX + 28..].try_into().unwrap_or([0; 4])) != 0)
+}
+
+/// Decompresses the chunk [`read_span`] left in `buf.raw` into `buf.records`.
+/// `offset` is the chunk's, for errors.
+fn decode_span(
+    path: &Path,
+    offset: u64,
+    options: &ReaderOptions,
+    decoder: &mut Decoder,
+    buf: &mut SpanBuf,
+) -> Result<(), BagError> {
+    let chunk = parse_loaded(&buf.raw, path, offset, true)?;
+    let decoded = decode_chunk(&chunk, options, decoder, unshared(&mut buf.records))
+        .map_err(|r| BagError::corrupt(path, offset, r))?;
+    buf.range = (0, decoded.len());
+    buf.crc = chunk.crc;
     Ok(())
 }
 
@@ -1044,27 +1091,59 @@ fn parse_loaded<'a>(
 
 type Loaded = Result<SpanBuf, BagError>;
 
-/// One read-ahead helper: it loads the spans it is sent, in the order sent.
+/// A span being read ahead.
+enum Queued {
+    /// Not compressed: read when its turn comes, so its bytes are still in cache for the CRC
+    /// and the consumer.
+    Unread(usize),
+    /// Failed.
+    Ready(Loaded),
+    /// Read, and being decompressed by this helper.
+    Helper(usize),
+}
+
+/// One read-ahead helper: it decompresses the chunks it is sent, in the order sent.
 struct Helper {
-    jobs: Sender<(usize, SpanBuf)>,
-    loaded: Receiver<Loaded>,
+    /// File index, chunk offset, the chunk as read.
+    jobs: Sender<(usize, u64, SpanBuf)>,
+    decoded: Receiver<Loaded>,
     _thread: JoinHandle<()>,
 }
 
-/// Produces the spans, in order, either on the caller's thread or ahead of it on helpers.
+/// Produces the spans, in order, either on the caller's thread or ahead of it.
+///
+/// Ahead, the caller's thread reads each chunk from the file and hands compressed ones to
+/// helpers that only decompress, round robin: decompression is the one step that costs much
+/// (the read of the compressed bytes and the CRC are a few percent of it), so one helper
+/// decompresses without a pause and each more helper adds its speed again.
 enum Loader {
     Inline {
-        handles: Arc<Vec<File>>,
+        handles: Vec<File>,
         decoder: Decoder,
     },
-    /// Span `k` is loaded by helper `k % helpers.len()`; each helper has one span in flight
-    /// at a time, so memory stays bounded by one chunk per helper beyond the caller's.
-    Ahead { helpers: Vec<Helper>, spans: usize },
+    Ahead(Ahead),
+}
+
+struct Ahead {
+    handles: Vec<File>,
+    paths: Vec<PathBuf>,
+    spans: Vec<Span>,
+    options: ReaderOptions,
+    helpers: Vec<Helper>,
+    /// Spans `next..next + queue.len()`, read ahead. One more than there are helpers, so a
+    /// helper finishing a chunk finds the next one waiting.
+    queue: VecDeque<Queued>,
+    /// The next span to read ahead.
+    issued: usize,
+    /// Helper of the next compressed span.
+    turn: usize,
+    /// Free buffers.
+    pool: Vec<SpanBuf>,
 }
 
 impl Loader {
     fn new(
-        handles: Arc<Vec<File>>,
+        handles: Vec<File>,
         paths: Vec<PathBuf>,
         spans: Vec<Span>,
         options: ReaderOptions,
@@ -1079,27 +1158,16 @@ impl Loader {
                 .clamp(1, 3)
         }
         .min(spans.len());
-        let spans = Arc::new(spans);
-        let paths = Arc::new(paths);
         let mut helpers = Vec::with_capacity(wanted);
         for index in 0..wanted {
-            let (jobs, job_rx) = channel::<(usize, SpanBuf)>();
-            let (tx, loaded) = channel::<Loaded>();
-            let (handles, paths, spans, options) = (
-                Arc::clone(&handles),
-                Arc::clone(&paths),
-                Arc::clone(&spans),
-                options.clone(),
-            );
+            let (jobs, job_rx) = channel::<(usize, u64, SpanBuf)>();
+            let (tx, decoded) = channel::<Loaded>();
+            let (paths, options) = (paths.clone(), options.clone());
             let work = move || {
                 let mut decoder = Decoder::default();
-                for (k, mut buf) in job_rx {
-                    let Some(span) = spans.get(k) else { return };
-                    let (Some(handle), Some(path)) = (handles.get(span.file), paths.get(span.file))
-                    else {
-                        return;
-                    };
-                    let result = load_span(handle, path, span, &options, &mut decoder, &mut buf);
+                for (file, offset, mut buf) in job_rx {
+                    let path = paths.get(file).map_or(Path::new(""), PathBuf::as_path);
+                    let result = decode_span(path, offset, &options, &mut decoder, &mut buf);
                     // The iterator was dropped: stop.
                     if tx.send(result.map(|()| buf)).is_err() {
                         return;
@@ -1112,7 +1180,7 @@ impl Loader {
             {
                 Ok(thread) => helpers.push(Helper {
                     jobs,
-                    loaded,
+                    decoded,
                     _thread: thread,
                 }),
                 Err(e) => {
@@ -1127,14 +1195,21 @@ impl Loader {
                 decoder: Decoder::default(),
             };
         }
-        // Prime each helper with its first span.
-        for (k, helper) in helpers.iter().enumerate() {
-            let _ = helper.jobs.send((k, SpanBuf::default()));
-        }
-        Self::Ahead {
+        let mut ahead = Ahead {
+            handles,
+            paths,
+            spans,
+            options,
             helpers,
-            spans: spans.len(),
+            queue: VecDeque::new(),
+            issued: 0,
+            turn: 0,
+            pool: Vec::new(),
+        };
+        for _ in 0..=ahead.helpers.len() {
+            ahead.issue();
         }
+        Self::Ahead(ahead)
     }
 
     /// Span `order` (loads are asked for in order 0, 1, 2, ...); `buf` is a free buffer to
@@ -1157,21 +1232,91 @@ impl Loader {
                 };
                 load_span(handle, path, span, options, decoder, &mut buf).map(|()| buf)
             }
-            Self::Ahead { helpers, spans } => {
-                let n = helpers.len();
-                let helper = &helpers[order % n];
-                let result = helper.loaded.recv().unwrap_or_else(|_| {
-                    Err(BagError::io(
+            Self::Ahead(ahead) => {
+                debug_assert_eq!(order + ahead.queue.len(), ahead.issued);
+                ahead.recycle(buf);
+                let result = match ahead.queue.pop_front() {
+                    Some(Queued::Unread(k)) => {
+                        let mut buf = ahead.pool.pop().unwrap_or_default();
+                        match (ahead.handles.get(span.file), ahead.spans.get(k)) {
+                            (Some(handle), Some(s)) => {
+                                read_span(handle, path, s, options, &mut buf).map(|_| buf)
+                            }
+                            _ => Err(BagError::io(
+                                path,
+                                std::io::Error::other("file handle unavailable"),
+                            )),
+                        }
+                    }
+                    Some(Queued::Ready(result)) => result,
+                    Some(Queued::Helper(h)) => {
+                        ahead.helpers[h].decoded.recv().unwrap_or_else(|_| {
+                            Err(BagError::io(
+                                path,
+                                std::io::Error::other("read-ahead thread ended early"),
+                            ))
+                        })
+                    }
+                    None => Err(BagError::io(
                         path,
-                        std::io::Error::other("read-ahead thread ended early"),
-                    ))
-                });
-                if order + n < *spans {
-                    let _ = helper.jobs.send((order + n, buf));
-                }
+                        std::io::Error::other(format!("span {order} was not read ahead")),
+                    )),
+                };
+                ahead.issue();
                 result
             }
         }
+    }
+}
+
+impl Ahead {
+    /// Keeps a free buffer for the next read (two at most: more would only hold memory).
+    fn recycle(&mut self, buf: SpanBuf) {
+        if self.pool.len() < 2 && (buf.raw.capacity() > 0 || buf.records.capacity() > 0) {
+            self.pool.push(buf);
+        }
+    }
+
+    /// Reads the next span ahead and passes it to a helper when compressed; an uncompressed
+    /// one only has its header checked.
+    fn issue(&mut self) {
+        let k = self.issued;
+        let Some(span) = self.spans.get(k) else {
+            return;
+        };
+        self.issued += 1;
+        let (Some(handle), Some(path)) = (self.handles.get(span.file), self.paths.get(span.file))
+        else {
+            self.queue.push_back(Queued::Ready(Err(BagError::io(
+                "",
+                std::io::Error::other(format!("span {k} names no open file")),
+            ))));
+            return;
+        };
+        let queued = match needs_decoding(handle, path, span) {
+            Ok(false) => Queued::Unread(k),
+            Ok(true) => {
+                let mut buf = self.pool.pop().unwrap_or_default();
+                match read_span(handle, path, span, &self.options, &mut buf) {
+                    Ok(true) => {
+                        let h = self.turn % self.helpers.len();
+                        self.turn += 1;
+                        match self.helpers[h].jobs.send((span.file, span.offset, buf)) {
+                            Ok(()) => Queued::Helper(h),
+                            Err(_) => Queued::Ready(Err(BagError::io(
+                                path,
+                                std::io::Error::other("read-ahead thread ended early"),
+                            ))),
+                        }
+                    }
+                    // The file changed between the two reads; `read_span` made it usable.
+                    Ok(false) => Queued::Ready(Ok(buf)),
+                    Err(e) => Queued::Ready(Err(e)),
+                }
+            }
+            Err(e) => Queued::Ready(Err(e)),
+        };
+        self.queue.push_back(queued);
     }
 }
 
