@@ -89,7 +89,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "remap 2048x1536, thesis camera, alpha 0; table built in {build_ms:.1} ms; median of {iterations} frames"
     );
-    println!("rayon threads: {}", rayon::current_num_threads());
+    println!(
+        "kernel: {}; rayon threads: {}",
+        skytrack_undistort::kernel_name(),
+        rayon::current_num_threads()
+    );
     for (enc, image) in &images {
         let mut results = Vec::new();
         for (label, s) in [("serial", &stage), ("rayon", &parallel)] {

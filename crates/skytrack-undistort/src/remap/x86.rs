@@ -1,13 +1,16 @@
 //! AVX2 remap kernels, eight output pixels a step, bit-exact with the scalar kernel.
 //!
-//! Per pixel the two source rows are fetched with one gather each (4 bytes for gray, 8 bytes
-//! for BGR), widened to 16-bit tap pairs, and interpolated in two `pmaddwd` steps: first along
-//! x with `(32 - fx, fx)`, then the two row sums along y with `(32 - fy, fy)`. The product is
-//! the same integer the scalar kernel forms with its 10-bit weights (`w00 = (32-fx)(32-fy)` and
-//! so on; the sums distribute exactly), so the `+ 512 >> 10` rounding gives identical bytes.
-//! [`OUTSIDE`] pixels get zero y weights (and read the in-bounds offset 0), [`PARTIAL`] pixels
-//! and the few pixels whose gathers would read past the end of the source (bottom right
-//! corner) take the scalar path for their block of eight.
+//! Per pixel the taps of the two source rows are read with scalar loads (2 bytes a row for
+//! gray, 8 for BGR) and assembled into vectors: `vpgatherdd` does the same in one instruction
+//! but measured several times slower on AMD Zen 4. The taps are widened to 16 bits and
+//! interpolated in two `pmaddwd` steps: first along x with `(32 - fx, fx)`, then the two row
+//! sums along y with `(32 - fy, fy)`. The result is the same integer the scalar kernel forms
+//! with its 10-bit weights (`w00 = (32-fx)(32-fy)` and so on; the sums distribute exactly), so
+//! the `+ 512 >> 10` rounding gives identical bytes. [`OUTSIDE`] pixels get zero y weights (and
+//! read the in-bounds offset 0); [`PARTIAL`] pixels, and the few pixels whose 8-byte loads
+//! would read past the end of the source (its bottom right corner), take the scalar path for
+//! their block of eight. Each block also prefetches the source a few rows ahead
+//! ([`PREFETCH_ROWS`]), which is what makes full frames fast.
 
 use std::arch::x86_64::*;
 
@@ -23,20 +26,23 @@ struct Setup<'a> {
     src: &'a [u8],
     stride: usize,
     stride_v: __m256i,
-    /// Largest offset whose gathers (top and bottom row) stay inside `src`.
+    /// Largest offset whose loads (top and bottom row) stay inside `src`.
     limit: __m256i,
     /// `src_height - 1`: clamps row numbers so `y * stride` stays within `src.len()`.
     max_row: __m256i,
 }
 
 impl<'a> Setup<'a> {
-    /// `None` when the source cannot take the vector path at all (a buffer beyond i32
-    /// offsets, or smaller than one gather past a stride).
+    /// `None` when the source cannot take the vector path at all (offsets beyond i32, or a
+    /// buffer smaller than one `read` past a stride).
     #[target_feature(enable = "avx2")]
     fn new(table: &RemapTable, src: &'a [u8], stride: usize, read: usize) -> Option<Self> {
-        // offsets are at most (src_height - 1) * stride + 3 * u16::MAX < src.len() + 3 * 2^16
-        let max = src.len().checked_add(3 << 16)?;
-        i32::try_from(max).ok()?;
+        // with rows clamped to `max_row`, an offset is at most this, whatever the table holds,
+        // so the i32 lane arithmetic neither wraps nor goes negative
+        let max_offset = (table.src_height.checked_sub(1)? as usize)
+            .checked_mul(stride)?
+            .checked_add(3 * usize::from(u16::MAX))?;
+        i32::try_from(max_offset).ok()?;
         let limit = i32::try_from(src.len().checked_sub(stride + read)?).ok()?;
         let max_row = i32::try_from(table.src_height.checked_sub(1)?).ok()?;
         Some(Self {
@@ -59,7 +65,7 @@ struct Entries {
     wy: __m256i,
 }
 
-/// Decodes eight entries; `None` when one is [`PARTIAL`] or its gathers would leave `src`.
+/// Decodes eight entries; `None` when one is [`PARTIAL`] or its loads would leave `src`.
 #[inline]
 #[target_feature(enable = "avx2")]
 fn entries<const C: usize>(s: &Setup, xy: &[[u16; 2]; 8], code: &[u16; 8]) -> Option<Entries> {
@@ -109,6 +115,34 @@ fn bilinear(top: __m256i, bottom: __m256i, wx: __m256i, wy: __m256i) -> __m256i 
     _mm256_srli_epi32::<10>(_mm256_add_epi32(v, _mm256_set1_epi32(512)))
 }
 
+/// The offsets of a block as an array, for the scalar tap loads.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn offsets(e: &Entries) -> [u32; 8] {
+    let mut offsets = [0u32; 8];
+    // SAFETY: a 32-byte unaligned store into an array of 8 u32.
+    unsafe { _mm256_storeu_si256(offsets.as_mut_ptr().cast(), e.offset) };
+    offsets
+}
+
+/// Source rows ahead of the taps that are fetched into L2 while a row is sampled.
+///
+/// A distorted output row follows a curve through the source, crossing source rows, so the
+/// hardware prefetchers (which follow linear streams) leave most source lines to demand misses
+/// once the frame no longer fits the cache; with this the 2048x1536 frames run 2-3x faster.
+/// Rows of the next output rows lie a few source rows further down; anything from 3 to 12
+/// measured the same.
+const PREFETCH_ROWS: usize = 4;
+
+/// Asks for the source line `PREFETCH_ROWS` rows below the top-left tap at `offset`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn prefetch(s: &Setup, offset: u32) {
+    // a prefetch never faults, so an address past the end of `src` is harmless
+    let ahead = offset as usize + PREFETCH_ROWS * s.stride;
+    _mm_prefetch::<_MM_HINT_T1>(s.src.as_ptr().wrapping_add(ahead).cast());
+}
+
 /// One gray output row.
 #[target_feature(enable = "avx2")]
 pub(super) fn row_c1(
@@ -119,59 +153,63 @@ pub(super) fn row_c1(
     code: &[u16],
     out: &mut [u8],
 ) {
-    let Some(s) = Setup::new(table, src, src_stride, 4) else {
+    let Some(s) = Setup::new(table, src, src_stride, 2) else {
         table.row_scalar::<1>(src, src_stride, xy, code, out);
         return;
     };
-    // the low two bytes of each gathered dword as an i16 pair
-    let widen = _mm256_setr_epi8(
-        0, -1, 1, -1, 4, -1, 5, -1, 8, -1, 9, -1, 12, -1, 13, -1, //
-        0, -1, 1, -1, 4, -1, 5, -1, 8, -1, 9, -1, 12, -1, 13, -1,
-    );
     // byte 0 of each dword to the first dword of its lane
     let narrow = _mm256_setr_epi8(
         0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, //
         0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
     );
-    let gather_lanes = _mm256_setr_epi32(0, 4, 0, 0, 0, 0, 0, 0);
-    let mut blocks_out = out.chunks_exact_mut(8);
-    let mut blocks_xy = xy.chunks_exact(8);
-    let mut blocks_code = code.chunks_exact(8);
-    for ((px, xy), code) in (&mut blocks_out).zip(&mut blocks_xy).zip(&mut blocks_code) {
-        let (Ok(xy8), Ok(code8)) = (<&[[u16; 2]; 8]>::try_from(xy), <&[u16; 8]>::try_from(code))
-        else {
-            continue;
-        };
-        let Some(e) = entries::<1>(&s, xy8, code8) else {
+    let first_dwords = _mm256_setr_epi32(0, 4, 0, 0, 0, 0, 0, 0);
+    let zero = _mm256_setzero_si256();
+    let (blocks_out, rest_out) = out.as_chunks_mut::<8>();
+    let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
+    let (blocks_code, rest_code) = code.as_chunks::<8>();
+    for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
+        let Some(e) = entries::<1>(&s, xy, code) else {
             table.row_scalar::<1>(s.src, s.stride, xy, code, px);
             continue;
         };
-        // SAFETY: every offset is in 0..=limit, and limit + stride + 4 <= src.len(), so both
-        // 4-byte gathers (at offset and at offset + stride) read inside `src`.
-        let (top, bottom) = unsafe {
-            let base = s.src.as_ptr();
-            (
-                _mm256_i32gather_epi32::<1>(base.cast(), e.offset),
-                _mm256_i32gather_epi32::<1>(base.add(s.stride).cast(), e.offset),
-            )
+        // The four taps of a pixel as the bytes of one u32, two pixels to a u64. Scalar loads
+        // rather than `vpgatherdd`, which is several times slower on AMD Zen.
+        let offsets = offsets(&e);
+        prefetch(&s, offsets[0]);
+        let taps = |k: usize| {
+            let o = offsets[k] as usize;
+            // SAFETY: every offset is in 0..=limit and limit + stride + 2 <= src.len(), so
+            // both 2-byte reads (at offset and offset + stride) are inside `src`.
+            let (top, bottom) = unsafe {
+                let p = s.src.as_ptr().add(o);
+                (
+                    p.cast::<u16>().read_unaligned(),
+                    p.add(s.stride).cast::<u16>().read_unaligned(),
+                )
+            };
+            u64::from(top) | u64::from(bottom) << 16
         };
-        let v = bilinear(
-            _mm256_shuffle_epi8(top, widen),
-            _mm256_shuffle_epi8(bottom, widen),
-            e.wx,
-            e.wy,
+        let pair = |k: usize| (taps(k) | taps(k + 1) << 32) as i64;
+        let taps = _mm256_setr_epi64x(pair(0), pair(2), pair(4), pair(6));
+        // pixels (0, 1 | 4, 5) and (2, 3 | 6, 7) as (p00, p01, p10, p11) i16; the row sums
+        // along x come out as (top, bottom) i32 pairs and pack back to pixel order
+        let rows_lo = _mm256_madd_epi16(
+            _mm256_unpacklo_epi8(taps, zero),
+            _mm256_unpacklo_epi32(e.wx, e.wx),
         );
-        let bytes = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v, narrow), gather_lanes);
+        let rows_hi = _mm256_madd_epi16(
+            _mm256_unpackhi_epi8(taps, zero),
+            _mm256_unpackhi_epi32(e.wx, e.wx),
+        );
+        // a row sum is at most 255 * 32 = 8160, well inside i16
+        let v = _mm256_madd_epi16(_mm256_packs_epi32(rows_lo, rows_hi), e.wy);
+        let v = _mm256_srli_epi32::<10>(_mm256_add_epi32(v, _mm256_set1_epi32(512)));
+        let bytes = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v, narrow), first_dwords);
         // SAFETY: `px` is a chunk of exactly 8 bytes; unaligned 8-byte store.
         unsafe { _mm_storel_epi64(px.as_mut_ptr().cast(), _mm256_castsi256_si128(bytes)) };
     }
-    table.row_scalar::<1>(
-        s.src,
-        s.stride,
-        blocks_xy.remainder(),
-        blocks_code.remainder(),
-        blocks_out.into_remainder(),
-    );
+    // the pixels after the last whole block (`remap_rows` passes `w` entries and pixels)
+    table.row_scalar::<1>(s.src, s.stride, rest_xy, rest_code, rest_out);
 }
 
 /// One BGR output row.
@@ -203,37 +241,40 @@ pub(super) fn row_c3(
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
     );
-    let mut blocks_out = out.chunks_exact_mut(24);
-    let mut blocks_xy = xy.chunks_exact(8);
-    let mut blocks_code = code.chunks_exact(8);
-    for ((px, xy), code) in (&mut blocks_out).zip(&mut blocks_xy).zip(&mut blocks_code) {
-        let (Ok(xy8), Ok(code8)) = (<&[[u16; 2]; 8]>::try_from(xy), <&[u16; 8]>::try_from(code))
-        else {
-            continue;
-        };
-        let Some(e) = entries::<3>(&s, xy8, code8) else {
+    let (blocks_out, rest_out) = out.as_chunks_mut::<24>();
+    let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
+    let (blocks_code, rest_code) = code.as_chunks::<8>();
+    for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
+        let Some(e) = entries::<3>(&s, xy, code) else {
             table.row_scalar::<3>(s.src, s.stride, xy, code, px);
             continue;
         };
-        // gathers in the order (0, 1, 4, 5) and (2, 3, 6, 7), so that pixel j of a lane
-        // pairs with the in-lane broadcast of its weights (lane 0: pixels 0..4, lane 1: 4..8)
-        let order = _mm256_permute4x64_epi64::<0b11_01_10_00>(e.offset);
-        let (lo, hi) = (
-            _mm256_castsi256_si128(order),
-            _mm256_extracti128_si256::<1>(order),
-        );
-        // SAFETY: every offset is in 0..=limit, and limit + stride + 8 <= src.len(), so all
-        // 8-byte gathers (at offset and at offset + stride) read inside `src`.
-        let (top_lo, top_hi, bottom_lo, bottom_hi) = unsafe {
-            let base = s.src.as_ptr();
-            let below = base.add(s.stride);
-            (
-                _mm256_i32gather_epi64::<1>(base.cast(), lo),
-                _mm256_i32gather_epi64::<1>(base.cast(), hi),
-                _mm256_i32gather_epi64::<1>(below.cast(), lo),
-                _mm256_i32gather_epi64::<1>(below.cast(), hi),
+        // Two BGR pixels from each row per tap, 8-byte scalar loads (see `row_c1`), in the
+        // order (0, 1, 4, 5) and (2, 3, 6, 7), so that pixel j of a lane pairs with the in-lane
+        // broadcast of its weights (lane 0 holds pixels 0..4, lane 1 pixels 4..8).
+        let offsets = offsets(&e);
+        prefetch(&s, offsets[0]);
+        let load = |k: usize, row: usize| {
+            let o = offsets[k] as usize + row;
+            // SAFETY: every offset is in 0..=limit and limit + stride + 8 <= src.len(), so
+            // the 8-byte reads at offset and at offset + stride (`row` is 0 or stride) are
+            // inside `src`.
+            unsafe { s.src.as_ptr().add(o).cast::<i64>().read_unaligned() }
+        };
+        let quad = |a: usize, b: usize, row: usize| {
+            _mm256_setr_epi64x(
+                load(a, row),
+                load(a + 1, row),
+                load(b, row),
+                load(b + 1, row),
             )
         };
+        let (top_lo, top_hi, bottom_lo, bottom_hi) = (
+            quad(0, 4, 0),
+            quad(2, 6, 0),
+            quad(0, 4, s.stride),
+            quad(2, 6, s.stride),
+        );
         // pixel pairs (0, 4), (1, 5), (2, 6), (3, 7), one per lane
         let p04 = bilinear(
             _mm256_shuffle_epi8(top_lo, first),
@@ -278,11 +319,6 @@ pub(super) fn row_c3(
                 .write_unaligned(_mm_extract_epi32::<2>(second_half));
         }
     }
-    table.row_scalar::<3>(
-        s.src,
-        s.stride,
-        blocks_xy.remainder(),
-        blocks_code.remainder(),
-        blocks_out.into_remainder(),
-    );
+    // the pixels after the last whole block (`remap_rows` passes `w` entries and pixels)
+    table.row_scalar::<3>(s.src, s.stride, rest_xy, rest_code, rest_out);
 }
