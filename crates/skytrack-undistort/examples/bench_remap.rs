@@ -1,7 +1,8 @@
 //! Remap speed against OpenCV, side by side in one run, on the thesis camera (2048x1536,
 //! plumb_bob): our fixed-point table versus `cv2.remap` (INTER_LINEAR) on `cv2.convertMaps`
 //! fixed-point maps made from the same float map, for mono8 and bgr8 frames. Prints ms/frame
-//! (median of N), the ratio, and the largest pixel difference between the two outputs.
+//! (median of N, and the minimum), the ratios, and the largest pixel difference between the
+//! two outputs.
 //!
 //! cargo run --release -p skytrack-undistort --example bench_remap [-- ITERATIONS]
 
@@ -11,9 +12,11 @@ use nalgebra::Matrix3;
 use skytrack_camera::{CameraModel, Distortion};
 use skytrack_undistort::{UndistortMode, Undistorter};
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// Median and minimum: the median is the headline, the minimum shows the undisturbed speed
+/// when other processes share the machine.
+fn median_min(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    (v[v.len() / 2], v[0])
 }
 
 /// A deterministic textured frame: checkerboard, gradients and hashed noise, so that
@@ -105,7 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 times.push(t.elapsed().as_secs_f64() * 1e3);
                 out = Some(o);
             }
-            results.push((label, median(times), out.ok_or("no iterations")?));
+            results.push((label, median_min(times), out.ok_or("no iterations")?));
         }
         let theirs = std::fs::read(dir.path().join(format!("out_{enc}.u8")))?;
         let ours = results[0].2.data();
@@ -123,15 +126,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .filter(|l| l.starts_with(&format!("opencv {enc} ")))
                 .nth(usize::from(!threads_one))
                 .and_then(|l| {
+                    let field = |name: &str| -> Option<f64> {
+                        l.split(name).nth(1)?.split(' ').next()?.parse().ok()
+                    };
                     let threads = l.split("threads=").nth(1)?.split(' ').next()?.to_owned();
-                    let ms: f64 = l
-                        .split("median_ms=")
-                        .nth(1)?
-                        .split(' ')
-                        .next()?
-                        .parse()
-                        .ok()?;
-                    Some((threads, ms))
+                    Some((threads, (field("median_ms=")?, field("min_ms=")?)))
                 })
         };
         let (Some((_, cv1)), Some((cvn_threads, cvn))) = (cv_line(true), cv_line(false)) else {
@@ -139,12 +138,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         let (ours_serial, ours_rayon) = (results[0].1, results[1].1);
         println!(
-            "{enc:5}  ours serial {ours_serial:7.3} ms  OpenCV 1 thread {cv1:7.3} ms  ratio ours/OpenCV {:.2}",
-            ours_serial / cv1
+            "{enc:5}  ours serial {:7.3} ms  OpenCV 1 thread  {:7.3} ms  ratio ours/OpenCV {:.2}  (min {:.3} vs {:.3}: {:.2})",
+            ours_serial.0,
+            cv1.0,
+            ours_serial.0 / cv1.0,
+            ours_serial.1,
+            cv1.1,
+            ours_serial.1 / cv1.1
         );
         println!(
-            "{enc:5}  ours rayon  {ours_rayon:7.3} ms  OpenCV {cvn_threads} threads {cvn:7.3} ms  ratio ours/OpenCV {:.2}",
-            ours_rayon / cvn
+            "{enc:5}  ours rayon  {:7.3} ms  OpenCV {cvn_threads} threads {:7.3} ms  ratio ours/OpenCV {:.2}  (min {:.3} vs {:.3}: {:.2})",
+            ours_rayon.0,
+            cvn.0,
+            ours_rayon.0 / cvn.0,
+            ours_rayon.1,
+            cvn.1,
+            ours_rayon.1 / cvn.1
         );
         println!(
             "{enc:5}  max |ours - OpenCV| = {max_diff} (differing bytes: {differing} of {})",
