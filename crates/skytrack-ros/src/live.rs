@@ -241,7 +241,7 @@ fn endpoint_topic<M: RosMessage>(
     .map_err(|e| endpoint_error::<M>(what, topic, format!("{e:?}")))
 }
 
-fn subscribe<M: RosMessage + 'static>(
+pub fn subscribe<M: RosMessage + 'static>(
     node: &mut Node,
     topic: &str,
     profile: &QosProfile,
@@ -251,7 +251,7 @@ fn subscribe<M: RosMessage + 'static>(
         .map_err(|e| endpoint_error::<M>("subscription", topic, format!("{e:?}")))
 }
 
-fn advertise<M: RosMessage>(
+pub fn advertise<M: RosMessage>(
     node: &mut Node,
     topic: &str,
     profile: &QosProfile,
@@ -261,7 +261,7 @@ fn advertise<M: RosMessage>(
         .map_err(|e| endpoint_error::<M>("publisher", topic, format!("{e:?}")))
 }
 
-fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(), RosError> {
+pub fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(), RosError> {
     // The error carries the message back; only its reason is worth reporting.
     w.publish(m).map_err(|e| RosError::Publish {
         topic: topic.to_string(),

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 mod eval_cmd;
+mod node_cmd;
 mod play_cmd;
 mod replay_cmd;
 mod run_cmd;
@@ -40,6 +41,8 @@ enum Command {
     Run(run_cmd::RunArgs),
     /// Publish a bag's messages onto DDS at recorded speed, like `ros2 bag play`.
     Play(play_cmd::PlayArgs),
+    /// One pipeline stage (undistort, tags, balls, fusion) as its own ROS 2 node, for a split pipeline.
+    Node(node_cmd::NodeArgs),
 }
 
 #[derive(Subcommand)]
@@ -84,5 +87,6 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => eval_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Play(args) => play_cmd::run(args),
+        Command::Node(args) => node_cmd::run(args),
     }
 }

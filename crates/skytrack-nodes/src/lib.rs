@@ -1,0 +1,174 @@
+//! The pipeline split into ROS 2 nodes, one process per stage (`skytrack node <stage>`), so the
+//! stages can run on different processes or machines (e.g. the detectors on a second computer).
+//! Each node runs the same stage code as the composed `skytrack run` / `skytrack replay`, so a
+//! split run publishes the same `/tf` for the same frames.
+//!
+//! Topics, per camera (`<ns>` is the namespace of the camera's `image_topic`, e.g. `/camera` for
+//! `/camera/image_raw`; `<camera>` is the camera's name, see [`CameraTopics`]):
+//!
+//! | stage | subscribes | publishes |
+//! |---|---|---|
+//! | `undistort` | `image_topic` (+ `/compressed`), `info_topic` | `<ns>/image_rect` (mono8), `<ns>/camera_info_rect` (zero distortion, `K = P = K'`) |
+//! | `tags` | remap mode: `<ns>/image_rect`, `<ns>/camera_info_rect`; points mode: `image_topic` (+ `/compressed`), `info_topic` | `/detections`, `/skytrack/<camera>/tag_observations` |
+//! | `balls` | `image_topic` (+ `/compressed`), `info_topic` (colour, raw) | `/skytrack/<camera>/ball_observations` |
+//! | `fusion` | every camera's `tag_observations` and `ball_observations` | `/tf`, `/tf_static`, `/balls`, `/diagnostics` |
+//!
+//! In `points` undistort mode no undistort node is needed: the tag stage corrects corner points
+//! through the raw camera model, so the tags node reads the raw image (an undistort node started
+//! anyway says so and exits successfully). Every node also publishes its own `/diagnostics`.
+//!
+//! Images and camera_info use sensor-data QoS by default (configurable, as for `skytrack run`);
+//! the observation topics are reliable and keep the last 100, so fusion loses no frame a fast
+//! detector sent. Observations carry the image's stamp and fusion joins them by exact stamp,
+//! waiting at most `join_wait` for a stage that is late or stopped.
+//!
+//! The per-node loop (poll the readers, pair an image with the CameraInfo of its stamp, keep only
+//! the newest waiting image) is written here rather than reusing `skytrack_ros::live`, whose
+//! loop is tied to the composed `FrameProcessor`; the endpoint helpers and QoS are its.
+
+mod convert;
+mod fusion;
+mod input;
+mod runtime;
+mod stages;
+mod topics;
+
+pub use convert::{ball_observations, ball_reports, tag_observations, tf_from_observations};
+pub use fusion::run_fusion;
+pub use stages::{run_balls, run_tags, run_undistort};
+pub use topics::{CameraTopics, camera_name_from_topic};
+
+use std::time::Duration;
+
+use skytrack_ros::{InputQos, RosError};
+
+/// A stage that can run as a node of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Undistort,
+    Tags,
+    Balls,
+    Fusion,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 4] = [Stage::Undistort, Stage::Tags, Stage::Balls, Stage::Fusion];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Undistort => "undistort",
+            Stage::Tags => "tags",
+            Stage::Balls => "balls",
+            Stage::Fusion => "fusion",
+        }
+    }
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Stage {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Stage::ALL
+            .into_iter()
+            .find(|stage| stage.name() == s)
+            .ok_or_else(|| {
+                format!("unknown stage {s:?}: expected undistort, tags, balls or fusion")
+            })
+    }
+}
+
+/// How a node is set up; the topics come from the config.
+#[derive(Debug, Clone)]
+pub struct NodeOptions {
+    /// ROS node name; default `skytrack_<stage>_<camera>` (`skytrack_fusion` for fusion).
+    pub node_name: Option<String>,
+    /// QoS of the image and camera_info readers.
+    pub input_qos: InputQos,
+    /// How long an image waits for the CameraInfo of its stamp before the newest one is used.
+    pub info_wait: Duration,
+    /// How long fusion waits for a camera's missing observations of a stamp before it
+    /// publishes that stamp without them.
+    pub join_wait: Duration,
+    pub diagnostics_period: Duration,
+}
+
+impl Default for NodeOptions {
+    fn default() -> Self {
+        Self {
+            node_name: None,
+            input_qos: InputQos::default(),
+            info_wait: Duration::from_millis(100),
+            join_wait: Duration::from_millis(500),
+            diagnostics_period: Duration::from_secs(1),
+        }
+    }
+}
+
+/// What a node did, for the summary line of `skytrack node`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NodeSummary {
+    /// Images (or, for fusion, observation messages) received.
+    pub received: u64,
+    pub processed: u64,
+    pub skipped: u64,
+    pub failed: u64,
+    /// Waiting inputs replaced by newer ones (back-pressure), or for fusion stamps published
+    /// without every camera's observations.
+    pub dropped: u64,
+    /// Images without a CameraInfo of the same stamp.
+    pub unpaired: u64,
+    pub seconds: f64,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodesError {
+    #[error("{0}")]
+    Ros(#[from] RosError),
+    #[error("camera {name:?} is not in the config (its cameras: {available})")]
+    UnknownCamera { name: String, available: String },
+    #[error("invalid camera name {name:?}: {reason}")]
+    CameraName { name: String, reason: String },
+    #[error("camera calibration {path}: {source}")]
+    Calibration {
+        path: String,
+        source: skytrack_camera::CameraError,
+    },
+    #[error("fusion: cameras {first} and {second} would publish on the same topic {topic}")]
+    DuplicateCamera {
+        first: String,
+        second: String,
+        topic: String,
+    },
+    #[error("fusion needs at least one config")]
+    NoConfig,
+    #[error("tag stage: {0}")]
+    Tags(#[from] skytrack_tags::TagError),
+    #[error("ball stage: {0}")]
+    Balls(#[from] skytrack_balls::BallError),
+    #[error("undistort: {0}")]
+    Undistort(#[from] skytrack_undistort::UndistortError),
+    #[error("image: {0}")]
+    Image(#[from] skytrack_image::ImageError),
+    #[error("cannot poll the DDS readers: {0}")]
+    Poll(std::io::Error),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stages_parse_and_print() {
+        for s in Stage::ALL {
+            assert_eq!(s.name().parse::<Stage>(), Ok(s));
+            assert_eq!(s.to_string(), s.name());
+        }
+        let e = "detect".parse::<Stage>().unwrap_err();
+        assert!(e.contains("detect") && e.contains("fusion"), "{e}");
+    }
+}

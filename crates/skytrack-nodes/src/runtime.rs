@@ -1,0 +1,207 @@
+//! What every node needs: its ROS node, a readiness poll, throttled logs, `/diagnostics`.
+
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use ros2_client::dds::rustdds::mio1::{Events, Poll};
+use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher, Subscription};
+use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
+use skytrack_ros::diagnostics::{Totals, report};
+use skytrack_ros::live::{advertise, publish};
+use skytrack_ros::{DIAGNOSTICS_TOPIC, DdsEnv, RosError, qos};
+use tracing::warn;
+
+use crate::{NodeSummary, NodesError};
+
+/// A participant and one ROS node on it.
+pub(crate) struct RosNode {
+    /// Owns the participant; dropping it would end the node.
+    _context: Context,
+    pub node: Node,
+    pub name: String,
+}
+
+impl RosNode {
+    pub fn new(env: &DdsEnv, name: &str) -> Result<Self, NodesError> {
+        let context = env.context()?;
+        let node_name = NodeName::new("/", name).map_err(|e| RosError::Node {
+            name: name.to_owned(),
+            reason: format!("{e:?}"),
+        })?;
+        let node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| RosError::Node {
+                name: name.to_owned(),
+                reason: format!("{e:?}"),
+            })?;
+        Ok(Self {
+            _context: context,
+            node,
+            name: name.to_owned(),
+        })
+    }
+}
+
+pub(crate) const POLL_TIMEOUT: Duration = Duration::from_millis(20);
+
+/// Waits until a registered reader may have data (or the timeout); interrupted waits are retries.
+pub(crate) fn wait(poll: &mut Poll, events: &mut Events) -> Result<(), NodesError> {
+    match poll.poll(events, Some(POLL_TIMEOUT)) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => Ok(()),
+        Err(e) => Err(NodesError::Poll(e)),
+    }
+}
+
+/// Everything a reader holds now; an undecodable sample is counted and logged (throttled).
+pub(crate) fn drain<M>(
+    sub: &Subscription<M>,
+    topic: &str,
+    bad: &mut u64,
+    log: &mut Throttle,
+) -> Vec<M>
+where
+    M: 'static + serde::de::DeserializeOwned,
+{
+    let mut out = Vec::new();
+    loop {
+        match sub.take() {
+            Ok(Some((m, _info))) => out.push(m),
+            Ok(None) => break,
+            Err(e) => {
+                *bad += 1;
+                if let Some(more) = log.ready() {
+                    warn!("cannot read a sample on {topic}: {e:?}{}", more_note(more));
+                }
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// Logs a recurring problem at most every few seconds, with how many were not logged.
+#[derive(Default)]
+pub(crate) struct Throttle {
+    last: Option<Instant>,
+    suppressed: u64,
+}
+
+const THROTTLE: Duration = Duration::from_secs(5);
+
+impl Throttle {
+    pub fn ready(&mut self) -> Option<u64> {
+        if self.last.is_some_and(|t| t.elapsed() < THROTTLE) {
+            self.suppressed += 1;
+            return None;
+        }
+        self.last = Some(Instant::now());
+        Some(std::mem::take(&mut self.suppressed))
+    }
+}
+
+pub(crate) fn more_note(n: u64) -> String {
+    if n == 0 {
+        String::new()
+    } else {
+        format!(" ({n} more like it since the last report)")
+    }
+}
+
+pub(crate) fn wall_time() -> Time {
+    let nanos = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
+    Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
+}
+
+/// A stamp as `sec.nanosec`, exactly.
+pub(crate) fn exact(t: Time) -> String {
+    format!("{}.{:09}", t.sec, t.nanosec)
+}
+
+/// The node's `/diagnostics`, once a period, from its running totals.
+pub(crate) struct Diagnostics {
+    writer: Publisher<DiagnosticArray>,
+    node: String,
+    input: String,
+    period: Duration,
+    last: Instant,
+    reported: Totals,
+    started: Instant,
+    log: Throttle,
+}
+
+impl Diagnostics {
+    pub fn new(
+        node: &mut RosNode,
+        input_topic: &str,
+        period: Duration,
+    ) -> Result<Self, NodesError> {
+        Ok(Self {
+            writer: advertise(&mut node.node, DIAGNOSTICS_TOPIC, &qos::default_profile())?,
+            node: node.name.clone(),
+            input: input_topic.to_owned(),
+            period,
+            last: Instant::now(),
+            reported: Totals::default(),
+            started: Instant::now(),
+            log: Throttle::default(),
+        })
+    }
+
+    /// Publishes when a period has passed since the last report.
+    pub fn tick(&mut self, now: &Totals) {
+        let since = self.last.elapsed();
+        if since < self.period {
+            return;
+        }
+        let array = report(
+            wall_time(),
+            &self.node,
+            &self.input,
+            now,
+            &self.reported,
+            since,
+        );
+        if let Err(e) = publish(&self.writer, DIAGNOSTICS_TOPIC, array)
+            && let Some(more) = self.log.ready()
+        {
+            warn!("{e}{}", more_note(more));
+        }
+        self.reported = *now;
+        self.last = Instant::now();
+    }
+
+    pub fn summary(&self, t: &Totals) -> NodeSummary {
+        NodeSummary {
+            received: t.images,
+            processed: t.processed,
+            skipped: t.skipped,
+            failed: t.failed,
+            dropped: t.dropped,
+            unpaired: t.unpaired,
+            seconds: self.started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+/// Publishes, logging (throttled) instead of failing: a slow or gone reader must not stop the node.
+pub(crate) fn send<M: skytrack_msgs::RosMessage>(
+    w: &Publisher<M>,
+    topic: &str,
+    m: M,
+    log: &mut Throttle,
+) {
+    if let Err(e) = publish(w, topic, m)
+        && let Some(more) = log.ready()
+    {
+        warn!("{e}{}", more_note(more));
+    }
+}

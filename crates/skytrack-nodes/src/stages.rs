@@ -1,0 +1,446 @@
+//! The image stages as nodes: undistort, tags, balls. Each runs the stage crate's own code on
+//! the newest paired image and publishes what the composed run passes on internally.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use nalgebra::Isometry3;
+use ros2_client::Publisher;
+use ros2_client::dds::rustdds::mio1::{Events, Poll};
+use skytrack_balls::{BallStage, BallStageConfig};
+use skytrack_camera::CameraModel;
+use skytrack_config::{CameraConfig, Config, UndistortModeConfig};
+use skytrack_image::Target;
+use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
+use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
+use skytrack_msgs::skytrack_msgs::{BallObservations, TagObservations};
+use skytrack_msgs::std_msgs::Header;
+use skytrack_ros::diagnostics::Totals;
+use skytrack_ros::live::advertise;
+use skytrack_ros::{DETECTIONS_TOPIC, DdsEnv, qos};
+use skytrack_tags::{GrayView, TagFrame, TagStage, TagTracker};
+use skytrack_undistort::{UndistortMode, Undistorter};
+use tracing::{error, info, warn};
+
+use crate::input::{ImageInput, Ready, calibration};
+use crate::runtime::{Diagnostics, RosNode, Throttle, exact, more_note, send, wait};
+use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError, convert};
+
+/// The camera of `config` called `name` (any name for a single-camera config, where it names
+/// the camera's topics), with its topics.
+pub(crate) fn select_camera(
+    config: &Config,
+    name: Option<&str>,
+) -> Result<(CameraConfig, CameraTopics), NodesError> {
+    let camera = config.camera.clone();
+    let topics = CameraTopics::new(&camera, name)?;
+    Ok((camera, topics))
+}
+
+/// Why a frame produced nothing; the node goes on.
+type Outcome = Result<Result<(), String>, NodesError>;
+
+/// Polls `input`, hands each ready image to `process`, publishes diagnostics, until `stop`.
+fn image_loop(
+    node: &RosNode,
+    outputs: &[&str],
+    mut input: ImageInput,
+    mut diagnostics: Diagnostics,
+    stop: &AtomicBool,
+    mut process: impl FnMut(Ready) -> Outcome,
+) -> Result<NodeSummary, NodesError> {
+    let mut poll = Poll::new().map_err(NodesError::Poll)?;
+    input.register(poll.registry(), 0)?;
+    let mut events = Events::with_capacity(8);
+    let mut totals = Totals::default();
+    let (mut skip_log, mut fail_log) = (Throttle::default(), Throttle::default());
+    let mut matched = vec![false; outputs.len()];
+    while !stop.load(Ordering::Relaxed) {
+        wait(&mut poll, &mut events)?;
+        // Said once per output, so scripts and tests know the next stage hears this one.
+        for (topic, done) in outputs.iter().zip(matched.iter_mut()) {
+            let n = if *done {
+                0
+            } else {
+                node.node.subscription_count(topic)
+            };
+            if n > 0 {
+                *done = true;
+                info!("{topic}: matched {n} subscriber(s)");
+            }
+        }
+        input.take();
+        if let Some(ready) = input.ready() {
+            let (topic, stamp) = (ready.topic.clone(), ready.frame.stamp());
+            let t0 = Instant::now();
+            let outcome = process(ready);
+            let dt = t0.elapsed();
+            totals.processing += dt;
+            totals.processing_max = totals.processing_max.max(dt);
+            match outcome {
+                Ok(Ok(())) => totals.processed += 1,
+                Ok(Err(reason)) => {
+                    totals.skipped += 1;
+                    if let Some(more) = skip_log.ready() {
+                        warn!(
+                            "skipped the image on {topic} at {} s: {reason}{}",
+                            exact(stamp),
+                            more_note(more)
+                        );
+                    }
+                }
+                Err(e) => {
+                    totals.failed += 1;
+                    if let Some(more) = fail_log.ready() {
+                        error!(
+                            "processing the image on {topic} at {} s failed: {e}{}",
+                            exact(stamp),
+                            more_note(more)
+                        );
+                    }
+                }
+            }
+        }
+        let now = merge(&totals, &input.totals);
+        diagnostics.tick(&now);
+    }
+    Ok(diagnostics.summary(&merge(&totals, &input.totals)))
+}
+
+/// The processing counters with the input's.
+fn merge(work: &Totals, input: &Totals) -> Totals {
+    Totals {
+        images: input.images,
+        camera_infos: input.camera_infos,
+        bad_samples: input.bad_samples,
+        dropped: input.dropped,
+        unpaired: input.unpaired,
+        skipped: work.skipped + input.skipped,
+        ..*work
+    }
+}
+
+/// A decoded image must have its calibration's size.
+fn check_size(
+    image: &skytrack_image::Image8,
+    model: &CameraModel,
+    info_topic: &str,
+) -> Result<(), String> {
+    if (image.width(), image.height()) == (model.width(), model.height()) {
+        Ok(())
+    } else {
+        Err(format!(
+            "image is {}x{} but its CameraInfo on {info_topic} says {}x{}",
+            image.width(),
+            image.height(),
+            model.width(),
+            model.height()
+        ))
+    }
+}
+
+fn node_name(options: &NodeOptions, topics: &CameraTopics, stage: &str) -> String {
+    options
+        .node_name
+        .clone()
+        .unwrap_or_else(|| topics.node_name(stage))
+}
+
+/// `skytrack node undistort`: the rectified mono8 image and its CameraInfo (remap mode). In
+/// points mode there is nothing to do: it says so and returns at once.
+pub fn run_undistort(
+    config: &Config,
+    camera: Option<&str>,
+    env: &DdsEnv,
+    options: &NodeOptions,
+    stop: &AtomicBool,
+) -> Result<NodeSummary, NodesError> {
+    let (cam, topics) = select_camera(config, camera)?;
+    let alpha = match cam.undistort.mode {
+        UndistortModeConfig::Points => {
+            info!(
+                "camera {}: undistort mode is points, so no undistort node is needed (the tags node reads {} and corrects corner points); exiting",
+                topics.camera, topics.image
+            );
+            return Ok(NodeSummary::default());
+        }
+        UndistortModeConfig::Remap => cam.undistort.alpha,
+    };
+    let mut node = RosNode::new(env, &node_name(options, &topics, "undistort"))?;
+    let input = ImageInput::new(
+        &mut node,
+        &topics.image,
+        Some(&topics.compressed),
+        &topics.info,
+        &options.input_qos.profile(),
+        calibration(&cam)?,
+        options.info_wait,
+    )?;
+    // Same QoS as a camera driver: sensor data out, so a slow tags node never stalls this one.
+    let out_qos = options.input_qos.profile();
+    let image_w: Publisher<Image> = advertise(&mut node.node, &topics.image_rect, &out_qos)?;
+    let info_w: Publisher<CameraInfo> = advertise(&mut node.node, &topics.info_rect, &out_qos)?;
+    let diagnostics = Diagnostics::new(&mut node, &topics.image, options.diagnostics_period)?;
+    info!(
+        "node /{}: {} or {} with {} -> {} and {} (remap, alpha {alpha})",
+        node.name,
+        topics.image,
+        topics.compressed,
+        topics.info,
+        topics.image_rect,
+        topics.info_rect
+    );
+    let mut undistorter: Option<Undistorter> = None;
+    let mut log = Throttle::default();
+    let outputs = [topics.image_rect.as_str()];
+    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+        let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
+            Ok(g) => g,
+            Err(reason) => return Ok(Err(reason)),
+        };
+        if let Err(reason) = check_size(&gray, &ready.model, &topics.info) {
+            return Ok(Err(reason));
+        }
+        if undistorter
+            .as_ref()
+            .is_none_or(|u| u.raw_camera() != &ready.model)
+        {
+            undistorter = Some(Undistorter::new(
+                UndistortMode::Remap { alpha },
+                &ready.model,
+            )?);
+        }
+        let Some(u) = undistorter.as_ref() else {
+            return Ok(Err("no undistort stage".into()));
+        };
+        let (rect, rect_model) = u.process(&gray)?;
+        let header = Header {
+            stamp: ready.frame.stamp(),
+            frame_id: ready.frame.frame_id().to_owned(),
+        };
+        let mut image = skytrack_image::encode_image(&rect, "mono8")?;
+        image.header = header.clone();
+        // CameraInfo first: the tags node pairs the image with it by stamp.
+        send(
+            &info_w,
+            &topics.info_rect,
+            rect_model.to_camera_info(header),
+            &mut log,
+        );
+        send(&image_w, &topics.image_rect, image, &mut log);
+        Ok(Ok(()))
+    })
+}
+
+/// The tag stage in either mode.
+enum TagEngine {
+    Stage(Box<TagStage>),
+    Tracker(Box<TagTracker>),
+}
+
+impl TagEngine {
+    fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, NodesError> {
+        let robots = config.stage_robots();
+        Ok(if config.tags.tracking.enabled {
+            TagEngine::Tracker(Box::new(TagTracker::new(
+                config.tags.clone(),
+                &robots,
+                field_from_camera,
+            )?))
+        } else {
+            TagEngine::Stage(Box::new(TagStage::new(
+                config.tags.clone(),
+                &robots,
+                field_from_camera,
+            )?))
+        })
+    }
+
+    fn reset(&mut self) {
+        match self {
+            TagEngine::Stage(s) => s.reset(),
+            TagEngine::Tracker(t) => t.reset(),
+        }
+    }
+
+    fn process(
+        &mut self,
+        gray: &skytrack_image::Image8,
+        model: &CameraModel,
+    ) -> Result<TagFrame, NodesError> {
+        Ok(match self {
+            TagEngine::Stage(s) => s.process(&GrayView::from_image8(gray)?, model)?,
+            TagEngine::Tracker(t) => t.process(gray, model)?.tags,
+        })
+    }
+}
+
+/// `skytrack node tags`: `/detections` and the camera's tag observations.
+pub fn run_tags(
+    config: &Config,
+    camera: Option<&str>,
+    env: &DdsEnv,
+    options: &NodeOptions,
+    stop: &AtomicBool,
+) -> Result<NodeSummary, NodesError> {
+    let (cam, topics) = select_camera(config, camera)?;
+    let field_from_camera = cam.pose_in_field.isometry();
+    let mut engine = TagEngine::new(config, field_from_camera)?;
+    let mut node = RosNode::new(env, &node_name(options, &topics, "tags"))?;
+    // Remap mode: the undistort node's rectified image, whose model comes with it; points
+    // mode: the raw image (the stage corrects corner points through the raw model).
+    let (image_topic, compressed, info_topic, fixed) = match cam.undistort.mode {
+        UndistortModeConfig::Remap => (&topics.image_rect, None, &topics.info_rect, None),
+        UndistortModeConfig::Points => (
+            &topics.image,
+            Some(topics.compressed.as_str()),
+            &topics.info,
+            calibration(&cam)?,
+        ),
+    };
+    let input = ImageInput::new(
+        &mut node,
+        image_topic,
+        compressed,
+        info_topic,
+        &options.input_qos.profile(),
+        fixed,
+        options.info_wait,
+    )?;
+    let detections_w: Publisher<AprilTagDetectionArray> =
+        advertise(&mut node.node, DETECTIONS_TOPIC, &qos::default_profile())?;
+    let obs_w: Publisher<TagObservations> = advertise(
+        &mut node.node,
+        &topics.tag_observations,
+        &observations_profile(),
+    )?;
+    let diagnostics = Diagnostics::new(&mut node, image_topic, options.diagnostics_period)?;
+    info!(
+        "node /{}: {image_topic} with {info_topic} -> {DETECTIONS_TOPIC}, {}",
+        node.name, topics.tag_observations
+    );
+    let mut model: Option<CameraModel> = None;
+    let mut log = Throttle::default();
+    let outputs = [topics.tag_observations.as_str()];
+    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+        let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
+            Ok(g) => g,
+            Err(reason) => return Ok(Err(reason)),
+        };
+        if let Err(reason) = check_size(&gray, &ready.model, info_topic) {
+            return Ok(Err(reason));
+        }
+        if model.as_ref().is_some_and(|m| m != &ready.model) {
+            info!(
+                "camera calibration changed at {} s; resetting the tag stage",
+                exact(ready.frame.stamp())
+            );
+            engine.reset();
+        }
+        let tags = engine.process(&gray, &ready.model)?;
+        model = Some(ready.model);
+        let stamp = ready.frame.stamp();
+        send(
+            &detections_w,
+            DETECTIONS_TOPIC,
+            skytrack_tags::ros::to_detection_array(&tags, stamp, &cam.frame_id),
+            &mut log,
+        );
+        send(
+            &obs_w,
+            &topics.tag_observations,
+            convert::tag_observations(
+                &tags,
+                stamp,
+                &topics.camera,
+                &cam.frame_id,
+                &field_from_camera,
+            ),
+            &mut log,
+        );
+        Ok(Ok(()))
+    })
+}
+
+/// `skytrack node balls`: the camera's ball observations, from the raw colour image.
+pub fn run_balls(
+    config: &Config,
+    camera: Option<&str>,
+    env: &DdsEnv,
+    options: &NodeOptions,
+    stop: &AtomicBool,
+) -> Result<NodeSummary, NodesError> {
+    let (cam, topics) = select_camera(config, camera)?;
+    let field_from_camera = cam.pose_in_field.isometry();
+    let model_path = config
+        .balls
+        .model
+        .clone()
+        .unwrap_or_else(skytrack_balls::default_model_path);
+    let stage_config = BallStageConfig::new(config.balls.radius, model_path);
+    if !config.balls.enabled {
+        warn!(
+            "camera {}: balls.enabled is false in the config; the balls node runs anyway, since it was started",
+            topics.camera
+        );
+    }
+    let mut node = RosNode::new(env, &node_name(options, &topics, "balls"))?;
+    let input = ImageInput::new(
+        &mut node,
+        &topics.image,
+        Some(&topics.compressed),
+        &topics.info,
+        &options.input_qos.profile(),
+        calibration(&cam)?,
+        options.info_wait,
+    )?;
+    let obs_w: Publisher<BallObservations> = advertise(
+        &mut node.node,
+        &topics.ball_observations,
+        &observations_profile(),
+    )?;
+    let diagnostics = Diagnostics::new(&mut node, &topics.image, options.diagnostics_period)?;
+    info!(
+        "node /{}: {} or {} with {} -> {}",
+        node.name, topics.image, topics.compressed, topics.info, topics.ball_observations
+    );
+    // Built once a calibration is known, and again when it changes.
+    let mut stage: Option<(CameraModel, BallStage)> = None;
+    let mut log = Throttle::default();
+    let outputs = [topics.ball_observations.as_str()];
+    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+        let bgr = match ready.frame.decode(&ready.topic, Target::Bgr) {
+            Ok(g) => g,
+            Err(reason) => return Ok(Err(reason)),
+        };
+        if let Err(reason) = check_size(&bgr, &ready.model, &topics.info) {
+            return Ok(Err(reason));
+        }
+        if stage.as_ref().is_none_or(|(m, _)| m != &ready.model) {
+            let s = BallStage::new(stage_config.clone(), &ready.model, field_from_camera)?;
+            stage = Some((ready.model.clone(), s));
+        }
+        let Some((_, s)) = stage.as_mut() else {
+            return Ok(Err("no ball stage".into()));
+        };
+        let stamp = ready.frame.stamp();
+        let reports = s.process(&bgr, stamp.as_nanos())?;
+        send(
+            &obs_w,
+            &topics.ball_observations,
+            convert::ball_observations(&reports, stamp, &topics.camera),
+            &mut log,
+        );
+        Ok(Ok(()))
+    })
+}
+
+/// The observation topics: reliable, keep last 100, waiting at most 100 ms on a full reader, so
+/// fusion sees every frame a detector sent without a slow fusion stalling the detector.
+pub(crate) fn observations_profile() -> ros2_client::QosProfile {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    ros2_client::QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::Wait(std::time::Duration::from_millis(100)))
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 100 })
+}

@@ -1,0 +1,360 @@
+//! The split pipeline (`skytrack node <stage>`, one process per stage) against `skytrack replay`
+//! of the same bag, all inside a network namespace the test creates: `skytrack play` sends the
+//! bag's images and CameraInfo, the undistort (remap mode), tags, balls and fusion nodes pass
+//! them along their topics, and a Cyclone DDS subscriber (an independent implementation)
+//! receives `/tf` and `/tf_static`. Same frames, same poses within 1e-6 m as replay.
+
+#[path = "ros_netns.rs"]
+mod netns;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use netns::{Netns, Proc, wait_line};
+use serde_json::Value;
+use skytrack_msgs::tf2_msgs::TFMessage;
+
+const FRAMES: usize = 6;
+/// Metres, and the same number for quaternion components.
+const TOLERANCE: f64 = 1e-6;
+
+fn skytrack() -> &'static str {
+    env!("CARGO_BIN_EXE_skytrack")
+}
+
+fn run_ok(cmd: &mut Command, what: &str) -> String {
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {what}: {e}"));
+    assert!(
+        out.status.success(),
+        "{what} failed ({}):\n{}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A synthetic thesis bag (mono8, so best-effort frames fit the default socket buffers; the
+/// thesis camera is distorted, so remap mode really remaps), its config in `mode`, and replay's
+/// output for it.
+fn bag_and_replay(dir: &Path, mode: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let bag = dir.join("bag");
+    run_ok(
+        Command::new(skytrack())
+            .args([
+                "synth",
+                "--scene",
+                "thesis",
+                "--encoding",
+                "mono8",
+                "--frames",
+            ])
+            .arg(FRAMES.to_string())
+            .arg("--out")
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let text = std::fs::read_to_string(bag.join("config.yaml")).expect("synth writes config.yaml");
+    assert!(text.contains("mode: points"), "{text}");
+    let config = dir.join(format!("{mode}.yaml"));
+    std::fs::write(
+        &config,
+        text.replace("mode: points", &format!("mode: {mode}")),
+    )
+    .expect("write config");
+    let replayed = dir.join("replay.mcap");
+    run_ok(
+        Command::new(skytrack())
+            .arg("replay")
+            .arg("--config")
+            .arg(&config)
+            .arg("--input")
+            .arg(&bag)
+            .arg("--output")
+            .arg(&replayed),
+        "skytrack replay",
+    );
+    (bag, config, replayed)
+}
+
+type Pose = ([f64; 3], [f64; 4]);
+type Poses = BTreeMap<(String, String), Pose>;
+
+fn replay_tf(path: &Path, topic: &str) -> BTreeMap<u64, Poses> {
+    let reader = skytrack_bag::BagReader::open(path).expect("replay output opens");
+    let mut out: BTreeMap<u64, Poses> = BTreeMap::new();
+    for m in reader.messages(Some(&[topic])).expect("messages") {
+        let m: TFMessage = m.expect("message").decode().expect("TFMessage");
+        let mut poses = Poses::new();
+        let mut stamp = None;
+        for t in m.transforms {
+            let tr = &t.transform;
+            stamp = Some(t.header.stamp.as_nanos());
+            poses.insert(
+                (t.header.frame_id.clone(), t.child_frame_id.clone()),
+                (
+                    [tr.translation.x, tr.translation.y, tr.translation.z],
+                    [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w],
+                ),
+            );
+        }
+        if let Some(s) = stamp {
+            out.insert(s, poses);
+        }
+    }
+    out
+}
+
+fn json_poses(msg: &Value) -> (Option<u64>, Poses) {
+    let mut stamp = None;
+    let mut poses = Poses::new();
+    for t in msg.as_array().expect("tf message is a list") {
+        stamp = t["stamp_ns"].as_u64();
+        let f = |v: &Value, i: usize| v[i].as_f64().expect("number");
+        poses.insert(
+            (
+                t["frame_id"].as_str().expect("frame_id").to_string(),
+                t["child"].as_str().expect("child").to_string(),
+            ),
+            (
+                [f(&t["t"], 0), f(&t["t"], 1), f(&t["t"], 2)],
+                [f(&t["q"], 0), f(&t["q"], 1), f(&t["q"], 2), f(&t["q"], 3)],
+            ),
+        );
+    }
+    (stamp, poses)
+}
+
+fn assert_same_poses(what: &str, got: &Poses, want: &Poses) {
+    assert_eq!(
+        got.keys().collect::<Vec<_>>(),
+        want.keys().collect::<Vec<_>>(),
+        "{what}: frames differ"
+    );
+    for (k, (t, q)) in got {
+        let (wt, wq) = &want[k];
+        for i in 0..3 {
+            assert!(
+                (t[i] - wt[i]).abs() < TOLERANCE,
+                "{what} {k:?}: translation {t:?} vs {wt:?}"
+            );
+        }
+        for i in 0..4 {
+            assert!(
+                (q[i] - wq[i]).abs() < TOLERANCE,
+                "{what} {k:?}: rotation {q:?} vs {wq:?}"
+            );
+        }
+    }
+}
+
+/// Waits until the process's log holds `needle`; panics with every log otherwise.
+fn wait_log(p: &Proc, needle: &str, limit: Duration, logs: &[&Proc]) {
+    let end = Instant::now() + limit;
+    while Instant::now() < end {
+        if p.log_text().contains(needle) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let logs: Vec<String> = logs
+        .iter()
+        .map(|p| format!("--- {} ---\n{}", p.what, p.log_text()))
+        .collect();
+    panic!(
+        "{}: {needle:?} not logged within {limit:?}\n{}",
+        p.what,
+        logs.join("\n")
+    );
+}
+
+fn node(ns: &Netns, dir: &Path, stage: &str, config: &Path) -> Proc {
+    let mut cmd = ns.command(skytrack());
+    cmd.args(["node", stage, "--config"])
+        .arg(config)
+        .env("RUST_LOG", "info");
+    Proc::spawn(
+        cmd,
+        &format!("skytrack node {stage}"),
+        &dir.join(format!("{stage}.log")),
+    )
+}
+
+/// Stops a node with SIGTERM and returns its summary line.
+fn stop(p: &mut Proc, out: &std::sync::mpsc::Receiver<String>) -> String {
+    p.terminate();
+    let status = p
+        .wait_timeout(Duration::from_secs(20))
+        .unwrap_or_else(|| panic!("{} ignored SIGTERM\n{}", p.what, p.log_text()));
+    assert!(
+        status.success(),
+        "{} exited {status}\n{}",
+        p.what,
+        p.log_text()
+    );
+    wait_line(out, Duration::from_secs(5), "the summary", &[&*p], |l| {
+        l.contains(" ran ")
+    })
+}
+
+fn split_matches_replay(mode: &str) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (bag, config, replayed) = bag_and_replay(dir.path(), mode);
+    let want_tf = replay_tf(&replayed, "/tf");
+    let want_static = replay_tf(&replayed, "/tf_static");
+    assert!(
+        want_tf
+            .values()
+            .any(|p| p.keys().any(|(_, c)| c.starts_with("robot_"))),
+        "replay tracks robots in the thesis scene: {want_tf:?}"
+    );
+    assert!(
+        want_tf
+            .values()
+            .any(|p| p.keys().any(|(_, c)| c.starts_with("ball_"))),
+        "replay tracks the ball in the thesis scene: {want_tf:?}"
+    );
+
+    let ns = Netns::new("nodes");
+    let mut fusion = node(&ns, dir.path(), "fusion", &config);
+    let fusion_out = fusion.lines();
+    let mut tags = node(&ns, dir.path(), "tags", &config);
+    let tags_out = tags.lines();
+    let mut balls = node(&ns, dir.path(), "balls", &config);
+    let balls_out = balls.lines();
+    let mut undistort = node(&ns, dir.path(), "undistort", &config);
+    let undistort_out = undistort.lines();
+    if mode == "points" {
+        // Nothing to do: it says so and exits successfully.
+        let status = undistort
+            .wait_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|| panic!("undistort kept running in points mode"));
+        assert!(status.success(), "{}", undistort.log_text());
+        assert!(
+            undistort.log_text().contains("no undistort node is needed"),
+            "{}",
+            undistort.log_text()
+        );
+    }
+
+    let mut sub_cmd = ns.python("ros_sub.py");
+    sub_cmd.args(["--expect", &FRAMES.to_string(), "--timeout", "180"]);
+    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
+    let sub_out = sub.lines();
+    let all = [&fusion, &tags, &balls, &undistort];
+    wait_line(
+        &sub_out,
+        Duration::from_secs(60),
+        "the Cyclone subscriber matching fusion's /tf and /tf_static",
+        &all,
+        |l| l.contains("\"ready\""),
+    );
+    // Each stage hears the next before any frame is sent (the observation topics are volatile).
+    let limit = Duration::from_secs(60);
+    wait_log(
+        &tags,
+        "/skytrack/camera/tag_observations: matched",
+        limit,
+        &all,
+    );
+    wait_log(
+        &balls,
+        "/skytrack/camera/ball_observations: matched",
+        limit,
+        &all,
+    );
+    if mode == "remap" {
+        wait_log(&undistort, "/camera/image_rect: matched", limit, &all);
+    }
+
+    // 1 frame a second: far below what each stage does, so no stage drops one.
+    let mut play = ns.command(skytrack());
+    play.arg("play")
+        .arg(&bag)
+        .args(["--rate", "0.05", "--delay", "2"])
+        .args(["--topics", "/camera/image_raw,/camera/camera_info"]);
+    run_ok(&mut play, "skytrack play");
+
+    let line = wait_line(
+        &sub_out,
+        Duration::from_secs(180),
+        "the subscriber's report",
+        &all,
+        |l| l.starts_with("{\"tf\""),
+    );
+    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
+
+    for (p, out) in [
+        (&mut tags, &tags_out),
+        (&mut balls, &balls_out),
+        (&mut fusion, &fusion_out),
+    ] {
+        let summary = stop(p, out);
+        assert!(
+            summary.contains("dropped 0") && summary.contains("failed 0"),
+            "{summary}\n{}",
+            p.log_text()
+        );
+    }
+    if mode == "remap" {
+        let summary = stop(&mut undistort, &undistort_out);
+        assert!(
+            summary.contains(&format!("processed {FRAMES}")),
+            "{summary}"
+        );
+    }
+
+    let tf = got["tf"].as_array().expect("tf list");
+    assert_eq!(tf.len(), FRAMES, "one /tf per frame\n{}", fusion.log_text());
+    let mut seen = Vec::new();
+    for msg in tf {
+        let (stamp, poses) = json_poses(msg);
+        let Some(stamp) = stamp else {
+            continue;
+        };
+        let want = want_tf
+            .get(&stamp)
+            .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a frame replay reported"));
+        assert_same_poses(&format!("{mode}: /tf at {stamp}"), &poses, want);
+        seen.push(stamp);
+    }
+    assert_eq!(
+        seen,
+        want_tf.keys().copied().collect::<Vec<_>>(),
+        "the frames with poses, in order"
+    );
+
+    let statics = got["tf_static"].as_array().expect("tf_static list");
+    assert!(
+        !statics.is_empty(),
+        "/tf_static not received (transient local)"
+    );
+    let (_, got_static) = json_poses(&statics[0]);
+    let want_static = want_static
+        .values()
+        .next()
+        .expect("replay wrote /tf_static");
+    assert_same_poses("/tf_static", &got_static, want_static);
+    assert!(
+        !got["diagnostics"]
+            .as_array()
+            .expect("diagnostics")
+            .is_empty(),
+        "no /diagnostics"
+    );
+    drop(sub);
+}
+
+#[test]
+fn split_nodes_match_replay_in_points_mode() {
+    split_matches_replay("points");
+}
+
+#[test]
+fn split_nodes_match_replay_in_remap_mode() {
+    split_matches_replay("remap");
+}
