@@ -5,8 +5,10 @@
 //! produces a rectified image (distortion-free pinhole, see [`CameraModel::rectified`]), as the
 //! thesis pipeline did. `points` passes the image through untouched (an `Arc` clone, no copy)
 //! with the raw model, and detectors undistort only the points they find. The remap kernel is
-//! our own rather than OpenCV's so the stage stays pure Rust; it reproduces `cv2.remap` with
-//! `convertMaps` fixed-point maps bit for bit (see `examples/bench_remap.rs`).
+//! our own rather than OpenCV's so the stage stays pure Rust (no image crate offers OpenCV's
+//! fixed-point bilinear remap); it reproduces `cv2.remap` with `convertMaps` fixed-point maps
+//! bit for bit, with an AVX2 kernel chosen at run time ([`kernel_name`]) and a portable scalar
+//! one (see `examples/bench_remap.rs` and `docs/bench/undistort.md`).
 
 mod remap;
 
@@ -143,7 +145,12 @@ impl Undistorter {
                 let rectified = camera.rectified(alpha);
                 let map = camera.rectify_map(&rectified);
                 let table = RemapTable::from_map(&map, camera.width(), camera.height())?;
-                tracing::debug!(alpha, k = ?rectified.k(), "undistort: remap table built");
+                tracing::debug!(
+                    alpha,
+                    k = ?rectified.k(),
+                    kernel = kernel_name(),
+                    "undistort: remap table built"
+                );
                 (rectified, Some(table))
             }
         };
