@@ -36,8 +36,9 @@ CHANNELS = ["score", "centre_x_cell", "centre_y_cell", "width_px", "height_px"]
 # A ball counts as a training positive when this much of its silhouette is visible in the tile;
 # balls below it are neither positives nor negatives (their box is ignored in the loss).
 MIN_SEEN = 0.35
-# Cells around the centre cell (each side) whose offset and size are supervised too.
-NEIGHBOURS = 1
+# Cells around the centre cell (each side) whose offset and size are supervised too
+# (`--neighbours`; 0 = CenterNet's centre cell only, the recipe of the committed model).
+NEIGHBOURS = 0
 
 
 def conv(cin, cout, stride=1, dilation=1):
@@ -203,9 +204,10 @@ def loss_fn(y, heat, weight, reg, regmask):
     n = pos.sum().clamp(min=1.0)
     focal = (pos_loss.sum() + neg_loss.sum()) / n
     m = regmask.unsqueeze(1)
-    nreg = regmask.sum().clamp(min=1.0)
-    off = (F.l1_loss(y[:, 1:3], reg[:, 0:2], reduction="none") * m).sum() / nreg
-    size = (F.l1_loss(y[:, 3:5], reg[:, 2:4], reduction="none") * m).sum() / nreg
+    # Normalised by the number of balls, so neighbour cells add to the centre cell's weight
+    # rather than dilute it.
+    off = (F.l1_loss(y[:, 1:3], reg[:, 0:2], reduction="none") * m).sum() / n
+    size = (F.l1_loss(y[:, 3:5], reg[:, 2:4], reduction="none") * m).sum() / n
     return focal + off + 2.0 * size, (focal.item(), off.item(), size.item())
 
 
@@ -303,7 +305,10 @@ def main():
     ap.add_argument("--out", default="models")
     ap.add_argument("--resume", help="state dict to start from (a second, fine-tuning run)")
     ap.add_argument("--eval-every", type=int, default=4, help="held-out AP every N epochs")
+    ap.add_argument("--neighbours", type=int, default=0, help="also regress offset and size in this many cells around the centre")
     args = ap.parse_args()
+    global NEIGHBOURS
+    NEIGHBOURS = args.neighbours
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
@@ -388,6 +393,7 @@ def main():
             "batch": args.batch,
             "crop": args.crop,
             "lr": args.lr,
+            "neighbours": args.neighbours,
             "train_tiles": len(images),
             "heldout_tiles": len(hold_images),
             "wall_s": round(wall, 1),

@@ -88,13 +88,17 @@ def hsv_baseline(image, cam, radius):
     return out
 
 
-def score_scene(frames, reports_of):
+def score_scene(frames, reports_of, discs):
+    """Per-frame ball scores. Visible = at least half of the ball seen (as skytrack-eval counts
+    it); a report is true within 0.3 m of a ball; a disc report is a report on a flat disc
+    (within its radius + 5 cm in x, y) and 0.3 m or more from every ball."""
     errs_rest, errs_roll, visible, found, reports, good_reports, far_frames = [], [], 0, 0, 0, 0, 0
+    disc_reports = 0
     for fr, reps in zip(frames, reports_of):
         reps = [np.array(r) for r in reps]
         truths = [np.array(t["p"]) for t in fr["truth"]]
         for t, tp in zip(fr["truth"], truths):
-            if t["visible"] <= 0.5:
+            if t["visible"] < 0.5:
                 continue
             visible += 1
             ds = [np.linalg.norm(r - tp) for r in reps]
@@ -108,14 +112,61 @@ def score_scene(frames, reports_of):
                 good_reports += 1
             else:
                 far = True
+                if any(np.hypot(r[0] - d[0], r[1] - d[1]) <= d[2] + 0.05 for d in discs):
+                    disc_reports += 1
         far_frames += far
-    def stats(e):
-        return (1e3 * np.mean(e), 1e3 * np.percentile(e, 95)) if e else (float("nan"), float("nan"))
     return {
-        "rest": stats(errs_rest), "rolling": stats(errs_roll),
-        "recall": found / max(visible, 1), "precision": good_reports / max(reports, 1),
-        "far_free": 1 - far_frames / max(len(frames), 1), "visible": visible,
+        "rest": errs_rest, "rolling": errs_roll, "found": found, "visible": visible,
+        "reports": reports, "good": good_reports, "far_frames": far_frames, "frames": len(frames),
+        "disc_reports": disc_reports,
     }
+
+
+def merge(a, b):
+    return {k: a[k] + b[k] for k in a}
+
+
+def stats(e):
+    return (1e3 * np.mean(e), 1e3 * np.percentile(e, 95)) if e else (float("nan"), float("nan"))
+
+
+def print_table(title, ours, base):
+    print(title)
+    print(f"  {'':30s}{'skytrack':>14s}{'HSV baseline':>16s}")
+    for label, key in (("mean / p95 error at rest mm", "rest"), ("mean / p95 error rolling mm", "rolling")):
+        o, b = stats(ours[key]), stats(base[key])
+        print(f"  {label:30s}{o[0]:7.1f} /{o[1]:5.1f}{b[0]:9.1f} /{b[1]:5.1f}   ({len(ours[key])} / {len(base[key])} ball-frames)")
+    rec = lambda s: f"{s['found'] / max(s['visible'], 1):.3f} ({s['found']}/{s['visible']})"
+    prec = lambda s: f"{s['good'] / max(s['reports'], 1):.3f} ({s['good']}/{s['reports']})"
+    far = lambda s: f"{1 - s['far_frames'] / max(s['frames'], 1):.3f} ({s['frames'] - s['far_frames']}/{s['frames']})"
+    print(f"  {'recall (visible >= 0.5)':30s}{rec(ours):>14s}{rec(base):>16s}")
+    print(f"  {'precision':30s}{prec(ours):>14s}{prec(base):>16s}")
+    print(f"  {'frames, no report >0.3 m off':30s}{far(ours):>14s}{far(base):>16s}")
+    print(f"  {'reports on flat discs':30s}{ours['disc_reports']:14d}{base['disc_reports']:16d}")
+
+
+def heldout_breakdown(dets, boxes, threshold=0.35):
+    """Recall at the stage's score threshold by ball size and visible fraction (an addition next
+    to the unchanged overall AP)."""
+    bins = {}
+    for ds, b in zip(dets, boxes):
+        ds = [d for d in ds if d[0] >= threshold]
+        for g in b:
+            seen = g[4] * g[5]
+            if seen < 0.5:
+                continue
+            side = max(g[2] - g[0], g[3] - g[1])
+            size = "< 16 px" if side < 16 else ("16-32 px" if side < 32 else ">= 32 px")
+            vis = "seen 0.5-0.8" if seen < 0.8 else "seen >= 0.8"
+            best = max((iou(d[1:], g[:4]) for d in ds), default=0.0)
+            for key in (size, vis):
+                n, r5, r8 = bins.get(key, (0, 0, 0))
+                bins[key] = (n + 1, r5 + (best >= 0.5), r8 + (best >= 0.8))
+    print(f"  recall at score >= {threshold} by ball (IoU 0.5 / IoU 0.8):")
+    for key in ("< 16 px", "16-32 px", ">= 32 px", "seen 0.5-0.8", "seen >= 0.8"):
+        if key in bins:
+            n, r5, r8 = bins[key]
+            print(f"    {key:14s} {r5 / n:.3f} / {r8 / n:.3f}  ({n} balls)")
 
 
 def main():
@@ -129,6 +180,7 @@ def main():
         ap, rec, prec = average_precision(dets, boxes, thr)
         curves[thr] = (rec, prec)
         print(f"  AP@{thr}: {ap:.3f}")
+    heldout_breakdown(dets, boxes)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -139,25 +191,45 @@ def main():
     plt.title("skytrack ball detector, held-out tiles")
     plt.tight_layout(); plt.savefig(os.path.join(out, "balls_pr.png"), dpi=100)
     scenes = json.load(open(os.path.join(out, "scenes.json")))
+    total_ours = total_base = None
+    all_frame_ms, all_ball_ms = [], []
     for name, sc in scenes.items():
         frames = sc["frames"]
-        ours = score_scene(frames, [[r["p"] for r in fr["reports"]] for fr in frames])
+        ours = score_scene(frames, [[r["p"] for r in fr["reports"]] for fr in frames], sc["discs"])
         base_reports, t_base = [], 0.0
         for i in range(len(frames)):
             img = cv2.imread(os.path.join(out, "frames", f"{name}_{i:03d}.png"))
             t0 = time.perf_counter()
             base_reports.append(hsv_baseline(img, sc["camera"], sc["radius"]))
             t_base += time.perf_counter() - t0
-        base = score_scene(frames, base_reports)
-        print(f"\nScene {name}: {len(frames)} frames at 2048x1536, {ours['visible']} visible ball-frames")
-        print(f"  {'':28s}{'skytrack':>14s}{'HSV baseline':>16s}")
-        print(f"  {'mean / p95 error at rest mm':28s}{ours['rest'][0]:7.1f} /{ours['rest'][1]:5.1f}{base['rest'][0]:9.1f} /{base['rest'][1]:5.1f}")
-        print(f"  {'mean / p95 error rolling mm':28s}{ours['rolling'][0]:7.1f} /{ours['rolling'][1]:5.1f}{base['rolling'][0]:9.1f} /{base['rolling'][1]:5.1f}")
-        print(f"  {'recall':28s}{ours['recall']:14.3f}{base['recall']:16.3f}")
-        print(f"  {'precision':28s}{ours['precision']:14.3f}{base['precision']:16.3f}")
-        print(f"  {'frames, no report >0.3 m off':28s}{ours['far_free']:14.3f}{base['far_free']:16.3f}")
-        print(f"  {'ms/frame':28s}{sc['stage_ms']:14.1f}{1e3 * t_base / len(frames):16.1f}")
-        print(f"  skytrack: whole-frame pass {sc['full_frame_ms']:.1f} ms (every 8th frame), crop pass {sc['crop_ms']:.1f} ms/frame -> {1e3 / sc['stage_ms']:.1f} ball updates/s sustained")
+        base = score_scene(frames, base_reports, sc["discs"])
+        total_ours = ours if total_ours is None else merge(total_ours, ours)
+        total_base = base if total_base is None else merge(total_base, base)
+        print()
+        print_table(f"Scene {name}: {len(frames)} frames at 2048x1536, 36 frames/s, {len(sc['discs'])} flat discs", ours, base)
+        tm = sc["timings"]
+        frame_ms = [t["frame_ms"] for t in tm]
+        ball_ms = [t["ball_ms"] for t in tm]
+        # The first frame waits for its own whole-frame pass; the steady state is what follows.
+        all_frame_ms += frame_ms[1:]
+        all_ball_ms += ball_ms[1:]
+        full = [t["full_ms"] for t in tm if t["full_ms"] is not None]
+        p = lambda v, q: np.percentile(v, q) if v else float("nan")
+        print(f"  {'ms/frame (mean)':30s}{np.mean(ball_ms):14.1f}{1e3 * t_base / len(frames):16.1f}")
+        print(f"  skytrack ball stage, caller's thread: p50 {p(ball_ms[1:], 50):.1f} ms, p99 {p(ball_ms[1:], 99):.1f} ms "
+              f"(frame 0, waiting for its own whole-frame pass: {ball_ms[0]:.1f} ms)")
+        print(f"  whole-frame pass on the worker: {np.mean(full):.1f} ms mean over {len(full)} passes "
+              f"(every {sc['interval']} frames, used {sc['lag']} frames later; caller waited "
+              f"{sum(t['wait_ms'] for t in tm[1:]):.1f} ms in all after frame 0); "
+              f"crop pass {np.mean([t['crop_ms'] for t in tm]):.1f} ms/frame, "
+              f"{np.mean([t['crops'] for t in tm]):.1f} crops/frame, {sum(t['catch_up'] for t in tm)} catch-up crops")
+        print(f"  balls + tags side by side: p50 {p(frame_ms[1:], 50):.1f} ms, p99 {p(frame_ms[1:], 99):.1f} ms per frame "
+              f"-> {1e3 / np.mean(frame_ms[1:]):.1f} frames/s sustained")
+    print()
+    print_table(f"All scenes: {total_ours['frames']} frames", total_ours, total_base)
+    print(f"  ball stage, caller's thread: p50 {np.percentile(all_ball_ms, 50):.1f} ms, p99 {np.percentile(all_ball_ms, 99):.1f} ms")
+    print(f"  balls + tags side by side: p50 {np.percentile(all_frame_ms, 50):.1f} ms, p99 {np.percentile(all_frame_ms, 99):.1f} ms "
+          f"-> {1e3 / np.mean(all_frame_ms):.1f} frames/s sustained")
 
 
 if __name__ == "__main__":

@@ -1,26 +1,93 @@
-//! Ball benchmark: detection quality on held-out tiles, placement on the `thesis` and `match`
-//! scenes, speed at 2048x1536, and the HSV colour-threshold baseline on the same frames
+//! Ball benchmark: detection quality on held-out tiles, placement on the `thesis`, `match`,
+//! `balls_rest` (balls lying still) and `balls_discs` (flat discs and stickers of the balls'
+//! colours beside real balls) scenes at the thesis camera's 36 frames/s, speed at 2048x1536 with
+//! the whole-frame pass on the stage's worker thread and the tag stage running beside the ball
+//! stage (as the pipeline runs them), and the HSV colour-threshold baseline on the same frames
 //! (tests/python/balls_bench.py, run from here so the numbers print side by side):
-//! `cargo run --release -p skytrack-balls --example bench_balls -- HELDOUT_DIR OUT_DIR [FRAMES]`.
+//!
+//! `cargo run --release -p skytrack-balls --example bench_balls -- HELDOUT_DIR OUT_DIR [FRAMES]`
+//!
+//! FRAMES (optional) sets every scene's length; by default thesis 15, match 30, balls_rest 20,
+//! balls_discs 25. Rendered frames are kept in OUT_DIR/frames (PNG, and each frame's ball
+//! visibility as JSON) and reused by a later run with the same OUT_DIR and lengths, since
+//! rendering costs seconds per frame.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use skytrack_balls::{
     BallDetector, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,
 };
-use skytrack_image::{CompressedFormat, encode_compressed};
+use skytrack_image::{CompressedFormat, Image8, Target, encode_compressed};
 use skytrack_msgs::sensor_msgs::CompressedImage;
+use skytrack_synth::{DecoyKind, Scene};
+use skytrack_tags::{GrayView, TagStage, TagsConfig};
+
+const SCENES: [(&str, u64, u32); 4] = [
+    ("thesis", 21, 15),
+    ("match", 22, 30),
+    ("balls_rest", 23, 20),
+    ("balls_discs", 24, 25),
+];
+
+fn read_png(path: &Path) -> Result<Image8, Box<dyn std::error::Error>> {
+    let msg = CompressedImage {
+        format: "png".into(),
+        data: std::fs::read(path)?,
+        ..Default::default()
+    };
+    Ok(skytrack_image::decode_compressed(
+        &msg,
+        &path.display().to_string(),
+        Target::Bgr,
+    )?)
+}
+
+/// The frame and each ball's visible fraction: from the cache in `dir` or rendered (and cached).
+fn frame(
+    scene: &Scene,
+    f: u32,
+    dir: &Path,
+) -> Result<(Image8, Vec<f64>), Box<dyn std::error::Error>> {
+    let png = dir.join(format!("{}_{f:03}.png", scene.name));
+    let vis = dir.join(format!("{}_{f:03}.vis.json", scene.name));
+    if png.is_file() && vis.is_file() {
+        let v: Vec<f64> = serde_json::from_str(&std::fs::read_to_string(&vis)?)?;
+        if v.len() == scene.balls.len() {
+            return Ok((read_png(&png)?, v));
+        }
+    }
+    let mut render = skytrack_synth::render_frame(scene, 0, f)?;
+    let image = scene
+        .effects
+        .apply(render.width, render.height, &mut render.rgb, f as u64)?;
+    let visible: Vec<f64> = scene
+        .balls
+        .iter()
+        .map(|b| {
+            render
+                .visibility
+                .iter()
+                .find(|v| v.frame_name == format!("ball_{}", b.number))
+                .map(|v| v.visible_fraction())
+                .unwrap_or(0.0)
+        })
+        .collect();
+    std::fs::write(&png, encode_compressed(&image, CompressedFormat::Png)?.data)?;
+    std::fs::write(&vis, serde_json::to_string(&visible)?)?;
+    Ok((image, visible))
+}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let [_, heldout, out, rest @ ..] = args.as_slice() else {
         return Err("usage: bench_balls HELDOUT_DIR OUT_DIR [FRAMES]".into());
     };
-    let frames: u32 = rest.first().map(|s| s.parse()).transpose()?.unwrap_or(24);
+    let frames_all: Option<u32> = rest.first().map(|s| s.parse()).transpose()?;
     let out = PathBuf::from(out);
-    std::fs::create_dir_all(out.join("frames"))?;
+    let frames_dir = out.join("frames");
+    std::fs::create_dir_all(&frames_dir)?;
     let model = default_model_path();
 
     // 1. Held-out tiles: raw detections (threshold 0.05) for the AP computed in Python.
@@ -35,13 +102,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (i, line) in labels.lines().enumerate() {
         let v: serde_json::Value = serde_json::from_str(line)?;
         let file = v["file"].as_str().ok_or("labels: no file")?;
-        let png = std::fs::read(PathBuf::from(heldout).join(file))?;
-        let msg = CompressedImage {
-            format: "png".into(),
-            data: png,
-            ..Default::default()
-        };
-        let img = skytrack_image::decode_compressed(&msg, file, skytrack_image::Target::Bgr)?;
+        let img = read_png(&PathBuf::from(heldout).join(file))?;
         let dets = detector.detect(&img, Region::whole(&img, 1), &loose)?;
         if i > 0 {
             dets_json.push(',');
@@ -67,51 +128,66 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::write(out.join("heldout_dets.json"), dets_json)?;
     drop(detector);
 
-    // 2. Scenes at the thesis camera's 36 frames/s.
+    // 2. Scenes at the thesis camera's 36 frames/s, ball stage and tag stage side by side.
     let mut report = String::from("{");
-    for (si, (name, seed)) in [("thesis", 21u64), ("match", 22)].iter().enumerate() {
+    for (si, (name, seed, default_frames)) in SCENES.iter().enumerate() {
+        let frames = frames_all.unwrap_or(*default_frames);
         let mut scene = skytrack_synth::build_scene(name, *seed, Some(frames))?;
         scene.fps = 36.0;
         let cam = scene.cameras[0].clone();
         let config = BallStageConfig::new(scene.ball_radius, model.clone());
+        let (interval, lag) = (config.full_frame_interval, config.full_frame_lag);
         let mut stage = BallStage::new(config, &cam.model, cam.field_from_camera)?;
+        let tags_config = TagsConfig {
+            family: scene.family,
+            size: scene.default_tag_size,
+            ..Default::default()
+        };
+        let mut tags = TagStage::new(tags_config, &[], cam.field_from_camera)?;
         let mut rows = Vec::new();
-        let (mut full_ms, mut crop_ms, mut total_ms, mut fulls) = (0.0, 0.0, 0.0, 0);
+        let mut timing_rows = Vec::new();
         for f in 0..scene.frames {
-            let mut render = skytrack_synth::render_frame(&scene, 0, f)?;
-            let image =
-                scene
-                    .effects
-                    .apply(render.width, render.height, &mut render.rgb, f as u64)?;
-            let png = encode_compressed(&image, CompressedFormat::Png)?;
-            std::fs::write(
-                out.join("frames").join(format!("{name}_{f:03}.png")),
-                png.data,
-            )?;
+            let (image, visible) = frame(&scene, f, &frames_dir)?;
+            let gray = skytrack_image::to_gray(&image);
+            let stamp = scene.frame_stamp_ns(f);
+            // As the pipeline does: balls on a scoped thread, tags on this one.
             let t = Instant::now();
-            let reports = stage.process(&image, scene.frame_stamp_ns(f))?;
-            let elapsed = t.elapsed().as_secs_f64() * 1e3;
+            let (reports, tag_count) = std::thread::scope(|s| {
+                let balls = s.spawn(|| stage.process(&image, stamp));
+                let tag_result = GrayView::from_image8(&gray)
+                    .map_err(|e| e.to_string())
+                    .and_then(|view| tags.process(&view, &cam.model).map_err(|e| e.to_string()));
+                let balls = balls
+                    .join()
+                    .map_err(|_| "ball stage panicked".to_string())
+                    .and_then(|r| r.map_err(|e| e.to_string()));
+                (balls, tag_result.map(|t| t.observations.len()))
+            });
+            let frame_ms = t.elapsed().as_secs_f64() * 1e3;
+            let (reports, tag_count) = (reports?, tag_count?);
             let timings = stage.timings();
-            total_ms += elapsed;
-            crop_ms += timings.crop_ms;
-            if let Some(ms) = timings.full_frame_ms {
-                full_ms += ms;
-                fulls += 1;
-            }
+            timing_rows.push(format!(
+                "{{\"frame_ms\":{frame_ms:.3},\"ball_ms\":{:.3},\"crop_ms\":{:.3},\"crops\":{},\
+                 \"catch_up\":{},\"full_ms\":{},\"wait_ms\":{:.3},\"tags\":{tag_count}}}",
+                timings.total_ms,
+                timings.crop_ms,
+                timings.crops,
+                timings.catch_up_crops,
+                timings
+                    .full_frame_ms
+                    .map(|m| format!("{m:.3}"))
+                    .unwrap_or_else(|| "null".into()),
+                timings.full_frame_wait_ms,
+            ));
             let time = scene.frame_time(f);
             let truth: Vec<String> = scene
                 .balls
                 .iter()
-                .map(|b| {
+                .zip(&visible)
+                .map(|(b, vis)| {
                     let p = b.field_from_ball.at(time).translation.vector;
                     let speed = (b.field_from_ball.at(time + 0.005).translation.vector - p).norm()
                         / 0.005;
-                    let vis = render
-                        .visibility
-                        .iter()
-                        .find(|v| v.frame_name == format!("ball_{}", b.number))
-                        .map(|v| v.visible_fraction())
-                        .unwrap_or(0.0);
                     let px = stage
                         .expected_box(&p)
                         .map(|b| format!("[{:.2},{:.2},{:.2},{:.2}]", b[0], b[1], b[2], b[3]))
@@ -140,19 +216,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 reps.join(",")
             ));
         }
-        let n = scene.frames as f64;
+        let discs: Vec<String> = scene
+            .decoys
+            .iter()
+            .filter_map(|d| match d.kind {
+                DecoyKind::Disc { radius, .. } => {
+                    let t = d.field_from_decoy.translation;
+                    Some(format!("[{:.4},{:.4},{:.4}]", t.x, t.y, radius))
+                }
+                _ => None,
+            })
+            .collect();
         if si > 0 {
             report.push(',');
         }
         let (k, d) = (cam.model.k(), cam.model.distortion().coefficients());
         write!(
             report,
-            "\"{name}\":{{\"frames\":[{}],\"full_frame_ms\":{:.2},\"crop_ms\":{:.2},\"stage_ms\":{:.2},\
-             \"radius\":{},\"camera\":{{\"k\":[{},{},{},{}],\"d\":{:?},\"t\":[{},{},{}],\"q\":[{},{},{},{}]}}}}",
+            "\"{name}\":{{\"frames\":[{}],\"timings\":[{}],\"discs\":[{}],\"interval\":{interval},\
+             \"lag\":{lag},\"radius\":{},\"camera\":{{\"k\":[{},{},{},{}],\"d\":{:?},\"t\":[{},{},{}],\
+             \"q\":[{},{},{},{}]}}}}",
             rows.join(","),
-            full_ms / fulls.max(1) as f64,
-            crop_ms / n,
-            total_ms / n,
+            timing_rows.join(","),
+            discs.join(","),
             scene.ball_radius,
             k[(0, 0)],
             k[(1, 1)],
@@ -167,7 +253,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cam.field_from_camera.rotation.k,
             cam.field_from_camera.rotation.w,
         )?;
-        eprintln!("{name}: {} frames rendered and processed", scene.frames);
+        eprintln!("{name}: {} frames processed", scene.frames);
     }
     report.push('}');
     std::fs::write(out.join("scenes.json"), report)?;

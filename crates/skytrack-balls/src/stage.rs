@@ -48,6 +48,15 @@ pub struct BallStageConfig {
     /// Side of the full-resolution crops searched around tracked and proposed balls, px.
     pub crop_size: u32,
     pub score_threshold: f32,
+    /// A box within one ball diameter of where a track predicts its ball is kept from this
+    /// lower score (hysteresis: a blurred or partly hidden ball already tracked stays tracked).
+    pub track_score_threshold: f32,
+    /// Flat-disc check: a box whose inner brightness varies less than this (standard deviation
+    /// over mean) and whose rim is no darker than `flat_min_rim_ratio` of its centre is a flat
+    /// disc or sticker, not a ball (a lit sphere darkens toward its rim and a patterned ball
+    /// varies). 0 turns the check off.
+    pub flat_max_contrast: f64,
+    pub flat_min_rim_ratio: f64,
     /// At most this many balls are reported (the most confident).
     pub max_balls: usize,
     /// Boxes whose size differs from a ball's expected projected size at that place by more
@@ -68,6 +77,9 @@ impl BallStageConfig {
             full_frame_shrink: 2,
             crop_size: 128,
             score_threshold: 0.35,
+            track_score_threshold: 0.2,
+            flat_max_contrast: 0.1,
+            flat_min_rim_ratio: 0.9,
             max_balls: 8,
             size_tolerance: 1.35,
             threads: 1,
@@ -276,7 +288,7 @@ impl BallStage {
         let worker = FullFrameWorker::start(
             BallDetector::load(&config.model, config.threads)?,
             config.full_frame_shrink.max(1),
-            Self::decode_options(&config),
+            Self::full_frame_options(&config),
         )?;
         Ok(Self {
             tracker: Tracker::new(config.tracker.clone()),
@@ -292,7 +304,16 @@ impl BallStage {
         })
     }
 
+    /// Decoding for the caller's crops: down to the tracked-ball threshold.
     fn decode_options(config: &BallStageConfig) -> DecodeOptions {
+        DecodeOptions {
+            score_threshold: config.score_threshold.min(config.track_score_threshold),
+            ..Self::full_frame_options(config)
+        }
+    }
+
+    /// Decoding for the whole-frame pass: new balls need the full threshold.
+    fn full_frame_options(config: &BallStageConfig) -> DecodeOptions {
         DecodeOptions {
             score_threshold: config.score_threshold,
             nms_iou: 0.3,
@@ -418,12 +439,13 @@ impl BallStage {
         self.tracker.predict(stamp_ns);
         let r = self.config.radius;
         // Crop centres: predicted tracks, then whole-frame proposals not already covered.
-        let mut centres: Vec<Point2<f64>> = self
+        let predicted: Vec<Point2<f64>> = self
             .tracker
             .tracks()
             .iter()
             .filter_map(|t| self.project_field(&Vector3::new(t.state[0], t.state[1], r)))
             .collect();
+        let mut centres = predicted.clone();
         if let Some((started, due)) = self.pending
             && due == frame
         {
@@ -447,6 +469,29 @@ impl BallStage {
         timings.crop_ms = t.elapsed().as_secs_f64() * 1e3;
         let mut placed = Vec::new();
         for d in detections {
+            let near_track = || {
+                let gate = d.width.max(d.height);
+                predicted
+                    .iter()
+                    .any(|c| (c - Point2::new(d.cx, d.cy)).norm() <= gate)
+            };
+            if d.score < self.config.score_threshold && !near_track() {
+                continue;
+            }
+            if self.config.flat_max_contrast > 0.0
+                && let Some((contrast, rim_ratio)) = shading(image, &d)
+                && contrast < self.config.flat_max_contrast
+                && rim_ratio > self.config.flat_min_rim_ratio
+            {
+                tracing::debug!(
+                    x = d.cx,
+                    y = d.cy,
+                    contrast,
+                    rim_ratio,
+                    "ball box rejected: evenly lit like a flat disc"
+                );
+                continue;
+            }
             let size = (d.width + d.height) / 2.0;
             let sigma = 0.25 + 0.02 * size;
             let Some(p) = place_ball(
@@ -608,6 +653,56 @@ impl BallStage {
     }
 }
 
+/// Brightness inside a box: (standard deviation over mean within 0.85 of its radius, mean of the
+/// ring 0.6-0.85 over mean within 0.4). `None` for a box too small to judge or not wholly inside
+/// the image (a ball cut by the edge is left to the other checks).
+fn shading(image: &Image8, d: &Detection) -> Option<(f64, f64)> {
+    let radius = d.width.min(d.height) / 2.0;
+    if radius < 5.0 || !radius.is_finite() {
+        return None;
+    }
+    let (x0, y0) = ((d.cx - radius).floor(), (d.cy - radius).floor());
+    let (x1, y1) = ((d.cx + radius).ceil(), (d.cy + radius).ceil());
+    if x0 < 0.0 || y0 < 0.0 || x1 >= image.width() as f64 || y1 >= image.height() as f64 {
+        return None;
+    }
+    let (mut n, mut sum, mut sum2) = (0.0, 0.0, 0.0);
+    let (mut centre, mut nc, mut ring, mut nr) = (0.0, 0.0, 0.0, 0.0);
+    for y in y0 as u32..=y1 as u32 {
+        let row = image.row(y);
+        for x in x0 as u32..=x1 as u32 {
+            let rr = (x as f64 - d.cx).hypot(y as f64 - d.cy) / radius;
+            if rr >= 0.85 {
+                continue;
+            }
+            let px = &row[3 * x as usize..3 * x as usize + 3];
+            let v = (px[0] as f64 + px[1] as f64 + px[2] as f64) / 3.0;
+            n += 1.0;
+            sum += v;
+            sum2 += v * v;
+            if rr < 0.4 {
+                centre += v;
+                nc += 1.0;
+            } else if rr >= 0.6 {
+                ring += v;
+                nr += 1.0;
+            }
+        }
+    }
+    if nc < 4.0 || nr < 4.0 || sum <= 0.0 {
+        return None;
+    }
+    let mean = sum / n;
+    let sd = (sum2 / n - mean * mean).max(0.0).sqrt();
+    let centre = centre / nc;
+    let ratio = if centre > 0.0 {
+        ring / nr / centre
+    } else {
+        1.0
+    };
+    Some((sd / mean, ratio))
+}
+
 /// The contract's `/tf` entries for ball reports: parent `field`, child `ball_<n>`, identity
 /// rotation, stamp of the image.
 pub fn to_transforms(
@@ -643,5 +738,55 @@ pub fn to_transforms(
 pub fn to_tf_message(reports: &[BallReport], stamp_ns: u64) -> TFMessage {
     TFMessage {
         transforms: to_transforms(reports, stamp_ns, "field"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn det(cx: f64, cy: f64, side: f64) -> Detection {
+        Detection {
+            score: 0.9,
+            cx,
+            cy,
+            width: side,
+            height: side,
+        }
+    }
+
+    /// A 60x60 green image with a 30 px orange disc drawn by `shade(rr)` (rr: radius fraction).
+    fn image(shade: impl Fn(f64) -> f64) -> Image8 {
+        let mut data = Vec::new();
+        for y in 0..60 {
+            for x in 0..60 {
+                let rr = ((x as f64 - 30.0).hypot(y as f64 - 30.0)) / 15.0;
+                if rr < 1.0 {
+                    let s = shade(rr);
+                    data.extend_from_slice(&[
+                        (20.0 * s) as u8,
+                        (90.0 * s) as u8,
+                        (240.0 * s) as u8,
+                    ]);
+                } else {
+                    data.extend_from_slice(&[30, 107, 26]);
+                }
+            }
+        }
+        Image8::from_vec(60, 60, 3, data).unwrap()
+    }
+
+    #[test]
+    fn shading_tells_a_lit_sphere_from_a_flat_disc() {
+        let flat = image(|_| 1.0);
+        let (contrast, rim) = shading(&flat, &det(30.0, 30.0, 30.0)).unwrap();
+        assert!(contrast < 0.02 && rim > 0.98, "{contrast} {rim}");
+        // Lambertian sphere lit from above: brightness = cos of the normal's tilt.
+        let sphere = image(|rr| (1.0 - rr * rr).sqrt());
+        let (contrast, rim) = shading(&sphere, &det(30.0, 30.0, 30.0)).unwrap();
+        assert!(contrast > 0.15 && rim < 0.8, "{contrast} {rim}");
+        // Too small, or cut by the image edge: no verdict.
+        assert!(shading(&flat, &det(30.0, 30.0, 8.0)).is_none());
+        assert!(shading(&flat, &det(2.0, 30.0, 30.0)).is_none());
     }
 }

@@ -13,7 +13,16 @@ use crate::effects::SensorEffects;
 use crate::motion::{Trajectory, yaw};
 use crate::scene::*;
 
-pub const SCENE_NAMES: &[&str] = &["thesis", "grid", "tilt", "match", "decoys", "fullfield"];
+pub const SCENE_NAMES: &[&str] = &[
+    "thesis",
+    "grid",
+    "tilt",
+    "match",
+    "decoys",
+    "fullfield",
+    "balls_rest",
+    "balls_discs",
+];
 
 /// Keyframe spacing of generated motion.
 const MOTION_DT: f64 = 0.005;
@@ -199,6 +208,21 @@ pub fn build_scene(name: &str, seed: u64, frames: Option<u32>) -> Result<Scene, 
             s.balls = rolling_balls(&mut rng, &s, 2, 3.0, n);
             s
         }
+        "balls_rest" => {
+            let n = frames.unwrap_or(30);
+            let mut s = base_scene(name, n);
+            s.robots = walking_robots(&mut rng, &s, 4, 0.5, n);
+            s.balls = resting_balls(&mut rng, &s, 4);
+            s
+        }
+        "balls_discs" => {
+            let n = frames.unwrap_or(30);
+            let mut s = base_scene(name, n);
+            s.robots = walking_robots(&mut rng, &s, 3, 0.5, n);
+            s.balls = rolling_balls(&mut rng, &s, 2, 2.0, n);
+            s.decoys = ball_discs(&mut rng, &s, n);
+            s
+        }
         other => {
             return Err(SynthError::UnknownScene {
                 name: other.into(),
@@ -369,6 +393,88 @@ fn rolling_balls(
                 radius: r,
                 pattern: patterns[n % patterns.len()],
                 field_from_ball: Trajectory::Keyframes(keys),
+            }
+        })
+        .collect()
+}
+
+/// Balls lying still (the "at rest" accuracy figure), one of each pattern, spread over the
+/// field from the image centre to near its edge, each turned at random.
+fn resting_balls(rng: &mut ChaCha8Rng, scene: &Scene, count: usize) -> Vec<Ball> {
+    let r = scene.ball_radius;
+    let (hl, hw) = (scene.field.length / 2.0 - r, scene.field.width / 2.0 - r);
+    let patterns = [
+        BallPattern::WhiteBlack,
+        BallPattern::Orange,
+        BallPattern::Yellow,
+        BallPattern::Pink,
+    ];
+    (0..count)
+        .map(|n| {
+            // Ring n of count: from near the centre outward, at a random angle.
+            let reach = (n as f64 + 0.5) / count as f64;
+            let angle: f64 = rng.random_range(-PI..PI);
+            let p = Vector3::new(
+                (reach * hl * 0.9 * angle.cos()).clamp(-hl, hl),
+                (reach * hw * 0.9 * angle.sin()).clamp(-hw, hw),
+                r,
+            );
+            let spin = UnitQuaternion::from_euler_angles(
+                rng.random_range(-PI..PI),
+                rng.random_range(-PI..PI),
+                rng.random_range(-PI..PI),
+            );
+            Ball {
+                number: n as u32,
+                radius: r,
+                pattern: patterns[n % patterns.len()],
+                field_from_ball: Trajectory::Fixed(Isometry3::from_parts(
+                    Translation3::from(p),
+                    spin,
+                )),
+            }
+        })
+        .collect()
+}
+
+/// Flat discs and round stickers in the balls' colours, 0.5 to 1.2 ball radii, placed along the
+/// balls' paths (within half a metre of where a ball passes) and elsewhere: none may be reported.
+fn ball_discs(rng: &mut ChaCha8Rng, scene: &Scene, frames: u32) -> Vec<Decoy> {
+    let (hl, hw) = (
+        scene.field.length / 2.0 - 0.2,
+        scene.field.width / 2.0 - 0.2,
+    );
+    let colours = [
+        [0.95f32, 0.35, 0.04],
+        [0.9, 0.85, 0.1],
+        [0.95, 0.35, 0.65],
+        [0.9, 0.9, 0.9],
+    ];
+    let end = duration(scene, frames);
+    (0..12)
+        .map(|i| {
+            let (x, y) = match scene.balls.get(i % 3) {
+                // Next to a ball's path at a random time.
+                Some(b) if i < 8 => {
+                    let p = b.field_from_ball.at(rng.random_range(0.0..end)).translation;
+                    let a: f64 = rng.random_range(-PI..PI);
+                    let d = rng.random_range(0.2..0.5);
+                    (
+                        (p.x + d * a.cos()).clamp(-hl, hl),
+                        (p.y + d * a.sin()).clamp(-hw, hw),
+                    )
+                }
+                _ => (rng.random_range(-hl..hl), rng.random_range(-hw..hw)),
+            };
+            Decoy {
+                kind: DecoyKind::Disc {
+                    radius: scene.ball_radius * rng.random_range(0.5..1.2),
+                    colour: colours[i % 4],
+                },
+                field_from_decoy: Isometry3::from_parts(
+                    Translation3::new(x, y, 0.001),
+                    yaw(rng.random_range(-PI..PI)),
+                ),
             }
         })
         .collect()

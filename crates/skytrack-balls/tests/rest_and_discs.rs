@@ -1,0 +1,133 @@
+//! Two of the goals on short renders: balls at rest are placed within 10 mm on average,
+//! and no ball is reported on a flat disc or sticker of a ball's colour lying beside real balls.
+
+use skytrack_balls::{BallReport, BallStage, BallStageConfig, default_model_path};
+use skytrack_synth::{DecoyKind, Scene};
+
+/// Per frame: the image, its stamp and the truth balls (position, visible fraction).
+type Rendered = Vec<(
+    skytrack_image::Image8,
+    u64,
+    Vec<(nalgebra::Vector3<f64>, f64)>,
+)>;
+/// Per frame: the truth balls and the reports.
+type Frames = Vec<(Vec<(nalgebra::Vector3<f64>, f64)>, Vec<BallReport>)>;
+
+fn render(scene: &Scene) -> Rendered {
+    (0..scene.frames)
+        .map(|f| {
+            let mut render = skytrack_synth::render_frame(scene, 0, f).unwrap();
+            let image = scene
+                .effects
+                .apply(render.width, render.height, &mut render.rgb, f as u64)
+                .unwrap();
+            let t = scene.frame_time(f);
+            let truth = scene
+                .balls
+                .iter()
+                .map(|b| {
+                    let vis = render
+                        .visibility
+                        .iter()
+                        .find(|v| v.frame_name == format!("ball_{}", b.number))
+                        .map(|v| v.visible_fraction())
+                        .unwrap_or(0.0);
+                    (b.field_from_ball.at(t).translation.vector, vis)
+                })
+                .collect();
+            (image, scene.frame_stamp_ns(f), truth)
+        })
+        .collect()
+}
+
+fn run(scene: &Scene, rendered: &Rendered, config: BallStageConfig) -> Frames {
+    let cam = scene.cameras[0].clone();
+    let mut stage = BallStage::new(config, &cam.model, cam.field_from_camera).unwrap();
+    rendered
+        .iter()
+        .map(|(image, stamp, truth)| (truth.clone(), stage.process(image, *stamp).unwrap()))
+        .collect()
+}
+
+/// (found, visible, errors of found visible balls in m, reports 0.3 m or more from every ball).
+fn score(frames: &Frames) -> (usize, usize, Vec<f64>, Vec<BallReport>) {
+    let (mut found, mut visible, mut errors, mut false_reports) = (0, 0, Vec::new(), Vec::new());
+    for (truth, reports) in frames {
+        for (p, vis) in truth {
+            if *vis < 0.5 {
+                continue;
+            }
+            visible += 1;
+            let d = reports
+                .iter()
+                .map(|r| (r.position_in_field - p).norm())
+                .fold(f64::INFINITY, f64::min);
+            if d < 0.3 {
+                found += 1;
+                errors.push(d);
+            }
+        }
+        for r in reports {
+            if truth
+                .iter()
+                .all(|(p, _)| (r.position_in_field - p).norm() >= 0.3)
+            {
+                false_reports.push(r.clone());
+            }
+        }
+    }
+    (found, visible, errors, false_reports)
+}
+
+#[test]
+fn balls_at_rest_are_placed_within_10_mm() {
+    let mut scene = skytrack_synth::build_scene("balls_rest", 3, Some(4)).unwrap();
+    scene.fps = 36.0;
+    assert!(scene.balls.iter().all(|b| !b.field_from_ball.is_moving()));
+    let config = BallStageConfig::new(scene.ball_radius, default_model_path());
+    let frames = run(&scene, &render(&scene), config);
+    let (found, visible, errors, false_reports) = score(&frames);
+    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    eprintln!(
+        "at rest: {found}/{visible} found, mean error {:.1} mm",
+        mean * 1e3
+    );
+    assert!(visible >= 8, "too few visible balls: {visible}");
+    assert!(found as f64 >= 0.9 * visible as f64, "{found}/{visible}");
+    assert!(mean <= 0.010, "mean error at rest {mean} m");
+    assert!(false_reports.is_empty(), "{false_reports:?}");
+}
+
+#[test]
+fn no_ball_is_reported_on_a_flat_disc() {
+    let mut scene = skytrack_synth::build_scene("balls_discs", 4, Some(5)).unwrap();
+    scene.fps = 36.0;
+    let discs: Vec<_> = scene
+        .decoys
+        .iter()
+        .filter(|d| matches!(d.kind, DecoyKind::Disc { .. }))
+        .collect();
+    assert!(discs.len() >= 8, "scene has {} discs", discs.len());
+    let rendered = render(&scene);
+    let config = BallStageConfig::new(scene.ball_radius, default_model_path());
+    let frames = run(&scene, &rendered, config.clone());
+    let (found, visible, _, false_reports) = score(&frames);
+    eprintln!(
+        "discs: {found}/{visible} balls found, {} false reports",
+        false_reports.len()
+    );
+    assert!(visible >= 5, "too few visible balls: {visible}");
+    assert!(found as f64 >= 0.9 * visible as f64, "{found}/{visible}");
+    assert!(
+        false_reports.is_empty(),
+        "reports away from every ball (on discs?): {false_reports:?}"
+    );
+    // The scene does test something: without the flat-disc check the detector alone reports
+    // some of the discs.
+    let unchecked = BallStageConfig {
+        flat_max_contrast: 0.0,
+        ..config
+    };
+    let (_, _, _, without) = score(&run(&scene, &rendered, unchecked));
+    assert!(!without.is_empty(), "no disc fooled the detector alone");
+}
