@@ -40,19 +40,44 @@ fn frame(i: u32) -> Vec<u8> {
     data
 }
 
-fn best_of<F: FnMut() -> u64>(runs: usize, mut f: F) -> (f64, u64) {
-    let mut best = f64::INFINITY;
-    let mut bytes = 0;
-    for _ in 0..runs {
-        let t = Instant::now();
-        bytes = f();
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    (best, bytes)
+/// CPU time a thread has run, from `/proc/<..>/schedstat` (ns, not 10 ms ticks); 0 where
+/// the kernel does not say.
+fn thread_cpu(schedstat: &std::path::Path) -> f64 {
+    std::fs::read_to_string(schedstat)
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .map_or(0.0, |ns| ns as f64 * 1e-9)
 }
 
-/// Reads every message; `threads` 0: inline, else that many read-ahead helpers.
-fn read_all(path: &std::path::Path, verify_crc: bool, threads: usize) -> u64 {
+/// Ids of the read-ahead helper threads now alive in this process.
+fn helper_threads() -> Vec<std::path::PathBuf> {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return Vec::new();
+    };
+    tasks
+        .filter_map(|t| t.ok().map(|t| t.path()))
+        .filter(|t| {
+            std::fs::read_to_string(t.join("comm")).is_ok_and(|c| c.starts_with("bag-read-ahead"))
+        })
+        .collect()
+}
+
+/// One timed run: (wall seconds, payload bytes, CPU seconds of the busiest thread: the
+/// caller's, or a read-ahead helper's when one ran longer). Payload over the busiest thread's
+/// CPU is the speed with a free core per thread, whatever else loads the machine.
+fn measure<F: FnMut() -> (u64, f64)>(mut f: F) -> (f64, u64, f64) {
+    let me = std::path::Path::new("/proc/thread-self/schedstat");
+    let cpu0 = thread_cpu(me);
+    let t = Instant::now();
+    let (bytes, helper_cpu) = f();
+    let wall = t.elapsed().as_secs_f64();
+    let caller_cpu = thread_cpu(me) - cpu0;
+    (wall, bytes, caller_cpu.max(helper_cpu))
+}
+
+/// Reads every message; `threads` 0: inline, else that many read-ahead helpers. Returns the
+/// payload bytes and the CPU seconds of the busiest helper.
+fn read_all(path: &std::path::Path, verify_crc: bool, threads: usize) -> (u64, f64) {
     let options = ReaderOptions {
         verify_crc,
         read_ahead: threads > 0,
@@ -60,11 +85,20 @@ fn read_all(path: &std::path::Path, verify_crc: bool, threads: usize) -> u64 {
         ..Default::default()
     };
     let bag = BagReader::open_with(path, options).expect("open");
+    let before = helper_threads();
     let mut payload = 0u64;
-    for m in bag.messages(None).expect("messages") {
+    let mut messages = bag.messages(None).expect("messages");
+    for m in messages.by_ref() {
         payload += m.expect("message").data.len() as u64;
     }
-    payload
+    // The helpers are still alive (idle) while `messages` is: read their CPU time now.
+    let helper_cpu = helper_threads()
+        .iter()
+        .filter(|t| !before.contains(t))
+        .map(|t| thread_cpu(&t.join("schedstat")))
+        .fold(0.0, f64::max);
+    drop(messages);
+    (payload, helper_cpu)
 }
 
 /// The compressed data of every chunk (offset in the file, bytes, uncompressed size), read
@@ -140,7 +174,7 @@ fn main() {
     let _ = read_all(&zstd_path, false, 0);
 
     let chunks = chunk_payloads(&zstd_path);
-    let payload = read_all(&zstd_path, false, 0);
+    let (payload, _) = read_all(&zstd_path, false, 0);
     let mut decoder = zstd::bulk::Decompressor::new().expect("zstd");
     let mut out = Vec::new();
     let mut reference = || {
@@ -151,7 +185,7 @@ fn main() {
                 .decompress_to_buffer(src.as_slice(), &mut out)
                 .expect("decompress");
         }
-        payload
+        (payload, 0.0)
     };
     // The steps a read adds, each timed alone over the same chunks.
     let file = File::open(&zstd_path).expect("open");
@@ -161,7 +195,7 @@ fn main() {
             scratch.resize(src.len(), 0);
             std::os::unix::fs::FileExt::read_exact_at(&file, &mut scratch, *offset).expect("read");
         }
-        payload
+        (payload, 0.0)
     };
     let decoded: Vec<u8> = {
         let (_, src, size) = &chunks[0];
@@ -173,13 +207,13 @@ fn main() {
             x ^= crc32fast::hash(&decoded);
         }
         std::hint::black_box(x);
-        payload
+        (payload, 0.0)
     };
     let mut step_copy = || {
         for _ in &chunks {
             std::hint::black_box(decoded.to_vec());
         }
-        payload
+        (payload, 0.0)
     };
 
     // Rounds interleave every case with the reference, so load from other processes on a
@@ -207,31 +241,51 @@ fn main() {
     }
     let rounds = 5;
     let steps = 4;
-    let mut best = vec![0f64; cases.len() + steps];
-    let mbps = |(secs, bytes): (f64, u64)| bytes as f64 / 1e6 / secs;
+    // Per case: best wall MB/s, best MB/s per busiest-thread CPU second.
+    let mut best = vec![(0f64, 0f64); cases.len() + steps];
+    let keep = |best: &mut (f64, f64), (wall, bytes, cpu): (f64, u64, f64)| {
+        let mb = bytes as f64 / 1e6;
+        best.0 = best.0.max(mb / wall);
+        if cpu > 0.0 {
+            best.1 = best.1.max(mb / cpu);
+        }
+    };
     let r = cases.len();
     for _ in 0..rounds {
         for (k, (_, path, threads, verify)) in cases.iter().enumerate() {
-            best[k] = best[k].max(mbps(best_of(1, || read_all(path, *verify, *threads))));
+            keep(&mut best[k], measure(|| read_all(path, *verify, *threads)));
         }
-        best[r] = best[r].max(mbps(best_of(1, &mut reference)));
-        best[r + 1] = best[r + 1].max(mbps(best_of(1, &mut step_read)));
-        best[r + 2] = best[r + 2].max(mbps(best_of(1, &mut step_crc)));
-        best[r + 3] = best[r + 3].max(mbps(best_of(1, &mut step_copy)));
+        keep(&mut best[r], measure(&mut reference));
+        keep(&mut best[r + 1], measure(&mut step_read));
+        keep(&mut best[r + 2], measure(&mut step_crc));
+        keep(&mut best[r + 3], measure(&mut step_copy));
     }
-    let reference = best[r];
+    let (reference, reference_cpu) = best[r];
     println!(
-        "{:<56} {:>8} {:>8}",
+        "{:<56} {:>8} {:>6} {:>9} {:>6}",
         format!("case (payload MB/s, best of {rounds})"),
-        "MB/s",
+        "wall",
+        "x ref",
+        "busiest",
         "x ref"
     );
-    for ((label, ..), speed) in cases.iter().zip(&best) {
-        println!("{label:<56} {speed:>8.0} {:>8.2}", speed / reference);
+    let row = |label: &str, (wall, cpu): (f64, f64)| {
+        println!(
+            "{label:<56} {wall:>8.0} {:>6.2} {cpu:>9.0} {:>6.2}",
+            wall / reference,
+            cpu / reference_cpu
+        );
+    };
+    for ((label, ..), speeds) in cases.iter().zip(&best) {
+        row(label, *speeds);
     }
+    row(
+        "reference: zstd crate alone, 1 thread, chunks in memory",
+        best[r],
+    );
     println!(
-        "{:<56} {reference:>8.0} {:>8.2}",
-        "reference: zstd crate alone, 1 thread, chunks in memory", 1.0
+        "wall: payload / elapsed time; busiest: payload / CPU time of the busiest thread \
+         (the speed with a free core per thread)"
     );
     println!("steps, each alone on one thread (MB/s of payload):");
     for (k, label) in [
@@ -242,6 +296,6 @@ fn main() {
     .iter()
     .enumerate()
     {
-        println!("{label:<56} {:>8.0}", best[r + 1 + k]);
+        println!("{label:<56} {:>8.0}", best[r + 1 + k].0);
     }
 }

@@ -19,9 +19,13 @@
 //! error, never garbage; uncompressed chunks are sliced without a second copy; and indexed and
 //! recovered files share one code path. The `mcap` crate still writes our bags.
 //!
-//! With [`ReaderOptions::read_ahead`] (default) a helper thread reads and decompresses the
-//! next chunk while the caller consumes the current one; CRC checks and copies stay on the
-//! caller's thread. Errors name the file and the byte offset of the record at fault.
+//! With [`ReaderOptions::read_ahead`] (default) the caller's thread reads the next chunks and
+//! [`ReaderOptions::read_threads`] helpers decompress them, round robin, while the caller
+//! consumes the current one; CRC checks stay on the caller's thread. Decompression is the one
+//! costly step, so one helper reads at the zstd crate's own speed and each further one adds
+//! about as much. A message that is a large part of its chunk (an image) is a slice of the
+//! decompressed chunk ([`Payload`]), not a copy; small ones are copied, so holding them pins
+//! no chunk. Errors name the file and the byte offset of the record at fault.
 //!
 //! Ordering: chunks are visited by start time and merged through a heap, so chunks whose time
 //! ranges overlap (within a file or across the files of a directory) still yield messages in

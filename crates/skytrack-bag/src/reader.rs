@@ -20,9 +20,9 @@ pub struct ReaderOptions {
     /// Largest chunk (compressed or not) we agree to hold in memory; bounds what a corrupt
     /// length field can make us allocate.
     pub max_chunk_bytes: u64,
-    /// Read and decompress the next chunks on helper threads while the caller consumes the
-    /// current one, so decompression overlaps with the caller's work (and our CRC checks);
-    /// one chunk per helper is in flight beyond those being yielded.
+    /// Decompress the next chunks on helper threads while the caller consumes the current
+    /// one (the caller's thread reads them from the file and checks CRCs); one chunk more
+    /// than there are helpers is in flight beyond those being yielded.
     pub read_ahead: bool,
     /// Helper threads for `read_ahead`, each decompressing its own chunks (chunks are
     /// independent zstd frames, so two helpers decompress about twice as fast as one);
@@ -1096,7 +1096,7 @@ enum Queued {
     /// Not compressed: read when its turn comes, so its bytes are still in cache for the CRC
     /// and the consumer.
     Unread(usize),
-    /// Failed.
+    /// Done: failed, or read and usable as it is.
     Ready(Loaded),
     /// Read, and being decompressed by this helper.
     Helper(usize),
@@ -1130,8 +1130,8 @@ struct Ahead {
     spans: Vec<Span>,
     options: ReaderOptions,
     helpers: Vec<Helper>,
-    /// Spans `next..next + queue.len()`, read ahead. One more than there are helpers, so a
-    /// helper finishing a chunk finds the next one waiting.
+    /// The spans after the last one handed out, up to `issued`: one more than there are
+    /// helpers, so a helper finishing a chunk finds the next one waiting.
     queue: VecDeque<Queued>,
     /// The next span to read ahead.
     issued: usize,
