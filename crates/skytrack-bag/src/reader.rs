@@ -26,7 +26,7 @@ pub struct ReaderOptions {
     pub read_ahead: bool,
     /// Helper threads for `read_ahead`, each decompressing its own chunks (chunks are
     /// independent zstd frames, so two helpers decompress about twice as fast as one);
-    /// 0 picks one per spare core, at most 3.
+    /// 0 picks one per core, at most 3.
     pub read_threads: usize,
 }
 
@@ -1153,8 +1153,10 @@ impl Loader {
         } else if options.read_threads > 0 {
             options.read_threads
         } else {
+            // The caller's own share (file reads, CRC) is a few percent of a core, so every
+            // core can decompress.
             std::thread::available_parallelism()
-                .map_or(1, |n| n.get().saturating_sub(1))
+                .map_or(1, std::num::NonZero::get)
                 .clamp(1, 3)
         }
         .min(spans.len());
