@@ -5,8 +5,9 @@ use std::sync::Arc;
 
 /// A message at least this fraction of its chunk's records (1/`SHARE_DIVISOR`) shares the
 /// chunk's buffer instead of getting a copy: a held message then keeps alive at most
-/// `SHARE_DIVISOR` times its own size, while an image frame (most of its chunk) costs no copy.
-pub(crate) const SHARE_DIVISOR: usize = 4;
+/// `SHARE_DIVISOR` times its own size, while image frames cost no copy, up to 8 in a chunk
+/// (the writer's default 4 MiB chunks hold 4–5 VGA bgr8 frames).
+pub(crate) const SHARE_DIVISOR: usize = 8;
 
 /// CDR bytes of one message; derefs to `[u8]`.
 ///
