@@ -305,6 +305,8 @@ def main():
     ap.add_argument("--out", default="models")
     ap.add_argument("--resume", help="state dict to start from (a second, fine-tuning run)")
     ap.add_argument("--eval-every", type=int, default=4, help="held-out AP every N epochs")
+    ap.add_argument("--export-only", action="store_true", help="no training: evaluate and export the --resume weights")
+    ap.add_argument("--history", help="how the --resume weights were made, recorded in ball.json")
     ap.add_argument("--neighbours", type=int, default=0, help="also regress offset and size in this many cells around the centre")
     args = ap.parse_args()
     global NEIGHBOURS
@@ -326,12 +328,15 @@ def main():
         print(f"resumed from {args.resume}: " + " ".join(f"{k} {v:.4f}" for k, v in metrics.items()), flush=True)
     print(f"parameters: {sum(p.numel() for p in model.parameters())}", flush=True)
     os.makedirs(os.path.join(args.out, "training"), exist_ok=True)
+    if args.export_only and not args.resume:
+        raise SystemExit("--export-only needs --resume")
+    epochs = 0 if args.export_only else args.epochs
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     steps_per_epoch = len(images) // args.batch
-    total = steps_per_epoch * args.epochs
+    total = max(1, steps_per_epoch * epochs)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=args.lr, total_steps=total, pct_start=0.1)
     start = time.time()
-    for epoch in range(args.epochs):
+    for epoch in range(epochs):
         model.train()
         order = rng.permutation(len(images))
         parts = np.zeros(3)
@@ -389,7 +394,8 @@ def main():
         "training": {
             "seed": args.seed,
             "resumed_from": args.resume,
-            "epochs": args.epochs,
+            "epochs": epochs,
+            "history": args.history,
             "batch": args.batch,
             "crop": args.crop,
             "lr": args.lr,

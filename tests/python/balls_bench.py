@@ -94,10 +94,11 @@ def score_scene(frames, reports_of, discs):
     (within its radius + 5 cm in x, y) and 0.3 m or more from every ball."""
     errs_rest, errs_roll, visible, found, reports, good_reports, far_frames = [], [], 0, 0, 0, 0, 0
     disc_reports = 0
-    for fr, reps in zip(frames, reports_of):
+    by_ball = {}
+    for fi, (fr, reps) in enumerate(zip(frames, reports_of)):
         reps = [np.array(r) for r in reps]
         truths = [np.array(t["p"]) for t in fr["truth"]]
-        for t, tp in zip(fr["truth"], truths):
+        for ti, (t, tp) in enumerate(zip(fr["truth"], truths)):
             if t["visible"] < 0.5:
                 continue
             visible += 1
@@ -105,6 +106,7 @@ def score_scene(frames, reports_of, discs):
             if ds and min(ds) < 0.3:
                 found += 1
                 (errs_rest if t["speed"] < 0.05 else errs_roll).append(min(ds))
+                by_ball[(name_of(fr), fi, ti)] = (t["speed"] < 0.05, min(ds))
         far = False
         for r in reps:
             reports += 1
@@ -118,12 +120,16 @@ def score_scene(frames, reports_of, discs):
     return {
         "rest": errs_rest, "rolling": errs_roll, "found": found, "visible": visible,
         "reports": reports, "good": good_reports, "far_frames": far_frames, "frames": len(frames),
-        "disc_reports": disc_reports,
+        "disc_reports": disc_reports, "by_ball": by_ball,
     }
 
 
+def name_of(fr):
+    return fr.get("scene", "")
+
+
 def merge(a, b):
-    return {k: a[k] + b[k] for k in a}
+    return {k: ({**a[k], **b[k]} if isinstance(a[k], dict) else a[k] + b[k]) for k in a}
 
 
 def stats(e):
@@ -136,6 +142,12 @@ def print_table(title, ours, base):
     for label, key in (("mean / p95 error at rest mm", "rest"), ("mean / p95 error rolling mm", "rolling")):
         o, b = stats(ours[key]), stats(base[key])
         print(f"  {label:30s}{o[0]:7.1f} /{o[1]:5.1f}{b[0]:9.1f} /{b[1]:5.1f}   ({len(ours[key])} / {len(base[key])} ball-frames)")
+    common = set(ours["by_ball"]) & set(base["by_ball"])
+    for label, rest in (("  same balls, at rest mm", True), ("  same balls, rolling mm", False)):
+        keys = [k for k in common if ours["by_ball"][k][0] == rest]
+        o = stats([ours["by_ball"][k][1] for k in keys])
+        b = stats([base["by_ball"][k][1] for k in keys])
+        print(f"  {label:30s}{o[0]:7.1f} /{o[1]:5.1f}{b[0]:9.1f} /{b[1]:5.1f}   ({len(keys)} ball-frames both found)")
     rec = lambda s: f"{s['found'] / max(s['visible'], 1):.3f} ({s['found']}/{s['visible']})"
     prec = lambda s: f"{s['good'] / max(s['reports'], 1):.3f} ({s['good']}/{s['reports']})"
     far = lambda s: f"{1 - s['far_frames'] / max(s['frames'], 1):.3f} ({s['frames'] - s['far_frames']}/{s['frames']})"
@@ -195,6 +207,8 @@ def main():
     all_frame_ms, all_ball_ms = [], []
     for name, sc in scenes.items():
         frames = sc["frames"]
+        for fr in frames:
+            fr["scene"] = name
         ours = score_scene(frames, [[r["p"] for r in fr["reports"]] for fr in frames], sc["discs"])
         base_reports, t_base = [], 0.0
         for i in range(len(frames)):

@@ -11,6 +11,7 @@
 
 pub mod detector;
 pub mod placement;
+pub mod refine;
 pub mod runtime;
 pub mod stage;
 pub mod tracker;

@@ -29,6 +29,7 @@ use skytrack_msgs::tf2_msgs::TFMessage;
 use crate::BallError;
 use crate::detector::{BallDetector, DecodeOptions, Detection, Region, nms};
 use crate::placement::{place_ball, silhouette_box};
+use crate::refine::refine_centre;
 use crate::tracker::{Measurement, Tracker, TrackerOptions};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -57,6 +58,9 @@ pub struct BallStageConfig {
     /// varies). 0 turns the check off.
     pub flat_max_contrast: f64,
     pub flat_min_rim_ratio: f64,
+    /// Move each box centre to the centre of the ball's outline where the outline is clean
+    /// (see [`crate::refine`]).
+    pub refine_centre: bool,
     /// At most this many balls are reported (the most confident).
     pub max_balls: usize,
     /// Boxes whose size differs from a ball's expected projected size at that place by more
@@ -80,6 +84,7 @@ impl BallStageConfig {
             track_score_threshold: 0.2,
             flat_max_contrast: 0.1,
             flat_min_rim_ratio: 0.9,
+            refine_centre: true,
             max_balls: 8,
             size_tolerance: 1.35,
             threads: 1,
@@ -517,7 +522,27 @@ impl BallStage {
                 );
                 continue;
             }
-            placed.push((d, p));
+            // The outline's centre, where it is clean, beats the head's box centre.
+            let refined = self
+                .config
+                .refine_centre
+                .then(|| refine_centre(image, Point2::new(d.cx, d.cy), p.expected_size_px / 2.0))
+                .flatten()
+                .and_then(|c| {
+                    let q = place_ball(&self.camera, &self.field_from_camera, &c, r, 0.15)?;
+                    Some((c, q))
+                });
+            match refined {
+                Some((c, q)) => placed.push((
+                    Detection {
+                        cx: c.x,
+                        cy: c.y,
+                        ..d
+                    },
+                    q,
+                )),
+                None => placed.push((d, p)),
+            }
         }
         let measurements: Vec<Measurement> = placed
             .iter()
