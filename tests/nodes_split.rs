@@ -177,6 +177,10 @@ fn node(ns: &Netns, dir: &Path, stage: &str, config: &Path) -> Proc {
     cmd.args(["node", stage, "--config"])
         .arg(config)
         .env("RUST_LOG", "info");
+    if stage == "fusion" {
+        // A loaded CI machine may take seconds for a frame; nothing may go out incomplete.
+        cmd.args(["--join-wait-ms", "30000"]);
+    }
     Proc::spawn(
         cmd,
         &format!("skytrack node {stage}"),

@@ -31,133 +31,134 @@ struct CameraInput {
     balls: Option<Subscription<BallObservations>>,
 }
 
-/// One stamp's observations, one slot per camera.
-struct Moment {
-    tags: Vec<Option<TagObservations>>,
-    balls: Vec<Option<BallObservations>>,
+/// One stamp of one camera: its tag and ball observations as they arrive.
+struct Slot {
+    tags: Option<TagObservations>,
+    balls: Option<BallObservations>,
     first_seen: Instant,
 }
 
-impl Moment {
-    fn new(cameras: usize) -> Self {
-        Self {
-            tags: vec![None; cameras],
-            balls: vec![None; cameras],
-            first_seen: Instant::now(),
-        }
-    }
-}
-
-/// Joins observations by exact stamp: a stamp is complete when every camera's tags (and balls,
-/// where that camera runs a balls node) are in.
-pub(crate) struct Joiner {
-    expect_balls: Vec<bool>,
-    moments: BTreeMap<Time, Moment>,
-    /// Newest stamp already published: anything not newer is late and dropped.
+/// Pairs one camera's tag and ball observations by exact stamp (each detector node publishes
+/// one message per image). A stamp goes out when both are in, or without the missing one when
+/// that input has already sent a newer stamp (it skipped this image), or when it is
+/// `join_wait` late; an input that has sent nothing yet (a detector still loading its model)
+/// is waited for up to [`STARTUP_WAIT`] instead.
+pub(crate) struct Pairer {
+    expect_balls: bool,
+    slots: BTreeMap<Time, Slot>,
+    newest_tags: Option<Time>,
+    newest_balls: Option<Time>,
+    /// Newest stamp already given out: anything not newer is late.
     published: Option<Time>,
 }
 
-/// A stamp ready to publish, with which inputs it lacks.
-pub(crate) struct Joined {
+/// How long a stamp waits for an input that has not sent anything yet.
+pub(crate) const STARTUP_WAIT: Duration = Duration::from_secs(60);
+
+/// One camera's observations of one stamp, with the inputs that did not come.
+pub(crate) struct Paired {
     pub stamp: Time,
-    pub moment_tags: Vec<Option<TagObservations>>,
-    pub moment_balls: Vec<Option<BallObservations>>,
-    pub missing: Vec<String>,
+    pub tags: Option<TagObservations>,
+    pub balls: Option<BallObservations>,
+    pub missing_tags: bool,
+    pub missing_balls: bool,
 }
 
-/// Stamps are joined exactly; more than this many waiting stamps means an input is gone.
-const MAX_MOMENTS: usize = 256;
+/// More waiting stamps than this means an input is gone: the oldest goes out without it.
+const MAX_SLOTS: usize = 256;
 
-impl Joiner {
-    pub fn new(expect_balls: Vec<bool>) -> Self {
+impl Pairer {
+    pub fn new(expect_balls: bool) -> Self {
         Self {
             expect_balls,
-            moments: BTreeMap::new(),
+            slots: BTreeMap::new(),
+            newest_tags: None,
+            newest_balls: None,
             published: None,
         }
     }
 
-    fn slot(&mut self, stamp: Time) -> Option<&mut Moment> {
+    fn slot(&mut self, stamp: Time) -> Option<&mut Slot> {
         if self.published.is_some_and(|p| stamp <= p) {
             return None;
         }
-        let n = self.expect_balls.len();
-        Some(self.moments.entry(stamp).or_insert_with(|| Moment::new(n)))
+        Some(self.slots.entry(stamp).or_insert_with(|| Slot {
+            tags: None,
+            balls: None,
+            first_seen: Instant::now(),
+        }))
     }
 
-    /// `false` when the stamp was already published (the observation came too late).
-    pub fn put_tags(&mut self, camera: usize, m: TagObservations) -> bool {
-        match self.slot(m.header.stamp) {
-            Some(moment) => {
-                moment.tags[camera] = Some(m);
+    /// `false` when the stamp was already given out (the observation came too late).
+    pub fn put_tags(&mut self, m: TagObservations) -> bool {
+        let stamp = m.header.stamp;
+        self.newest_tags = self.newest_tags.max(Some(stamp));
+        match self.slot(stamp) {
+            Some(slot) => {
+                slot.tags = Some(m);
                 true
             }
             None => false,
         }
     }
 
-    pub fn put_balls(&mut self, camera: usize, m: BallObservations) -> bool {
-        match self.slot(m.header.stamp) {
-            Some(moment) => {
-                moment.balls[camera] = Some(m);
+    pub fn put_balls(&mut self, m: BallObservations) -> bool {
+        let stamp = m.header.stamp;
+        self.newest_balls = self.newest_balls.max(Some(stamp));
+        match self.slot(stamp) {
+            Some(slot) => {
+                slot.balls = Some(m);
                 true
             }
             None => false,
         }
     }
 
-    fn complete(&self, m: &Moment) -> bool {
-        m.tags.iter().all(Option::is_some)
-            && m.balls
-                .iter()
-                .zip(&self.expect_balls)
-                .all(|(b, want)| b.is_some() || !want)
+    /// Whether a stamp may go out without the input whose newest stamp is `newest`.
+    fn give_up(stamp: Time, newest: Option<Time>, waited: Duration, wait: Duration) -> bool {
+        match newest {
+            None => waited >= STARTUP_WAIT,
+            Some(n) => n > stamp || waited >= wait,
+        }
     }
 
-    /// The oldest stamp if it is complete or waited longer than `wait` (or too many wait).
-    pub fn next(&mut self, wait: Duration, names: &[CameraTopics]) -> Option<Joined> {
-        let (stamp, moment) = self.moments.first_key_value()?;
-        let ready = self.complete(moment)
-            || moment.first_seen.elapsed() >= wait
-            || self.moments.len() > MAX_MOMENTS;
-        if !ready {
+    /// The oldest stamp, once it may go out (see the type's docs).
+    pub fn next(&mut self, wait: Duration) -> Option<Paired> {
+        let (stamp, slot) = self.slots.first_key_value()?;
+        let stamp = *stamp;
+        let waited = slot.first_seen.elapsed();
+        let overfull = self.slots.len() > MAX_SLOTS;
+        let tags_done =
+            slot.tags.is_some() || overfull || Self::give_up(stamp, self.newest_tags, waited, wait);
+        let balls_done = !self.expect_balls
+            || slot.balls.is_some()
+            || overfull
+            || Self::give_up(stamp, self.newest_balls, waited, wait);
+        if !(tags_done && balls_done) {
             return None;
         }
-        let stamp = *stamp;
-        let moment = self.moments.remove(&stamp)?;
-        let mut missing = Vec::new();
-        for (i, t) in names.iter().enumerate() {
-            if moment.tags[i].is_none() {
-                missing.push(t.tag_observations.clone());
-            }
-            if self.expect_balls[i] && moment.balls[i].is_none() {
-                missing.push(t.ball_observations.clone());
-            }
-        }
+        let slot = self.slots.remove(&stamp)?;
         self.published = Some(stamp);
-        Some(Joined {
+        Some(Paired {
             stamp,
-            moment_tags: moment.tags,
-            moment_balls: moment.balls,
-            missing,
+            missing_tags: slot.tags.is_none(),
+            missing_balls: self.expect_balls && slot.balls.is_none(),
+            tags: slot.tags,
+            balls: slot.balls,
         })
     }
 
     pub fn waiting(&self) -> usize {
-        self.moments.len()
+        self.slots.len()
     }
 }
 
-/// `/tf` and `/balls` for one joined stamp: each camera's, as the composed run publishes them.
-pub(crate) fn outputs(j: &Joined) -> (TFMessage, BallArray) {
-    let mut tf = TFMessage::default();
-    let mut balls = ball_array(None, j.stamp);
-    for (t, b) in j.moment_tags.iter().zip(&j.moment_balls) {
-        tf.transforms
-            .extend(tf_from_observations(t.as_ref(), b.as_ref(), j.stamp).transforms);
-        balls.balls.extend(ball_array(b.as_ref(), j.stamp).balls);
-    }
-    (tf, balls)
+/// `/tf` and `/balls` for one camera's stamp, as the composed run publishes them.
+pub(crate) fn outputs(p: &Paired) -> (TFMessage, BallArray) {
+    (
+        tf_from_observations(p.tags.as_ref(), p.balls.as_ref(), p.stamp),
+        ball_array(p.balls.as_ref(), p.stamp),
+    )
 }
 
 /// `skytrack node fusion`: `configs` holds one config per camera (as `skytrack synth` writes
@@ -258,8 +259,10 @@ pub fn run_fusion(
         }
     }
     let mut events = Events::with_capacity(16);
-    let topics: Vec<CameraTopics> = cameras.iter().map(|c| c.topics.clone()).collect();
-    let mut joiner = Joiner::new(cameras.iter().map(|c| c.balls.is_some()).collect());
+    let mut pairers: Vec<Pairer> = cameras
+        .iter()
+        .map(|c| Pairer::new(c.balls.is_some()))
+        .collect();
     let mut s = NodeSummary::default();
     let (mut bad, mut bad_log, mut late_log, mut missing_log) = (
         0u64,
@@ -276,7 +279,7 @@ pub fn run_fusion(
             for m in drain(&c.tags, &c.topics.tag_observations, &mut bad, &mut bad_log) {
                 s.received += 1;
                 let stamp = m.header.stamp;
-                if !joiner.put_tags(i, m) {
+                if !pairers[i].put_tags(m) {
                     late += 1;
                     if let Some(more) = late_log.ready() {
                         warn!(
@@ -292,7 +295,7 @@ pub fn run_fusion(
                 for m in drain(b, &c.topics.ball_observations, &mut bad, &mut bad_log) {
                     s.received += 1;
                     let stamp = m.header.stamp;
-                    if !joiner.put_balls(i, m) {
+                    if !pairers[i].put_balls(m) {
                         late += 1;
                         if let Some(more) = late_log.ready() {
                             warn!(
@@ -306,26 +309,41 @@ pub fn run_fusion(
                 }
             }
         }
-        while let Some(joined) = joiner.next(options.join_wait, &topics) {
-            if !joined.missing.is_empty() {
-                s.dropped += 1;
-                if let Some(more) = missing_log.ready() {
-                    warn!(
-                        "stamp {} s published without {} (not received within {} ms){}",
-                        exact(joined.stamp),
-                        joined.missing.join(", "),
-                        options.join_wait.as_millis(),
-                        more_note(more)
-                    );
+        for (c, pairer) in cameras.iter().zip(pairers.iter_mut()) {
+            while let Some(paired) = pairer.next(options.join_wait) {
+                let mut missing = Vec::new();
+                if paired.missing_tags {
+                    missing.push(c.topics.tag_observations.as_str());
                 }
+                if paired.missing_balls {
+                    missing.push(c.topics.ball_observations.as_str());
+                }
+                if !missing.is_empty() {
+                    s.dropped += 1;
+                    if let Some(more) = missing_log.ready() {
+                        warn!(
+                            "stamp {} s published without {} (not received in time){}",
+                            exact(paired.stamp),
+                            missing.join(", "),
+                            more_note(more)
+                        );
+                    }
+                }
+                let (tf, balls) = outputs(&paired);
+                send(&tf_w, TF_TOPIC, tf, &mut log);
+                send(&balls_w, BALLS_TOPIC, balls, &mut log);
+                s.processed += 1;
             }
-            let (tf, balls) = outputs(&joined);
-            send(&tf_w, TF_TOPIC, tf, &mut log);
-            send(&balls_w, BALLS_TOPIC, balls, &mut log);
-            s.processed += 1;
         }
         if last_report.elapsed() >= options.diagnostics_period {
-            let status = fusion_status(&name, &inputs, &s, late, bad, joiner.waiting());
+            let status = fusion_status(
+                &name,
+                &inputs,
+                &s,
+                late,
+                bad,
+                pairers.iter().map(Pairer::waiting).sum(),
+            );
             send(&diag_w, DIAGNOSTICS_TOPIC, status, &mut log);
             last_report = Instant::now();
         }
@@ -384,18 +402,6 @@ fn fusion_status(
 mod tests {
     use super::*;
 
-    fn topics(n: usize) -> Vec<CameraTopics> {
-        (0..n)
-            .map(|i| {
-                let yaml = format!(
-                    "field: {{length: 9.0, width: 6.0}}\ncamera:\n  image_topic: /cam{i}/image_raw\n  info_topic: /cam{i}/camera_info\n  pose_in_field: {{translation: [0, 0, 3], rotation: [1, 0, 0, 0]}}\ntags: {{family: tag36h11, size: 0.1}}\n"
-                );
-                let c = Config::from_yaml(&yaml, "t").expect("config");
-                CameraTopics::new(&c.camera, None).expect("topics")
-            })
-            .collect()
-    }
-
     fn tags(sec: i32) -> TagObservations {
         let mut m = TagObservations::default();
         m.header.stamp = Time { sec, nanosec: 0 };
@@ -408,49 +414,67 @@ mod tests {
         m
     }
 
+    const LONG: Duration = Duration::from_secs(600);
+
     #[test]
-    fn joins_by_stamp_and_waits_for_every_input() {
-        let names = topics(2);
-        let mut j = Joiner::new(vec![true, false]);
-        let long = Duration::from_secs(60);
-        assert!(j.put_tags(0, tags(1)));
-        assert!(j.next(long, &names).is_none(), "camera 1 and balls missing");
-        assert!(j.put_tags(1, tags(1)));
-        assert!(j.next(long, &names).is_none(), "camera 0's balls missing");
-        assert!(j.put_balls(0, balls(1)));
-        let out = j.next(long, &names).expect("complete");
+    fn pairs_tags_and_balls_of_one_stamp() {
+        let mut p = Pairer::new(true);
+        assert!(p.put_tags(tags(1)));
+        assert!(p.next(LONG).is_none(), "balls missing");
+        assert!(p.put_balls(balls(1)));
+        let out = p.next(LONG).expect("complete");
         assert_eq!(out.stamp.sec, 1);
-        assert!(out.missing.is_empty());
-        // Late for a published stamp.
-        assert!(!j.put_tags(0, tags(1)));
-        assert_eq!(j.waiting(), 0);
+        assert!(!out.missing_tags && !out.missing_balls);
+        assert!(out.tags.is_some() && out.balls.is_some());
+        assert!(!p.put_tags(tags(1)), "late for a published stamp");
+        assert_eq!(p.waiting(), 0);
     }
 
     #[test]
-    fn an_incomplete_stamp_goes_out_after_the_wait_naming_what_is_missing() {
-        let names = topics(2);
-        let mut j = Joiner::new(vec![true, true]);
-        assert!(j.put_tags(0, tags(2)));
-        assert!(j.put_balls(0, balls(2)));
-        let out = j.next(Duration::ZERO, &names).expect("expired");
-        assert_eq!(
-            out.missing,
-            vec![
-                "/skytrack/cam1/tag_observations".to_string(),
-                "/skytrack/cam1/ball_observations".to_string()
-            ]
+    fn tags_alone_when_no_balls_node_runs() {
+        let mut p = Pairer::new(false);
+        assert!(p.put_tags(tags(1)));
+        let out = p.next(LONG).expect("tags alone are complete");
+        assert!(!out.missing_balls);
+    }
+
+    #[test]
+    fn an_input_that_moved_past_a_stamp_is_not_waited_for() {
+        let mut p = Pairer::new(true);
+        assert!(p.put_balls(balls(1)));
+        assert!(p.put_tags(tags(2)));
+        assert!(p.put_balls(balls(2)));
+        // Stamp 1 lacks tags, but the tags node already sent 2: it skipped image 1.
+        let out = p.next(LONG).expect("stamp 1");
+        assert_eq!(out.stamp.sec, 1);
+        assert!(out.missing_tags && !out.missing_balls);
+        assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(2));
+    }
+
+    #[test]
+    fn a_late_input_is_given_up_after_the_wait_but_a_starting_one_is_not() {
+        let mut p = Pairer::new(true);
+        assert!(p.put_tags(tags(1)));
+        assert!(
+            p.next(Duration::ZERO).is_none(),
+            "the balls node has sent nothing yet: it may still be loading its model"
         );
-        assert!(j.next(Duration::ZERO, &names).is_none());
+        assert!(p.put_balls(balls(1)));
+        assert!(p.next(Duration::ZERO).is_some());
+        assert!(p.put_tags(tags(2)));
+        let out = p
+            .next(Duration::ZERO)
+            .expect("balls known alive, so not waited for");
+        assert!(out.missing_balls);
     }
 
     #[test]
     fn stamps_go_out_in_order() {
-        let names = topics(1);
-        let mut j = Joiner::new(vec![false]);
-        assert!(j.put_tags(0, tags(3)));
-        assert!(j.put_tags(0, tags(2)));
-        let long = Duration::from_secs(60);
-        assert_eq!(j.next(long, &names).map(|o| o.stamp.sec), Some(2));
-        assert_eq!(j.next(long, &names).map(|o| o.stamp.sec), Some(3));
+        let mut p = Pairer::new(false);
+        assert!(p.put_tags(tags(3)));
+        assert!(p.put_tags(tags(2)));
+        assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(2));
+        assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(3));
+        assert!(p.next(LONG).is_none());
     }
 }

@@ -103,7 +103,7 @@ impl Default for NodeOptions {
             node_name: None,
             input_qos: InputQos::default(),
             info_wait: Duration::from_millis(100),
-            join_wait: Duration::from_millis(500),
+            join_wait: Duration::from_millis(1000),
             diagnostics_period: Duration::from_secs(1),
         }
     }

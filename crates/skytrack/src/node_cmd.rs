@@ -33,7 +33,7 @@ pub struct NodeArgs {
     #[arg(long, default_value_t = 100)]
     info_wait_ms: u64,
     /// fusion: milliseconds a stamp waits for a camera's missing observations.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 1000)]
     join_wait_ms: u64,
     /// Stop after this many seconds (default: until Ctrl-C or SIGTERM).
     #[arg(long)]
