@@ -37,7 +37,7 @@ struct Case {
 }
 
 fn cases() -> Vec<Case> {
-    let mut rng = Rng(0x0C_F2_E3A9);
+    let mut rng = Rng(0x0CF2_E3A9);
     let mut cases = Vec::new();
     for i in 0..60 {
         let channels = if i % 2 == 0 { 1 } else { 3 };
