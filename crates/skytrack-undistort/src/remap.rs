@@ -4,11 +4,13 @@
 //! integer source position and a 5-bit fraction in x and y (`INTER_BITS = 5`), rounded from
 //! the float map the way `cv::convertMaps` rounds (to nearest, ties to even), and the same
 //! 10-bit weights, so the output equals `cv2.remap(..., INTER_LINEAR, BORDER_CONSTANT, 0)` on
-//! `convertMaps` maps bit for bit. Taps outside the source read 0, as OpenCV's constant border.
+//! `convertMaps` maps bit for bit (`tests/opencv_remap.rs`). Taps outside the source read 0,
+//! as OpenCV's constant border.
 //!
-//! Two kernels produce the same bytes: the portable scalar one below, and on x86-64 with AVX2
-//! (detected at run time) the vector one in `x86`, which is 2-3x faster than OpenCV's on full
-//! frames mostly because it prefetches the source rows that a distorted output row crosses.
+//! Two kernels produce the same bytes (unit tests below): the portable scalar one here, and on
+//! x86-64 with AVX2 (detected at run time) the vector one in `x86`, which is 2-3x faster than
+//! OpenCV's on full frames mostly because it prefetches the source rows that a distorted
+//! output row crosses.
 
 use std::ops::Range;
 
