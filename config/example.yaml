@@ -8,6 +8,13 @@ camera:
   pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}
   # calibration_file: camera.yaml          # ROS camera_calibration YAML instead of camera_info messages
   undistort: {mode: points, alpha: 0.0}    # points: undistort detected points only; remap: rectify images
+# Several cameras feeding one fusion: instead of `camera:`, a `cameras:` list, each entry the keys of
+# `camera:` plus a `name` (image_topic, frame_id and name must differ between cameras), e.g.
+# cameras:
+#   - {name: left, image_topic: /camera_left/image_raw, info_topic: /camera_left/camera_info,
+#      frame_id: ceiling_camera_left, pose_in_field: {translation: [-2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+#   - {name: right, image_topic: /camera_right/image_raw, info_topic: /camera_right/camera_info,
+#      frame_id: ceiling_camera_right, pose_in_field: {translation: [2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
 tags:
   family: tag25h9                          # tag16h5, tag25h9, tag36h11, tagStandard41h12, ...
   size: 0.176                              # black border edge, metres
@@ -23,7 +30,10 @@ tags:
   corner_sigma_px: 0.2                     # corner noise behind covariances and disambiguation
   normal_prior: {direction_in_field: [0.0, 0.0, 1.0], sigma_deg: 30.0}   # tags face up; null disables
   previous_pose_sigma_deg: 20.0
-  tracking: {enabled: false, full_scan_interval: 10, window_margin_px: 24.0}
+  # tracking: decimate-1 windows around predicted tags each frame, a whole-frame scan every
+  # full_scan_interval frames (sooner after a lost track) on a second thread, whose result is used
+  # exactly scan_lag_frames frames later (waiting for it if needed), so output does not depend on load
+  tracking: {enabled: false, full_scan_interval: 10, window_margin_px: 24.0, scan_lag_frames: 3}
 robots:
   - {name: robot_1, tag_id: 0}
   - name: robot_2
@@ -35,3 +45,12 @@ robots:
       - {id: 7, tag_to_robot: {translation: [0.0, 0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
       - {id: 8, tag_to_robot: {translation: [0.0, -0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
 balls: {radius: 0.07, enabled: true}       # model: path to an ONNX file; default is the bundled model
+pipeline:
+  queue_depth: 4                           # frames waiting at each stage's input (1..64); bounds memory
+fusion:
+  join_tolerance_s: 0.0                    # stamps this close (s) are one moment; half a frame period for unsynchronised cameras
+  camera_timeout_s: 0.5                    # live: publish without a camera lagging this far (s) behind another
+  ball_gate_m: 0.3                         # balls of different cameras closer than this are one ball
+  ball_keep_s: 1.0                         # a fused ball_<n> is forgotten after this long unseen
+  # per-robot constant-velocity smoothing, causal; off by default (ground truth must not lag)
+  smoothing: {enabled: false, acceleration_sigma: 3.0, angular_acceleration_sigma: 10.0, reset_after_s: 0.5}

@@ -29,16 +29,219 @@ pub enum ConfigError {
 }
 
 /// The whole configuration file.
+///
+/// The file names its camera either as the contract's `camera:` or as a `cameras:` list (each
+/// entry a `camera:` plus a `name`, for several cameras feeding one fusion). Either way `camera`
+/// holds the first camera, so single-camera callers keep working, and [`Config::camera_list`]
+/// gives every camera.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(try_from = "ConfigFile", into = "ConfigFile")]
 pub struct Config {
     pub field: FieldConfig,
+    /// The (first) camera.
     pub camera: CameraConfig,
+    /// Every camera when the file has `cameras:` (then `camera` is `cameras[0].camera`); empty
+    /// for the contract's single `camera:`.
+    pub cameras: Vec<NamedCameraConfig>,
     pub tags: TagsConfig,
-    #[serde(default)]
     pub robots: Vec<RobotConfig>,
-    #[serde(default)]
     pub balls: BallsConfig,
+    pub pipeline: PipelineConfig,
+    pub fusion: FusionConfig,
+}
+
+/// The file as written; [`Config`] is what it means.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigFile {
+    field: FieldConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    camera: Option<CameraConfig>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    cameras: Vec<NamedCameraConfig>,
+    tags: TagsConfig,
+    #[serde(default)]
+    robots: Vec<RobotConfig>,
+    #[serde(default)]
+    balls: BallsConfig,
+    #[serde(default)]
+    pipeline: PipelineConfig,
+    #[serde(default)]
+    fusion: FusionConfig,
+}
+
+impl TryFrom<ConfigFile> for Config {
+    type Error = String;
+    fn try_from(f: ConfigFile) -> Result<Self, String> {
+        let camera = match (f.camera, f.cameras.first()) {
+            (Some(c), None) => c,
+            (None, Some(first)) => first.camera.clone(),
+            (Some(_), Some(_)) => {
+                return Err("camera and cameras: give one (cameras lists every camera)".into());
+            }
+            (None, None) => return Err("missing field `camera` (or a `cameras` list)".into()),
+        };
+        Ok(Config {
+            field: f.field,
+            camera,
+            cameras: f.cameras,
+            tags: f.tags,
+            robots: f.robots,
+            balls: f.balls,
+            pipeline: f.pipeline,
+            fusion: f.fusion,
+        })
+    }
+}
+
+impl From<Config> for ConfigFile {
+    fn from(c: Config) -> Self {
+        let single = c.cameras.is_empty();
+        ConfigFile {
+            field: c.field,
+            camera: single.then_some(c.camera),
+            cameras: c.cameras,
+            tags: c.tags,
+            robots: c.robots,
+            balls: c.balls,
+            pipeline: c.pipeline,
+            fusion: c.fusion,
+        }
+    }
+}
+
+/// One entry of `cameras:`: a `camera:` section plus the camera's name (used in diagnostics and
+/// logs; its frame is still `frame_id`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "NamedCameraFile", into = "NamedCameraFile")]
+pub struct NamedCameraConfig {
+    pub name: String,
+    pub camera: CameraConfig,
+}
+
+/// `NamedCameraConfig` as written: the camera keys spelled out, because serde's `flatten` cannot
+/// be combined with `deny_unknown_fields` and a typo must stay an error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NamedCameraFile {
+    name: String,
+    #[serde(default = "default_image_topic")]
+    image_topic: String,
+    #[serde(default = "default_info_topic")]
+    info_topic: String,
+    #[serde(default = "default_camera_frame")]
+    frame_id: String,
+    pose_in_field: PoseConfig,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    calibration_file: Option<PathBuf>,
+    #[serde(default)]
+    undistort: UndistortConfig,
+}
+
+impl From<NamedCameraFile> for NamedCameraConfig {
+    fn from(f: NamedCameraFile) -> Self {
+        Self {
+            name: f.name,
+            camera: CameraConfig {
+                image_topic: f.image_topic,
+                info_topic: f.info_topic,
+                frame_id: f.frame_id,
+                pose_in_field: f.pose_in_field,
+                calibration_file: f.calibration_file,
+                undistort: f.undistort,
+            },
+        }
+    }
+}
+
+impl From<NamedCameraConfig> for NamedCameraFile {
+    fn from(c: NamedCameraConfig) -> Self {
+        Self {
+            name: c.name,
+            image_topic: c.camera.image_topic,
+            info_topic: c.camera.info_topic,
+            frame_id: c.camera.frame_id,
+            pose_in_field: c.camera.pose_in_field,
+            calibration_file: c.camera.calibration_file,
+            undistort: c.camera.undistort,
+        }
+    }
+}
+
+/// How the threaded runtime is wired (`skytrack-pipeline`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PipelineConfig {
+    /// Frames that may wait at each stage's input; bounds memory (each frame holds its pixels).
+    pub queue_depth: usize,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self { queue_depth: 4 }
+    }
+}
+
+/// How per-camera observations become the published state (`skytrack-fusion`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FusionConfig {
+    /// Observations whose stamps differ by at most this many seconds are one moment (0: exact
+    /// stamps, for triggered cameras; half a frame period for free-running ones).
+    pub join_tolerance_s: f64,
+    /// Live only: a moment is published without a camera whose newest frame is this many
+    /// seconds older than another camera's (a stalled camera must not stall the output).
+    pub camera_timeout_s: f64,
+    /// Balls of different cameras within this distance (metres) are the same ball.
+    pub ball_gate_m: f64,
+    /// A fused ball number is forgotten after this many seconds without an observation.
+    pub ball_keep_s: f64,
+    pub smoothing: SmoothingConfig,
+}
+
+impl Default for FusionConfig {
+    fn default() -> Self {
+        Self {
+            join_tolerance_s: 0.0,
+            camera_timeout_s: 0.5,
+            ball_gate_m: 0.3,
+            ball_keep_s: 1.0,
+            smoothing: SmoothingConfig::default(),
+        }
+    }
+}
+
+/// Per-robot constant-velocity smoothing; off by default because ground truth must not lag.
+/// The filter is causal: the output at a stamp uses observations up to that stamp only.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SmoothingConfig {
+    pub enabled: bool,
+    /// Expected linear acceleration, m/s^2 (1 sigma): higher follows faster, smooths less.
+    pub acceleration_sigma: f64,
+    /// Expected angular acceleration, rad/s^2 (1 sigma).
+    pub angular_acceleration_sigma: f64,
+    /// A track older than this (seconds) restarts from the next observation.
+    pub reset_after_s: f64,
+}
+
+impl Default for SmoothingConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            acceleration_sigma: 3.0,
+            angular_acceleration_sigma: 10.0,
+            reset_after_s: 0.5,
+        }
+    }
+}
+
+/// One camera as the pipeline uses it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraRef<'a> {
+    /// `cameras[i].name`, or "camera" for the contract's single `camera:`.
+    pub name: &'a str,
+    pub config: &'a CameraConfig,
 }
 
 /// Field dimensions in metres (the playing area, lines included).
@@ -248,10 +451,14 @@ impl Config {
         })?;
         let mut config = Self::from_yaml(&text, &path.display().to_string())?;
         let base = path.parent().unwrap_or(Path::new("."));
-        if let Some(file) = &config.camera.calibration_file
-            && file.is_relative()
+        for camera in std::iter::once(&mut config.camera)
+            .chain(config.cameras.iter_mut().map(|c| &mut c.camera))
         {
-            config.camera.calibration_file = Some(base.join(file));
+            if let Some(file) = &camera.calibration_file
+                && file.is_relative()
+            {
+                camera.calibration_file = Some(base.join(file));
+            }
         }
         if let Some(model) = &config.balls.model
             && model.is_relative()
@@ -296,23 +503,94 @@ impl Config {
         positive("field.width", self.field.width)?;
         positive("tags.size", self.tags.size)?;
         positive("balls.radius", self.balls.radius)?;
-        validate_pose(&self.camera.pose_in_field, origin, "camera.pose_in_field")?;
-        for topic in [
-            ("camera.image_topic", &self.camera.image_topic),
-            ("camera.info_topic", &self.camera.info_topic),
-        ] {
-            if !topic.1.starts_with('/') || topic.1.contains(char::is_whitespace) {
+        let single = [("camera".to_string(), &self.camera)];
+        let listed: Vec<(String, &CameraConfig)> = self
+            .cameras
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (format!("cameras[{i}]"), &c.camera))
+            .collect();
+        let all: &[(String, &CameraConfig)] = if listed.is_empty() { &single } else { &listed };
+        for (key, camera) in all {
+            validate_pose(
+                &camera.pose_in_field,
+                origin,
+                &format!("{key}.pose_in_field"),
+            )?;
+            for topic in [
+                ("image_topic", &camera.image_topic),
+                ("info_topic", &camera.info_topic),
+            ] {
+                if !topic.1.starts_with('/') || topic.1.contains(char::is_whitespace) {
+                    return Err(invalid(
+                        &format!("{key}.{}", topic.0),
+                        format!("{:?} is not an absolute ROS topic name", topic.1),
+                    ));
+                }
+            }
+            if !(0.0..=1.0).contains(&camera.undistort.alpha) {
                 return Err(invalid(
-                    topic.0,
-                    format!("{:?} is not an absolute ROS topic name", topic.1),
+                    &format!("{key}.undistort.alpha"),
+                    format!("must be within 0..1, got {}", camera.undistort.alpha),
                 ));
             }
         }
-        if !(0.0..=1.0).contains(&self.camera.undistort.alpha) {
+        for (i, c) in self.cameras.iter().enumerate() {
+            let key = format!("cameras[{i}]");
+            if c.name.is_empty() || c.name.contains(char::is_whitespace) {
+                return Err(invalid(
+                    &format!("{key}.name"),
+                    format!("{:?} is not a usable camera name", c.name),
+                ));
+            }
+            for (j, earlier) in self.cameras[..i].iter().enumerate() {
+                for (what, a, b) in [
+                    ("name", &c.name, &earlier.name),
+                    (
+                        "image_topic",
+                        &c.camera.image_topic,
+                        &earlier.camera.image_topic,
+                    ),
+                    ("frame_id", &c.camera.frame_id, &earlier.camera.frame_id),
+                ] {
+                    if a == b {
+                        return Err(invalid(
+                            &format!("{key}.{what}"),
+                            format!("{a:?} is already used by cameras[{j}]"),
+                        ));
+                    }
+                }
+            }
+        }
+        if self.pipeline.queue_depth == 0 || self.pipeline.queue_depth > 64 {
             return Err(invalid(
-                "camera.undistort.alpha",
-                format!("must be within 0..1, got {}", self.camera.undistort.alpha),
+                "pipeline.queue_depth",
+                format!("must be within 1..64, got {}", self.pipeline.queue_depth),
             ));
+        }
+        let f = &self.fusion;
+        let s = &f.smoothing;
+        for (key, v, zero_ok) in [
+            ("fusion.join_tolerance_s", f.join_tolerance_s, true),
+            ("fusion.camera_timeout_s", f.camera_timeout_s, false),
+            ("fusion.ball_gate_m", f.ball_gate_m, false),
+            ("fusion.ball_keep_s", f.ball_keep_s, true),
+            (
+                "fusion.smoothing.acceleration_sigma",
+                s.acceleration_sigma,
+                false,
+            ),
+            (
+                "fusion.smoothing.angular_acceleration_sigma",
+                s.angular_acceleration_sigma,
+                false,
+            ),
+            ("fusion.smoothing.reset_after_s", s.reset_after_s, false),
+        ] {
+            if !(v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0))) {
+                let want = if zero_ok { ">= 0" } else { "> 0" };
+                return Err(invalid(key, format!("must be a number {want}, got {v}")));
+            }
         }
         self.tags
             .validate()
@@ -375,9 +653,27 @@ impl Config {
         Ok(())
     }
 
-    /// `field_from_camera` as an isometry.
+    /// `field_from_camera` of the (first) camera as an isometry.
     pub fn field_from_camera(&self) -> Isometry3<f64> {
         self.camera.pose_in_field.isometry()
+    }
+
+    /// Every camera, in the order of the file (one, named "camera", for the contract's form).
+    pub fn camera_list(&self) -> Vec<CameraRef<'_>> {
+        if self.cameras.is_empty() {
+            vec![CameraRef {
+                name: "camera",
+                config: &self.camera,
+            }]
+        } else {
+            self.cameras
+                .iter()
+                .map(|c| CameraRef {
+                    name: &c.name,
+                    config: &c.camera,
+                })
+                .collect()
+        }
     }
 
     /// The robots as the tag stage takes them.
@@ -513,6 +809,101 @@ robots:
         let stage = ok.stage_robots();
         assert_eq!(stage[0].tags.len(), 2);
         assert_eq!(stage[0].tags[1].size, Some(0.08));
+    }
+}
+
+#[cfg(test)]
+mod camera_list_tests {
+    use super::*;
+
+    const TWO: &str = r#"
+field: {length: 12.0, width: 9.0}
+cameras:
+  - name: left
+    image_topic: /camera_left/image_raw
+    info_topic: /camera_left/camera_info
+    frame_id: ceiling_camera_left
+    pose_in_field: {translation: [-2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}
+  - name: right
+    image_topic: /camera_right/image_raw
+    info_topic: /camera_right/camera_info
+    frame_id: ceiling_camera_right
+    pose_in_field: {translation: [2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}
+tags: {family: tag25h9, size: 0.176}
+fusion: {join_tolerance_s: 0.02, smoothing: {enabled: true}}
+pipeline: {queue_depth: 2}
+"#;
+
+    #[test]
+    fn cameras_list_loads_and_first_is_camera() {
+        let c = Config::from_yaml(TWO, "two.yaml").unwrap();
+        let list = c.camera_list();
+        assert_eq!(list.len(), 2);
+        assert_eq!((list[0].name, list[1].name), ("left", "right"));
+        assert_eq!(c.camera, c.cameras[0].camera);
+        assert!((c.field_from_camera().translation.x + 2.25).abs() < 1e-12);
+        assert!(c.fusion.smoothing.enabled && c.fusion.join_tolerance_s == 0.02);
+        assert_eq!(c.pipeline.queue_depth, 2);
+        let again = Config::from_yaml(&c.to_yaml(), "round trip").unwrap();
+        assert_eq!(again, c);
+        assert!(!c.to_yaml().contains("\ncamera:"), "{}", c.to_yaml());
+    }
+
+    #[test]
+    fn single_camera_defaults() {
+        let text = r#"
+field: {length: 9.0, width: 6.0}
+camera: {pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+tags: {family: tag25h9, size: 0.176}
+"#;
+        let c = Config::from_yaml(text, "one.yaml").unwrap();
+        assert!(c.cameras.is_empty());
+        assert_eq!(c.camera_list().len(), 1);
+        assert_eq!(c.camera_list()[0].name, "camera");
+        assert_eq!(c.fusion, FusionConfig::default());
+        assert!(
+            !c.fusion.smoothing.enabled,
+            "smoothing must be off by default"
+        );
+        assert_eq!(c.pipeline.queue_depth, 4);
+        let missing = Config::from_yaml(&text.replace("camera:", "kamera:"), "one.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains("kamera"), "{missing}");
+    }
+
+    #[test]
+    fn camera_list_errors_name_the_key() {
+        let cases = [
+            (TWO.replace("name: right", "name: left"), "cameras[1].name"),
+            (
+                TWO.replace("/camera_right/image_raw", "/camera_left/image_raw"),
+                "cameras[1].image_topic",
+            ),
+            (
+                TWO.replace("ceiling_camera_right", "ceiling_camera_left"),
+                "cameras[1].frame_id",
+            ),
+            (
+                TWO.replace("[2.25, 0.0, 4.0], rotation: [1.0", "[2.25, 0.0, 4.0], rotation: [3.0"),
+                "cameras[1].pose_in_field",
+            ),
+            (TWO.replace("queue_depth: 2", "queue_depth: 0"), "pipeline.queue_depth"),
+            (
+                TWO.replace("join_tolerance_s: 0.02", "join_tolerance_s: -1"),
+                "fusion.join_tolerance_s",
+            ),
+            (TWO.replace("enabled: true", "enabled: true, lag: 1"), "lag"),
+            (TWO.replace("name: right", "name: right\n    colour: red"), "colour"),
+            (
+                TWO.replace("field: {length: 12.0, width: 9.0}", "field: {length: 12.0, width: 9.0}\ncamera: {pose_in_field: {translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}}"),
+                "camera and cameras",
+            ),
+        ];
+        for (text, key) in cases {
+            let err = Config::from_yaml(&text, "x.yaml").unwrap_err().to_string();
+            assert!(err.contains(key), "expected {key} in: {err}");
+        }
     }
 }
 

@@ -1,18 +1,44 @@
-//! Stage wiring. For now the sequential replay the contract's `skytrack replay` needs: every image
-//! of a bag, in log-time order, through undistort and the tag stage, into an output MCAP with
-//! `/tf`, `/tf_static` and `/detections`, plus the input's ground truth and any kept topics, so an
-//! evaluation needs one file. The threaded live pipeline grows from the same per-frame step.
+//! Stage wiring: the threaded [`Runtime`] (per camera: decode+undistort, tags and balls on their
+//! own threads over the same shared frame; one fusion thread joining by stamp; bounded queues;
+//! `Block` or `DropOldest` entry; per-stage statistics for `/diagnostics`), the replay of a bag
+//! on it ([`replay`], the contract's `skytrack replay`), and [`FrameProcessor`], the same
+//! per-camera work as one call on the caller's thread.
+//!
+//! Live use (the DDS node) in short; see [`runtime`] for the whole example:
+//!
+//! ```no_run
+//! # fn demo(config: &skytrack_config::Config) -> Result<(), skytrack_pipeline::PipelineError> {
+//! use skytrack_pipeline::{EntryPolicy, Runtime, RuntimeOptions, SinkEvent};
+//! let runtime = Runtime::start(config, RuntimeOptions::new(EntryPolicy::DropOldest), |e: SinkEvent| {
+//!     // publish e's /tf, /detections, /balls here
+//!     Ok(())
+//! })?;
+//! // runtime.push_camera_info(..), runtime.push_image(..) from the ingest thread;
+//! // runtime.stats().to_diagnostics(..) once a second
+//! runtime.finish()?;
+//! # Ok(()) }
+//! ```
 
 mod camera_source;
+pub mod chain;
 mod processor;
+mod queue;
 mod replay;
+pub mod runtime;
+mod stats;
 
 pub use camera_source::CameraSource;
 pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
+pub use queue::EntryPolicy;
 pub use replay::{
     BALLS_TOPIC, DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC,
     TF_TOPIC, replay,
 };
+pub use runtime::{
+    CameraResult, CameraSpec, ImageMessage, Runtime, RuntimeOptions, RuntimeOutput, Sink,
+    SinkEvent, SkippedFrame, StatsReader,
+};
+pub use stats::{Latency, StageSnapshot, StatsSnapshot};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PipelineError {
@@ -42,6 +68,21 @@ pub enum PipelineError {
     },
     #[error("{0} panicked")]
     StagePanicked(&'static str),
+    #[error("stage {stage} failed: {source}")]
+    Stage {
+        stage: String,
+        source: Box<PipelineError>,
+    },
+    #[error("stage {stage} panicked: {message}")]
+    StagePanic { stage: String, message: String },
+    #[error("cannot start the thread of stage {stage}: {reason}")]
+    Thread { stage: String, reason: String },
+    #[error("the pipeline has stopped: {reason}")]
+    Stopped { reason: String },
+    #[error("camera {camera} does not exist (the config has {cameras})")]
+    UnknownCamera { camera: usize, cameras: usize },
+    #[error("sink: {0}")]
+    Sink(String),
     #[error("ball stage: {0}")]
     Balls(#[from] skytrack_balls::BallError),
     #[error("tag stage: {0}")]

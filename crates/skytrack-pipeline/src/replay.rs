@@ -1,18 +1,36 @@
-use std::path::PathBuf;
-use std::time::Instant;
+//! `skytrack replay` on the [`Runtime`] with the `Block` entry: every image of the bag, in
+//! log-time order, through every camera's chain and fusion, into an output MCAP with `/tf`,
+//! `/tf_static`, `/detections` and `/balls`, plus the input's ground truth and any kept topics, so
+//! an evaluation needs one file.
+//!
+//! The output is byte-identical for the same input: the stages and fusion are deterministic, and
+//! the one thing written from two threads, kept input messages beside the outputs, is ordered by
+//! marks: the reader sends each kept message and, before each image, a mark of that image down
+//! one channel; the sink, before writing an output, writes the kept messages that came before the
+//! mark of the output's (last) image, so their place in the file follows the input, not timing.
 
-use skytrack_bag::{BagReader, BagWriter, RawMessage, WriterOptions};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+use skytrack_bag::{BagReader, BagWriter, Payload, WriterOptions};
 use skytrack_config::Config;
+use skytrack_msgs::RosMessage;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use tracing::warn;
 
-use crate::PipelineError;
-use crate::processor::{FrameInput, FrameProcessor, Skipped};
+use crate::runtime::{ImageMessage, Runtime, RuntimeOptions, Sink, SinkEvent};
+use crate::{EntryPolicy, PipelineError};
 
 pub const TF_TOPIC: &str = "/tf";
 pub const TF_STATIC_TOPIC: &str = "/tf_static";
 pub const DETECTIONS_TOPIC: &str = "/detections";
 pub const BALLS_TOPIC: &str = "/balls";
+/// Outputs between two chunk flushes of the output bag.
+const FLUSH_EVERY: u64 = 32;
 /// Input topics that are always carried into the output when present.
 const ALWAYS_KEPT: &[&str] = &["/ground_truth/tf", "/ground_truth/visibility"];
 
@@ -32,6 +50,7 @@ pub struct ReplayProgress {
 
 #[derive(Debug, Clone, Default)]
 pub struct ReplaySummary {
+    /// Images processed (of all cameras).
     pub frames: u64,
     pub skipped: u64,
     pub dropped: u64,
@@ -42,6 +61,8 @@ pub struct ReplaySummary {
     pub kept_messages: u64,
     /// Robot names and tag frames seen at least once.
     pub tracked: Vec<String>,
+    /// The runtime's statistics at the end (per-stage latency, queue use).
+    pub stats: crate::StatsSnapshot,
 }
 
 impl ReplaySummary {
@@ -51,6 +72,165 @@ impl ReplaySummary {
         } else {
             0.0
         }
+    }
+}
+
+/// What the reader hands the writer, in input order.
+enum Kept {
+    Message {
+        topic: String,
+        type_name: String,
+        schema: String,
+        log_time: u64,
+        publish_time: u64,
+        data: Payload,
+    },
+    /// The image with this tag (index) comes here in the input.
+    Mark { tag: u64, log_time: u64 },
+}
+
+struct ReplaySink {
+    writer: BagWriter,
+    out_path: String,
+    kept: Receiver<Kept>,
+    /// Marks read but not yet used, by image tag: log time.
+    marks: BTreeMap<u64, u64>,
+    last_log_time: u64,
+    tf_static: skytrack_msgs::tf2_msgs::TFMessage,
+    wrote_static: bool,
+    outputs: u64,
+    done: Arc<AtomicU64>,
+    summary: ReplaySummary,
+    last_skip_reason: String,
+}
+
+impl ReplaySink {
+    fn out_err(&self) -> impl Fn(skytrack_bag::BagError) -> PipelineError + '_ {
+        |source| PipelineError::Output {
+            path: self.out_path.clone(),
+            source,
+        }
+    }
+
+    /// Writes kept messages up to the mark of `tag` (all of them for `None`); its log time.
+    fn drain_to(&mut self, tag: Option<u64>) -> Result<u64, PipelineError> {
+        if let Some(t) = tag
+            && let Some(&log_time) = self.marks.get(&t)
+        {
+            self.marks = self.marks.split_off(&(t + 1));
+            self.last_log_time = log_time;
+            return Ok(log_time);
+        }
+        while let Ok(item) = self.kept.recv() {
+            match item {
+                Kept::Mark { tag: t, log_time } => {
+                    if Some(t) == tag {
+                        self.marks = self.marks.split_off(&(t + 1));
+                        self.last_log_time = log_time;
+                        return Ok(log_time);
+                    }
+                    self.marks.insert(t, log_time);
+                }
+                Kept::Message {
+                    topic,
+                    type_name,
+                    schema,
+                    log_time,
+                    publish_time,
+                    data,
+                } => {
+                    self.writer
+                        .write_raw_with_times(
+                            &topic,
+                            &type_name,
+                            &schema,
+                            log_time,
+                            publish_time,
+                            &data,
+                        )
+                        .map_err(self.out_err())?;
+                    self.summary.kept_messages += 1;
+                }
+            }
+        }
+        Ok(self.last_log_time)
+    }
+
+    /// After the last output: the kept messages after the last image, then the file's end.
+    fn finish(mut self) -> Result<(ReplaySummary, String), PipelineError> {
+        self.drain_to(None)?;
+        let out_path = self.out_path.clone();
+        self.writer
+            .finish()
+            .map_err(|source| PipelineError::Output {
+                path: out_path,
+                source,
+            })?;
+        Ok((self.summary, self.last_skip_reason))
+    }
+}
+
+impl Sink for ReplaySink {
+    fn handle(&mut self, event: SinkEvent) -> Result<(), PipelineError> {
+        let out = match event {
+            SinkEvent::Skipped(s) => {
+                warn!(
+                    "skipping image on {} at stamp {:.9}: {}",
+                    s.topic,
+                    s.stamp.as_secs_f64(),
+                    s.reason
+                );
+                self.summary.skipped += 1;
+                self.last_skip_reason = s.reason;
+                self.done.fetch_add(1, Ordering::Relaxed);
+                return Ok(());
+            }
+            SinkEvent::Output(out) => out,
+        };
+        let tag = out.cameras.iter().map(|c| c.tag).max();
+        let log_time = self.drain_to(tag)?;
+        if !self.wrote_static {
+            let mut tf_static = std::mem::take(&mut self.tf_static);
+            for t in &mut tf_static.transforms {
+                t.header.stamp = out.state.stamp;
+            }
+            self.writer
+                .write(TF_STATIC_TOPIC, log_time, &tf_static)
+                .map_err(self.out_err())?;
+            self.wrote_static = true;
+        }
+        for t in &out.tf.transforms {
+            if !self.summary.tracked.contains(&t.child_frame_id) {
+                self.summary.tracked.push(t.child_frame_id.clone());
+            }
+        }
+        let s = &mut self.summary;
+        s.robot_reports += out.state.robots.len() as u64;
+        s.tag_reports += out
+            .cameras
+            .iter()
+            .map(|c| c.tags.observations.len() as u64)
+            .sum::<u64>();
+        s.ball_reports += out.state.balls.len() as u64;
+        s.frames += out.cameras.len() as u64;
+        self.writer
+            .write(TF_TOPIC, log_time, &out.tf)
+            .map_err(self.out_err())?;
+        for c in &out.cameras {
+            self.writer
+                .write(DETECTIONS_TOPIC, log_time, &c.detections)
+                .map_err(self.out_err())?;
+        }
+        self.writer
+            .write(BALLS_TOPIC, log_time, &out.ball_array)
+            .map_err(self.out_err())?;
+        self.outputs += 1;
+        if self.outputs.is_multiple_of(FLUSH_EVERY) {
+            self.writer.flush().map_err(self.out_err())?;
+        }
+        self.done
+            .fetch_add(out.cameras.len() as u64, Ordering::Relaxed);
+        Ok(())
     }
 }
 
@@ -66,19 +246,40 @@ pub fn replay(
         path: in_path.clone(),
         source,
     })?;
-    let image_topic = config.camera.image_topic.clone();
-    let compressed_topic = format!("{image_topic}/compressed");
     let topics = input.topics();
-    let frames_total: u64 = topics
-        .iter()
-        .filter(|t| t.name == image_topic || t.name == compressed_topic)
-        .map(|t| t.message_count)
-        .sum();
+    let cameras = config.camera_list();
+    let count = |name: &str| -> u64 {
+        topics
+            .iter()
+            .filter(|t| t.name == name)
+            .map(|t| t.message_count)
+            .sum()
+    };
+    let mut frames_total = 0;
+    for c in &cameras {
+        let n =
+            count(&c.config.image_topic) + count(&format!("{}/compressed", c.config.image_topic));
+        if n == 0 && cameras.len() > 1 {
+            warn!(
+                "input {in_path} has no images of camera {} on {}",
+                c.name, c.config.image_topic
+            );
+        }
+        frames_total += n;
+    }
     if frames_total == 0 {
         return Err(PipelineError::NoImages {
             path: in_path,
-            image_topic,
-            compressed_topic,
+            image_topic: cameras
+                .iter()
+                .map(|c| c.config.image_topic.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            compressed_topic: cameras
+                .iter()
+                .map(|c| format!("{}/compressed", c.config.image_topic))
+                .collect::<Vec<_>>()
+                .join(", "),
             topics: topics
                 .iter()
                 .map(|t| format!("{} ({})", t.name, t.type_name))
@@ -98,33 +299,56 @@ pub fn replay(
             kept.push(k.clone());
         }
     }
-    let mut wanted: Vec<&str> = vec![&image_topic, &compressed_topic, &config.camera.info_topic];
+    // (topic, camera, what): 0 image, 1 compressed, 2 camera_info.
+    let mut routes: Vec<(String, usize, u8)> = Vec::new();
+    for (i, c) in cameras.iter().enumerate() {
+        routes.push((c.config.image_topic.clone(), i, 0));
+        routes.push((format!("{}/compressed", c.config.image_topic), i, 1));
+        routes.push((c.config.info_topic.clone(), i, 2));
+    }
+    let mut wanted: Vec<&str> = routes.iter().map(|r| r.0.as_str()).collect();
     wanted.extend(kept.iter().map(String::as_str));
     wanted.retain(|w| topics.iter().any(|t| t.name == *w));
 
-    let mut processor = FrameProcessor::new(config)?;
-    let mut writer =
-        BagWriter::create(&options.output, WriterOptions::default()).map_err(|source| {
-            PipelineError::Output {
-                path: out_path.clone(),
-                source,
-            }
-        })?;
-    let out_err = |source| PipelineError::Output {
-        path: out_path.clone(),
-        source,
+    // Chunks are closed every FLUSH_EVERY outputs, never by wall time, so the file's bytes do
+    // not depend on how fast the machine is (a killed replay still keeps all but the last few).
+    let writer_options = WriterOptions {
+        flush_interval: Duration::from_secs(24 * 3600),
+        ..WriterOptions::default()
     };
-
-    let mut summary = ReplaySummary::default();
-    let mut last_skip_reason = String::new();
-    let mut wrote_static = false;
+    let writer = BagWriter::create(&options.output, writer_options).map_err(|source| {
+        PipelineError::Output {
+            path: out_path.clone(),
+            source,
+        }
+    })?;
+    let (kept_tx, kept_rx) = channel::<Kept>();
+    let done = Arc::new(AtomicU64::new(0));
+    let sink = ReplaySink {
+        writer,
+        out_path: out_path.clone(),
+        kept: kept_rx,
+        marks: BTreeMap::new(),
+        last_log_time: 0,
+        tf_static: crate::runtime::tf_static(config, Default::default()),
+        wrote_static: false,
+        outputs: 0,
+        done: done.clone(),
+        summary: ReplaySummary::default(),
+        last_skip_reason: String::new(),
+    };
     let start = Instant::now();
+    let runtime = Runtime::start(config, RuntimeOptions::new(EntryPolicy::Block), sink)?;
     let messages = input
         .messages(Some(&wanted))
         .map_err(|source| PipelineError::Input {
             path: in_path.clone(),
             source,
         })?;
+    let mut tag = 0u64;
+    let mut unreadable = 0u64;
+    let mut last_unreadable = String::new();
+    let mut pushed = Ok(());
     for message in messages {
         let message = match message {
             Ok(m) => m,
@@ -134,109 +358,94 @@ pub fn replay(
                 break;
             }
         };
-        if message.topic == config.camera.info_topic {
-            match message.decode::<CameraInfo>() {
-                Ok(info) => processor.push_camera_info(&info),
-                Err(e) => warn!("skipping CameraInfo: {e}"),
+        let route = routes.iter().find(|r| r.0 == message.topic);
+        let result = match route {
+            Some(&(_, camera, 2)) => match message.decode::<CameraInfo>() {
+                Ok(info) => runtime.push_camera_info(camera, info),
+                Err(e) => {
+                    warn!("skipping CameraInfo on {}: {e}", message.topic);
+                    Ok(())
+                }
+            },
+            Some(&(_, camera, kind)) => {
+                let decoded = if kind == 1
+                    || message.type_name == <CompressedImage as RosMessage>::TYPE_NAME
+                {
+                    message
+                        .decode::<CompressedImage>()
+                        .map(ImageMessage::Compressed)
+                } else {
+                    message.decode::<Image>().map(ImageMessage::Raw)
+                };
+                match decoded {
+                    Ok(image) => {
+                        let _ = kept_tx.send(Kept::Mark {
+                            tag,
+                            log_time: message.log_time,
+                        });
+                        let r = runtime.push_image(camera, image, tag);
+                        tag += 1;
+                        r
+                    }
+                    Err(e) => {
+                        warn!(
+                            "skipping image on {} at log time {}: {e}",
+                            message.topic, message.log_time
+                        );
+                        unreadable += 1;
+                        last_unreadable = e.to_string();
+                        Ok(())
+                    }
+                }
             }
-            continue;
-        }
-        if kept.contains(&message.topic) {
-            copy_raw(&mut writer, &input, &message).map_err(out_err)?;
-            summary.kept_messages += 1;
-            continue;
-        }
-        let result =
-            if message.type_name == <CompressedImage as skytrack_msgs::RosMessage>::TYPE_NAME {
-                message
-                    .decode::<CompressedImage>()
-                    .map_err(|e| e.to_string())
-                    .map(|m| processor.process(&message.topic, FrameInput::Compressed(&m)))
-            } else {
-                message
-                    .decode::<Image>()
-                    .map_err(|e| e.to_string())
-                    .map(|m| processor.process(&message.topic, FrameInput::Raw(&m)))
-            };
-        let output = match result {
-            Ok(Ok(Ok(output))) => output,
-            Ok(Err(e)) => return Err(e),
-            Err(reason) | Ok(Ok(Err(Skipped(reason)))) => {
-                warn!(
-                    "skipping image on {} at log time {}: {reason}",
-                    message.topic, message.log_time
-                );
-                summary.skipped += 1;
-                last_skip_reason = reason;
-                progress(ReplayProgress {
-                    frames_done: summary.frames + summary.skipped,
-                    frames_total,
+            None => {
+                let schema = match input.schema_text(&message.type_name) {
+                    Some(text) if !text.is_empty() => text.to_string(),
+                    _ => skytrack_msgs::known_schema(&message.type_name).unwrap_or_default(),
+                };
+                let _ = kept_tx.send(Kept::Message {
+                    topic: message.topic.clone(),
+                    type_name: message.type_name.clone(),
+                    schema,
+                    log_time: message.log_time,
+                    publish_time: message.publish_time,
+                    data: message.data,
                 });
-                continue;
+                Ok(())
             }
         };
-        if !wrote_static {
-            writer
-                .write(
-                    TF_STATIC_TOPIC,
-                    message.log_time,
-                    &processor.tf_static(output.stamp),
-                )
-                .map_err(out_err)?;
-            wrote_static = true;
+        if let Err(e) = result {
+            pushed = Err(e);
+            break;
         }
-        for t in &output.tf.transforms {
-            if !summary.tracked.contains(&t.child_frame_id) {
-                summary.tracked.push(t.child_frame_id.clone());
-            }
-        }
-        summary.robot_reports += output.tags.robots.len() as u64;
-        summary.tag_reports += output.tags.observations.len() as u64;
-        summary.ball_reports += output.balls.len() as u64;
-        writer
-            .write(TF_TOPIC, message.log_time, &output.tf)
-            .map_err(out_err)?;
-        writer
-            .write(DETECTIONS_TOPIC, message.log_time, &output.detections)
-            .map_err(out_err)?;
-        writer
-            .write(BALLS_TOPIC, message.log_time, &output.ball_array)
-            .map_err(out_err)?;
-        summary.frames += 1;
         progress(ReplayProgress {
-            frames_done: summary.frames + summary.skipped,
+            frames_done: done.load(Ordering::Relaxed) + unreadable,
             frames_total,
         });
     }
-    writer.finish().map_err(out_err)?;
+    drop(kept_tx);
+    let (sink, stats) = runtime.finish()?;
+    pushed?;
+    let (mut summary, last_skip_reason) = sink.finish()?;
+    summary.skipped += unreadable;
     summary.seconds = start.elapsed().as_secs_f64();
+    summary.dropped = stats.drops();
+    summary.stats = stats;
     summary.tracked.sort();
+    progress(ReplayProgress {
+        frames_done: summary.frames + summary.skipped,
+        frames_total,
+    });
     if summary.frames == 0 {
         return Err(PipelineError::NothingProcessed {
             path: in_path,
             skipped: summary.skipped,
-            reason: last_skip_reason,
+            reason: if last_skip_reason.is_empty() {
+                last_unreadable
+            } else {
+                last_skip_reason
+            },
         });
     }
     Ok(summary)
-}
-
-/// Copies a message unchanged, with the input's own schema text (or ours for a known type).
-fn copy_raw(
-    writer: &mut BagWriter,
-    input: &BagReader,
-    message: &RawMessage,
-) -> Result<(), skytrack_bag::BagError> {
-    let schema = match input.schema_text(&message.type_name) {
-        Some(text) if !text.is_empty() => text.to_string(),
-        _ => skytrack_msgs::known_schema(&message.type_name).unwrap_or_default(),
-    };
-    writer.write_raw_with_times(
-        &message.topic,
-        &message.type_name,
-        &schema,
-        message.log_time,
-        message.publish_time,
-        &message.data,
-    )
 }

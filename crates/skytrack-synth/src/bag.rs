@@ -221,6 +221,9 @@ fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> 
                 model: None,
                 enabled: true,
             },
+            cameras: Vec::new(),
+            pipeline: Default::default(),
+            fusion: Default::default(),
         };
         let name = if i == 0 {
             "config.yaml".to_string()

@@ -87,6 +87,10 @@ pub struct TrackingConfig {
     /// Window margin around the predicted corners, in pixels: the prediction error plus the
     /// tag's white border and a few pixels of context (seeds from an older scan get more).
     pub window_margin_px: f64,
+    /// [`crate::TagTracker`]: a whole-frame scan handed to the scanner thread at frame k seeds
+    /// tracks at frame k + `scan_lag_frames`, waiting for it if it is not done, so the output
+    /// depends on the frames alone, never on machine load (0: wait at once, no overlap).
+    pub scan_lag_frames: u32,
 }
 
 impl Default for TrackingConfig {
@@ -95,6 +99,7 @@ impl Default for TrackingConfig {
             enabled: false,
             full_scan_interval: 10,
             window_margin_px: 24.0,
+            scan_lag_frames: 3,
         }
     }
 }

@@ -4,14 +4,18 @@
 //! of CPU, far beyond a 25 ms frame budget. [`TagTracker`] therefore detects every frame only in
 //! small full-resolution windows around each tag's predicted position (the stage's `Windows`
 //! search), and hands a frame now and then to a scanner thread that owns its own C detector and
-//! scans the whole frame at the configured decimation. The scanner only proposes tracks: when its
-//! result (for an older frame) comes back, new ids are seeded with windows grown by how far a tag
-//! may have moved since, and are measured in the current frame at full resolution like all
-//! others. So every reported corner comes from a decimate-1 window of the frame it is stamped
+//! scans the whole frame at the configured decimation. The scanner only proposes tracks: its
+//! result for frame k seeds new ids at frame k + `tracking.scan_lag_frames`, with windows grown by
+//! how far a tag may have moved since, and they are measured in that frame at full resolution like
+//! all others. So every reported corner comes from a decimate-1 window of the frame it is stamped
 //! with, and the per-frame latency never includes a whole-frame scan (except the very first frame,
-//! which waits for one). A lost track asks for a scan at once.
-
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, TrySendError};
+//! which waits for a scan of itself, and a frame whose scan is not done after the lag).
+//!
+//! The lag is fixed in frames, not "whenever the scan is done", so that which frame a scan seeds
+//! (and so every output) depends only on the input frames: replaying a bag twice gives the same
+//! bytes on an idle and on a loaded machine. A lost track asks for a scan at once (when none is in
+//! flight); only one scan is in flight at a time.
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -48,6 +52,10 @@ pub struct TrackerStats {
     pub scan_time: Duration,
     /// Frames between a scan's request and its use, summed over the finished scans.
     pub scan_latency_frames: u64,
+    /// Harvests that had to wait for the scanner (it was not done after the lag).
+    pub scan_waits: u64,
+    /// Time the caller spent waiting for the scanner, bootstrap included.
+    pub scan_wait_time: Duration,
 }
 
 struct ScanRequest {
@@ -152,10 +160,13 @@ impl TagTracker {
                 self.request(image)?;
                 out.scan_requested = true;
             }
-            self.harvest(true, &mut out)?;
+            self.harvest(&mut out)?;
             self.bootstrapped = true;
-        } else {
-            self.harvest(false, &mut out)?;
+        } else if self
+            .in_flight
+            .is_some_and(|k| self.frame >= k + u64::from(self.lag()))
+        {
+            self.harvest(&mut out)?;
         }
         let interval = u64::from(self.stage.config().tracking.full_scan_interval);
         let due = self
@@ -166,14 +177,26 @@ impl TagTracker {
             && (due || self.stage.lost_track() || self.stage.tracked_ids().next().is_none())
         {
             out.scan_requested = self.request(image)?;
+            if self.lag() == 0 {
+                self.harvest(&mut out)?;
+            }
         }
         out.tags = self.stage.process_search(&view, camera, Search::Windows)?;
+        // The stage's windows come from a hash map, so their order (and the order tags are
+        // found in) changes from run to run; sorted, the frame is the same on every run.
+        out.tags.observations.sort_by_key(|o| o.id);
+        out.tags.windows.sort_unstable();
         self.frame += 1;
         self.stats.frames += 1;
         Ok(out)
     }
 
-    /// Hands the frame to the scanner unless it is busy; an `Image8` clone shares the pixels.
+    fn lag(&self) -> u32 {
+        self.stage.config().tracking.scan_lag_frames
+    }
+
+    /// Hands the frame to the scanner; an `Image8` clone shares the pixels. Only one scan of this
+    /// generation is ever in flight, so this waits at most for a scan from before a reset.
     fn request(&mut self, image: &Image8) -> Result<bool, TagError> {
         let Some(tx) = &self.requests else {
             return Err(scanner_gone());
@@ -183,29 +206,29 @@ impl TagTracker {
             frame: self.frame,
             image: image.clone(),
         };
-        match tx.try_send(req) {
-            Ok(()) => {
-                self.in_flight = Some(self.frame);
-                self.last_request = Some(self.frame);
-                self.stats.scans_requested += 1;
-                Ok(true)
-            }
-            Err(TrySendError::Full(_)) => Ok(false),
-            Err(TrySendError::Disconnected(_)) => Err(scanner_gone()),
-        }
+        tx.send(req).map_err(|_| scanner_gone())?;
+        self.in_flight = Some(self.frame);
+        self.last_request = Some(self.frame);
+        self.stats.scans_requested += 1;
+        Ok(true)
     }
 
-    /// Takes a finished scan (waiting for it if `wait`) and seeds its new tags.
-    fn harvest(&mut self, wait: bool, out: &mut TrackerFrame) -> Result<(), TagError> {
+    /// Takes the scan in flight (waiting for it) and seeds its new tags.
+    fn harvest(&mut self, out: &mut TrackerFrame) -> Result<(), TagError> {
+        if self.in_flight.is_none() {
+            return Ok(());
+        }
         loop {
-            let result = if wait && self.in_flight.is_some() {
-                self.results.recv().map_err(|_| scanner_gone())?
-            } else {
-                match self.results.try_recv() {
-                    Ok(r) => r,
-                    Err(TryRecvError::Empty) => return Ok(()),
-                    Err(TryRecvError::Disconnected) => return Err(scanner_gone()),
+            let result = match self.results.try_recv() {
+                Ok(r) => r,
+                Err(TryRecvError::Empty) => {
+                    let t0 = Instant::now();
+                    let r = self.results.recv().map_err(|_| scanner_gone())?;
+                    self.stats.scan_waits += 1;
+                    self.stats.scan_wait_time += t0.elapsed();
+                    r
                 }
+                Err(TryRecvError::Disconnected) => return Err(scanner_gone()),
             };
             if result.generation != self.generation {
                 // From before a reset: its frame index means nothing now.
@@ -274,5 +297,104 @@ fn scan_loop(
         if results.send(result).is_err() {
             return;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::{PlacedTag, render};
+    use crate::{Pinhole, TagFamily};
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+
+    const W: usize = 640;
+    const H: usize = 480;
+
+    fn camera() -> Pinhole {
+        Pinhole {
+            fx: 600.0,
+            fy: 600.0,
+            cx: 319.5,
+            cy: 239.5,
+        }
+    }
+
+    /// Tag 3 always, tag 4 from frame 2 on: the scan that finds 4 decides when it is seeded.
+    fn image(k: u64) -> Image8 {
+        let family = TagFamily::Tag36h11;
+        let (a, b) = (family.bitmap(3).unwrap(), family.bitmap(4).unwrap());
+        let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let at = |x: f64, y: f64| Isometry3::from_parts(Translation3::new(x, y, 2.0), down);
+        let mut tags = vec![PlacedTag {
+            bitmap: &a,
+            size: 0.2,
+            camera_from_tag: at(-0.5 + 0.01 * k as f64, 0.1),
+        }];
+        if k >= 2 {
+            tags.push(PlacedTag {
+                bitmap: &b,
+                size: 0.2,
+                camera_from_tag: at(0.5, -0.2),
+            });
+        }
+        Image8::from_vec(
+            W as u32,
+            H as u32,
+            1,
+            render(&camera(), W, H, 150, 3, &tags),
+        )
+        .unwrap()
+    }
+
+    fn run(lag: u32, slow_scanner: bool) -> Vec<TrackerFrame> {
+        let mut config = TagsConfig {
+            family: TagFamily::Tag36h11,
+            size: 0.2,
+            ..Default::default()
+        };
+        config.tracking.enabled = true;
+        config.tracking.full_scan_interval = 4;
+        config.tracking.scan_lag_frames = lag;
+        let mut tracker = TagTracker::new(config, &[], Isometry3::identity()).unwrap();
+        let cam = camera();
+        (0..10)
+            .map(|k| {
+                if !slow_scanner {
+                    // An idle machine: every scan is long done before its harvest.
+                    std::thread::sleep(Duration::from_millis(30));
+                }
+                tracker.process(&image(k), &cam).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn scans_are_harvested_exactly_lag_frames_later_whatever_the_timing() {
+        let fast = run(2, false);
+        let busy = run(2, true);
+        assert_eq!(fast, busy, "output must not depend on scanner timing");
+        // Bootstrap scan of frame 0 used at once; then scans at 4 and 8 (interval 4, no loss),
+        // each used 2 frames later.
+        let requested: Vec<usize> = (0..10).filter(|&k| fast[k].scan_requested).collect();
+        assert_eq!(requested, vec![0, 4, 8]);
+        let harvested: Vec<(usize, Option<u64>)> = (0..10)
+            .filter(|&k| fast[k].seeded_from_frame.is_some())
+            .map(|k| (k, fast[k].seeded_from_frame))
+            .collect();
+        assert_eq!(harvested, vec![(0, Some(0)), (6, Some(4))]);
+        // Tag 4 appears at frame 2, is found by the scan of frame 4 and seeded at frame 6.
+        assert_eq!(fast[6].seeded, vec![4]);
+        for (k, f) in fast.iter().enumerate() {
+            let ids: Vec<u32> = f.tags.observations.iter().map(|o| o.id).collect();
+            let want = if k >= 6 { vec![3, 4] } else { vec![3] };
+            assert_eq!(ids, want, "frame {k}");
+        }
+    }
+
+    #[test]
+    fn lag_zero_waits_in_the_same_frame() {
+        let out = run(0, true);
+        assert_eq!(out[4].seeded_from_frame, Some(4));
+        assert_eq!(out[4].seeded, vec![4]);
     }
 }

@@ -22,6 +22,8 @@ fn config(interval: u32) -> TagsConfig {
     };
     cfg.tracking.enabled = true;
     cfg.tracking.full_scan_interval = interval;
+    // These tests count frames until a scan seeds a tag; one frame of lag keeps those counts.
+    cfg.tracking.scan_lag_frames = 1;
     cfg
 }
 

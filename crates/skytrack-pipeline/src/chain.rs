@@ -1,0 +1,236 @@
+//! The per-camera pieces both [`crate::FrameProcessor`] and [`crate::Runtime`] run, so that the
+//! sequential and the threaded pipeline compute the same thing: decode + calibration pairing +
+//! undistort ([`CameraChain`]), the tag stage in either mode ([`TagWorker`]), and the ball stage.
+
+use nalgebra::Isometry3;
+use skytrack_balls::{BallStage, BallStageConfig};
+use skytrack_camera::CameraModel;
+use skytrack_config::{CameraConfig, Config, UndistortModeConfig};
+use skytrack_image::{Image8, Target};
+use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::sensor_msgs::CameraInfo;
+use skytrack_tags::{GrayView, TagFrame, TagStage, TagTracker};
+use skytrack_undistort::{UndistortMode, Undistorter};
+use tracing::info;
+
+use crate::processor::{FrameInput, Skipped};
+use crate::{CameraSource, PipelineError};
+
+/// One decoded, calibrated and undistorted image, ready for the detectors.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub stamp: Time,
+    /// As decoded: colour (BGR) when balls are enabled, else gray. The ball stage's input.
+    pub decoded: Image8,
+    /// The tag stage's input: gray, rectified in `remap` mode.
+    pub tag_image: Image8,
+    /// The camera model of `tag_image`'s pixels.
+    pub tag_model: CameraModel,
+    /// The model of the raw image (the ball stage's).
+    pub raw_model: CameraModel,
+    /// The calibration changed with this image (or it is the first): stages restart.
+    pub recalibrated: bool,
+}
+
+/// Decode, pairing with the calibration, and undistortion for one camera.
+pub struct CameraChain {
+    camera: CameraSource,
+    info_topic: String,
+    mode: UndistortMode,
+    undistorter: Option<Undistorter>,
+    target: Target,
+}
+
+impl CameraChain {
+    pub fn new(camera: &CameraConfig, balls: bool) -> Result<Self, PipelineError> {
+        let source = match &camera.calibration_file {
+            Some(path) => {
+                CameraSource::fixed(CameraModel::load_calibration_file(path).map_err(|source| {
+                    PipelineError::Calibration {
+                        path: path.display().to_string(),
+                        source,
+                    }
+                })?)
+            }
+            None => CameraSource::from_topic(&camera.info_topic),
+        };
+        let mode = match camera.undistort.mode {
+            UndistortModeConfig::Points => UndistortMode::Points,
+            UndistortModeConfig::Remap => UndistortMode::Remap {
+                alpha: camera.undistort.alpha,
+            },
+        };
+        Ok(Self {
+            camera: source,
+            info_topic: camera.info_topic.clone(),
+            mode,
+            undistorter: None,
+            // Balls need colour; tags take the luma of the same decode.
+            target: if balls { Target::Bgr } else { Target::Gray },
+        })
+    }
+
+    pub fn push_camera_info(&mut self, info: &CameraInfo) {
+        self.camera.push_info(info);
+    }
+
+    /// `Ok(Err(Skipped))` for an image that cannot be used; `Err` for a failing stage.
+    pub fn prepare(
+        &mut self,
+        topic: &str,
+        input: FrameInput<'_>,
+    ) -> Result<Result<Prepared, Skipped>, PipelineError> {
+        let stamp = input.stamp();
+        let decoded = match decode(topic, input, self.target) {
+            Ok(g) => g,
+            Err(reason) => return Ok(Err(Skipped(reason))),
+        };
+        let gray = if decoded.channels() == 1 {
+            decoded.clone()
+        } else {
+            skytrack_image::to_gray(&decoded)
+        };
+        let Some(model) = self.camera.model_for(topic, stamp) else {
+            return Ok(Err(Skipped(format!(
+                "no CameraInfo on {} before it",
+                self.info_topic
+            ))));
+        };
+        if (gray.width(), gray.height()) != (model.width(), model.height()) {
+            return Ok(Err(Skipped(format!(
+                "image is {}x{} but its CameraInfo on {} says {}x{}",
+                gray.width(),
+                gray.height(),
+                self.info_topic,
+                model.width(),
+                model.height()
+            ))));
+        }
+        let mut recalibrated = false;
+        if self
+            .undistorter
+            .as_ref()
+            .is_none_or(|u| u.raw_camera() != model)
+        {
+            if self.undistorter.is_some() {
+                info!(
+                    "camera calibration changed at {:.9}; rebuilding the undistort stage",
+                    stamp.as_secs_f64()
+                );
+            }
+            self.undistorter = Some(Undistorter::new(self.mode, model)?);
+            recalibrated = true;
+        }
+        let Some(undistort) = self.undistorter.as_ref() else {
+            return Ok(Err(Skipped("no undistort stage".into())));
+        };
+        let (tag_image, tag_model) = undistort.process(&gray)?;
+        Ok(Ok(Prepared {
+            stamp,
+            decoded,
+            tag_image,
+            tag_model: tag_model.clone(),
+            raw_model: undistort.raw_camera().clone(),
+            recalibrated,
+        }))
+    }
+}
+
+fn decode(topic: &str, input: FrameInput<'_>, target: Target) -> Result<Image8, String> {
+    match input {
+        FrameInput::Raw(msg) => {
+            skytrack_image::decode_image(msg, topic, target).map_err(|e| e.to_string())
+        }
+        FrameInput::Compressed(msg) => {
+            skytrack_image::decode_compressed(msg, topic, target).map_err(|e| e.to_string())
+        }
+    }
+}
+
+/// The tag stage: whole-frame detection every frame, or tracking mode
+/// (`tags.tracking.enabled`: [`TagTracker`], windows plus a background scan at a fixed lag, so
+/// its output does not depend on load either).
+pub enum TagWorker {
+    FullFrame(Box<TagStage>),
+    Tracking(Box<TagTracker>),
+}
+
+impl TagWorker {
+    pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, PipelineError> {
+        let robots = config.stage_robots();
+        Ok(if config.tags.tracking.enabled {
+            TagWorker::Tracking(Box::new(TagTracker::new(
+                config.tags.clone(),
+                &robots,
+                field_from_camera,
+            )?))
+        } else {
+            TagWorker::FullFrame(Box::new(TagStage::new(
+                config.tags.clone(),
+                &robots,
+                field_from_camera,
+            )?))
+        })
+    }
+
+    pub fn reset(&mut self) {
+        match self {
+            TagWorker::FullFrame(s) => s.reset(),
+            TagWorker::Tracking(t) => t.reset(),
+        }
+    }
+
+    pub fn process(&mut self, frame: &Prepared) -> Result<TagFrame, PipelineError> {
+        if frame.recalibrated {
+            self.reset();
+        }
+        Ok(match self {
+            TagWorker::FullFrame(s) => {
+                s.process(&GrayView::from_image8(&frame.tag_image)?, &frame.tag_model)?
+            }
+            TagWorker::Tracking(t) => t.process(&frame.tag_image, &frame.tag_model)?.tags,
+        })
+    }
+}
+
+/// The ball stage of one camera, rebuilt whenever the calibration changes.
+pub struct BallWorker {
+    config: BallStageConfig,
+    field_from_camera: Isometry3<f64>,
+    stage: Option<BallStage>,
+}
+
+impl BallWorker {
+    /// `None` when balls are disabled.
+    pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Option<Self> {
+        config.balls.enabled.then(|| {
+            let model = config
+                .balls
+                .model
+                .clone()
+                .unwrap_or_else(skytrack_balls::default_model_path);
+            Self {
+                config: BallStageConfig::new(config.balls.radius, model),
+                field_from_camera,
+                stage: None,
+            }
+        })
+    }
+
+    pub fn process(
+        &mut self,
+        frame: &Prepared,
+    ) -> Result<Vec<skytrack_balls::BallReport>, PipelineError> {
+        if frame.recalibrated || self.stage.is_none() {
+            self.stage = Some(BallStage::new(
+                self.config.clone(),
+                &frame.raw_model,
+                self.field_from_camera,
+            )?);
+        }
+        match self.stage.as_mut() {
+            Some(stage) => Ok(stage.process(&frame.decoded, frame.stamp.as_nanos())?),
+            None => Ok(Vec::new()),
+        }
+    }
+}
