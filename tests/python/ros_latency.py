@@ -3,7 +3,11 @@
 CameraInfo at a fixed rate and a /tf subscriber in the same process, so that one clock measures
 each frame's latency from image write to the /tf of that stamp.
 
-usage: ros_latency.py BAG --rate HZ [--frames N] [--repeat K]
+usage: ros_latency.py BAG --rate HZ [--repeat K] [--now-stamps]
+
+The bag's images may be raw (sensor_msgs/Image) or compressed (<image_topic>/compressed).
+--now-stamps: each frame is stamped with the wall clock at its write, and "stamp_ms" gives the
+latency from that stamp to this script's reception of the /tf (what a tf2 listener sees).
 
 Prints one JSON line: {"rate", "achieved_hz", "sent", "received", "latency_ms": [...],
 "write_ms": [...]}. latency_ms: from the image write's return to skytrack's publication of that
@@ -35,9 +39,15 @@ def main():
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--image-topic", default="/camera/image_raw")
     ap.add_argument("--info-topic", default="/camera/camera_info")
+    ap.add_argument("--now-stamps", action="store_true")
     a = ap.parse_args()
     frames = []
     with AnyReader([Path(a.bag)]) as reader:
+        topics = {c.topic for c in reader.connections}
+        image_type = rt.Image
+        if a.image_topic not in topics and a.image_topic + "/compressed" in topics:
+            a.image_topic += "/compressed"
+            image_type = rt.CompressedImage
         conns = [c for c in reader.connections if c.topic in (a.image_topic, a.info_topic)]
         infos = {}
         for conn, _t, raw in reader.messages(connections=conns):
@@ -45,14 +55,14 @@ def main():
                 m = rt.CameraInfo.deserialize(bytes(raw))
                 infos[rt.stamp_ns(m.header.stamp)] = m
             else:
-                m = rt.Image.deserialize(bytes(raw))
+                m = image_type.deserialize(bytes(raw))
                 m.data = bytes(m.data)
                 frames.append(m)
     pairs = [(img, infos[rt.stamp_ns(img.header.stamp)]) for img in frames]
 
     dp = DomainParticipant(rt.domain_id())
     qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5))
-    wi = DataWriter(dp, Topic(dp, rt.dds_topic(a.image_topic), rt.Image), qos=qos)
+    wi = DataWriter(dp, Topic(dp, rt.dds_topic(a.image_topic), image_type), qos=qos)
     wc = DataWriter(dp, Topic(dp, rt.dds_topic(a.info_topic), rt.CameraInfo), qos=qos)
     tf = DataReader(
         dp,
@@ -68,6 +78,7 @@ def main():
 
     sent = {}
     recv = {}
+    arrived = {}
     write_ms = []
     started = time.monotonic()
     period = 1.0 / a.rate
@@ -77,6 +88,8 @@ def main():
         for img, info in pairs:
             # a unique stamp per sent frame: the bag's, shifted by the repeat count
             s = rt.stamp_ns(img.header.stamp) + k * 10**9 * 1000
+            if a.now_stamps:
+                s = time.time_ns()
             t = rt.Time(s // 10**9, s % 10**9)
             img.header.stamp = t
             info.header.stamp = t
@@ -90,7 +103,9 @@ def main():
             while True:
                 for m in rt.valid(tf.take(N=100)):
                     if m.transforms:
-                        recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
+                        st = rt.stamp_ns(m.transforms[0].header.stamp)
+                        recv.setdefault(st, m.sample_info.source_timestamp / 1e9)
+                        arrived.setdefault(st, time.time_ns())
                 left = next_t - time.monotonic()
                 if left <= 0:
                     break
@@ -100,12 +115,15 @@ def main():
     while time.monotonic() < end and len(recv) < len(sent):
         for m in rt.valid(tf.take(N=100)):
             if m.transforms:
-                recv.setdefault(rt.stamp_ns(m.transforms[0].header.stamp), m.sample_info.source_timestamp / 1e9)
+                st = rt.stamp_ns(m.transforms[0].header.stamp)
+                recv.setdefault(st, m.sample_info.source_timestamp / 1e9)
+                arrived.setdefault(st, time.time_ns())
         time.sleep(0.002)
     lat = [(recv[s] - sent[s]) * 1e3 for s in sent if s in recv]
+    stamp_ms = [(arrived[s] - s) / 1e6 for s in sent if s in arrived] if a.now_stamps else []
     print(
         json.dumps(
-            {"rate": a.rate, "achieved_hz": achieved, "sent": len(sent), "received": len(lat), "latency_ms": lat, "write_ms": write_ms}
+            {"rate": a.rate, "achieved_hz": achieved, "sent": len(sent), "received": len(lat), "latency_ms": lat, "write_ms": write_ms, "stamp_ms": stamp_ms}
         ),
         flush=True,
     )

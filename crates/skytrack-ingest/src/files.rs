@@ -86,10 +86,14 @@ impl ImageFiles {
     fn stamp(&self, index: usize, path: &Path) -> Result<Time, IngestError> {
         match self.options.stamps {
             FileStamps::Rate { hz, start } => {
-                let offset = Duration::from_secs_f64(index as f64 / hz);
-                Ok(Time::from_nanos(start.as_nanos().saturating_add(
-                    u64::try_from(offset.as_nanos()).unwrap_or(u64::MAX),
-                )))
+                // Rounded to whole nanoseconds, so 20 Hz gives exactly 50 ms steps.
+                let offset = (index as f64 * 1e9 / hz).round();
+                let offset = if offset.is_finite() && offset < u64::MAX as f64 {
+                    offset as u64
+                } else {
+                    u64::MAX
+                };
+                Ok(Time::from_nanos(start.as_nanos().saturating_add(offset)))
             }
             FileStamps::Mtime => {
                 let io = |source| IngestError::Io {

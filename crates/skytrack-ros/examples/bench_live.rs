@@ -4,7 +4,12 @@
 //! a network namespace this binary creates (root needed).
 //!
 //! usage: cargo run --release -p skytrack-ros --example bench_live -- \
-//!          --skytrack target/release/skytrack --bag DIR [--rates 2,5,10,20] [--repeat 3]
+//!          --skytrack target/release/skytrack --bag DIR [--rates 2,5,10,20] [--repeat 3] [--tracking]
+//!
+//! The bag's images may be raw or compressed. Each frame is stamped with the wall clock at its
+//! write, so "stamp p50/p99" is image stamp to /tf reception in the subscriber (what a tf2
+//! listener sees); "p50/p99" is write to the /tf's DDS source timestamp (the node's share).
+//! `--tracking` runs with `tags.tracking.enabled: true`.
 
 #[path = "../../../tests/ros_netns.rs"]
 mod netns;
@@ -43,8 +48,19 @@ fn main() {
         .map(|r| r.parse().expect("--rates: numbers"))
         .collect();
     let repeat = arg(&args, "--repeat").unwrap_or("3".into());
-    let config = bag.join("config.yaml");
     let dir = tempfile::tempdir().expect("tempdir");
+    let mut config = bag.join("config.yaml");
+    if args.iter().any(|a| a == "--tracking") {
+        let text = std::fs::read_to_string(&config).expect("config");
+        let tracked = text.replacen(
+            "tracking:\n    enabled: false",
+            "tracking:\n    enabled: true",
+            1,
+        );
+        assert_ne!(text, tracked, "the config has tags.tracking.enabled: false");
+        config = dir.path().join("config.yaml");
+        std::fs::write(&config, tracked).expect("config written");
+    }
 
     // Reference: the same frames through replay, offline.
     let out = Command::new(&skytrack)
@@ -75,8 +91,18 @@ fn main() {
         1e3 / replay_fps
     );
     println!(
-        "{:>8} {:>9} {:>10} {:>5} {:>5} {:>8} {:>8} {:>8} {:>8}  node summary",
-        "rate Hz", "achieved", "write ms", "sent", "got", "dropped", "p50 ms", "p95 ms", "max ms"
+        "{:>8} {:>9} {:>10} {:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>11} {:>11}  node summary",
+        "rate Hz",
+        "achieved",
+        "write ms",
+        "sent",
+        "got",
+        "dropped",
+        "p50 ms",
+        "p99 ms",
+        "max ms",
+        "stamp p50",
+        "stamp p99"
     );
     let ns = Netns::new("bench");
     for rate in rates {
@@ -91,7 +117,13 @@ fn main() {
         let out = ns
             .python("ros_latency.py")
             .arg(&bag)
-            .args(["--rate", &rate.to_string(), "--repeat", &repeat])
+            .args([
+                "--rate",
+                &rate.to_string(),
+                "--repeat",
+                &repeat,
+                "--now-stamps",
+            ])
             .output()
             .expect("ros_latency.py runs");
         assert!(
@@ -130,8 +162,15 @@ fn main() {
             .filter_map(|x| x.as_f64())
             .collect();
         write.sort_by(f64::total_cmp);
+        let mut stamp: Vec<f64> = v["stamp_ms"]
+            .as_array()
+            .expect("stamp list")
+            .iter()
+            .filter_map(|x| x.as_f64())
+            .collect();
+        stamp.sort_by(f64::total_cmp);
         println!(
-            "{:>8} {:>9.1} {:>10.1} {:>5} {:>5} {:>8} {:>8.1} {:>8.1} {:>8.1}  {}",
+            "{:>8} {:>9.1} {:>10.1} {:>5} {:>5} {:>8} {:>8.1} {:>8.1} {:>8.1} {:>11.1} {:>11.1}  {}",
             rate,
             v["achieved_hz"].as_f64().unwrap_or(f64::NAN),
             percentile(&write, 0.5),
@@ -139,8 +178,10 @@ fn main() {
             v["received"],
             dropped,
             percentile(&lat, 0.5),
-            percentile(&lat, 0.95),
+            percentile(&lat, 0.99),
             lat.last().copied().unwrap_or(f64::NAN),
+            percentile(&stamp, 0.5),
+            percentile(&stamp, 0.99),
             summary
         );
     }

@@ -5,6 +5,8 @@
 //!   waiting frame, never the newest, so a slow frame never makes the node fall behind; the
 //!   processing loop runs [`skytrack_pipeline::FrameProcessor`] and publishes `/tf`,
 //!   `/tf_static` (transient-local), `/detections` and `/diagnostics` (once a second).
+//!   [`live::run_live_from`] runs the same node on a local [`skytrack_ingest::FrameSource`]
+//!   (image files, a V4L2 camera, a bag) instead of DDS input; outputs still go onto DDS.
 //! - [`play::play`]: the core of `skytrack play`, like `ros2 bag play`: a bag's CDR payloads
 //!   go onto DDS verbatim, at recorded speed times a rate.
 //! - [`env::DdsEnv`]: `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` and `ROS_AUTOMATIC_DISCOVERY_RANGE`,
@@ -23,9 +25,11 @@ pub mod play;
 pub mod qos;
 
 pub use env::DdsEnv;
-pub use live::{LiveOptions, LiveSummary, run_live};
+pub use live::{LiveInput, LiveOptions, LiveSummary, run_live, run_live_from};
 pub use play::{PlayOptions, PlaySummary, play};
 pub use qos::InputQos;
+/// The local frame sources `run_live_from` takes, for callers without a dependency of their own.
+pub use skytrack_ingest as ingest;
 
 /// DDS-side topic names of the outputs (the contract's).
 pub const TF_TOPIC: &str = "/tf";
@@ -88,6 +92,8 @@ pub enum RosError {
     ThreadPanicked { what: &'static str },
     #[error("cannot poll the DDS readers: {0}")]
     Poll(std::io::Error),
+    #[error("{source_name}: {reason}")]
+    Ingest { source_name: String, reason: String },
 }
 
 /// `package/msg/Type` (as in bags and `RosMessage::TYPE_NAME`) to `ros2-client`'s type name.

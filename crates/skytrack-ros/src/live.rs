@@ -15,6 +15,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use skytrack_config::Config;
+use skytrack_ingest::{FrameImage, FrameSource, Next, Pace, Pacer};
 use skytrack_msgs::RosMessage;
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
@@ -41,6 +42,9 @@ pub struct LiveOptions {
     /// How long an image waits for the CameraInfo of its stamp before the newest one is used.
     pub info_wait: Duration,
     pub diagnostics_period: Duration,
+    /// How long a local source waits before its first frame, so that subscribers discover the
+    /// node's writers first (DDS delivers volatile samples only to readers already matched).
+    pub start_delay: Duration,
 }
 
 impl Default for LiveOptions {
@@ -50,6 +54,36 @@ impl Default for LiveOptions {
             input_qos: InputQos::default(),
             info_wait: Duration::from_millis(100),
             diagnostics_period: Duration::from_secs(1),
+            start_delay: Duration::ZERO,
+        }
+    }
+}
+
+/// Where the node's images come from.
+pub enum LiveInput {
+    /// The config's image and camera_info topics on DDS.
+    Dds,
+    /// A local source (image files, a V4L2 camera, a bag); recordings are replayed at `pace`.
+    /// With [`Pace::AsFastAsPossible`] no frame is dropped: the source waits for the
+    /// processing, as replay does. The node stops when the source ends.
+    Local {
+        source: Box<dyn FrameSource>,
+        pace: Pace,
+    },
+}
+
+impl LiveInput {
+    fn describe(&self, image_topic: &str, compressed_topic: &str, info_topic: &str) -> String {
+        match self {
+            LiveInput::Dds => format!("{image_topic} or {compressed_topic} with {info_topic}"),
+            LiveInput::Local { source, pace } => format!(
+                "{} ({})",
+                source.describe(),
+                match pace {
+                    Pace::Recorded { speed } => format!("at {speed}x recorded speed"),
+                    Pace::AsFastAsPossible => "as fast as possible, no drops".into(),
+                }
+            ),
         }
     }
 }
@@ -64,6 +98,15 @@ pub struct LiveSummary {
 enum Frame {
     Raw(Image),
     Compressed(CompressedImage),
+}
+
+impl From<FrameImage> for Frame {
+    fn from(image: FrameImage) -> Self {
+        match image {
+            FrameImage::Raw(m) => Frame::Raw(m),
+            FrameImage::Compressed(m) => Frame::Compressed(m),
+        }
+    }
 }
 
 impl Frame {
@@ -98,11 +141,22 @@ struct Writers {
     diagnostics: Publisher<DiagnosticArray>,
 }
 
-/// Runs until `stop` is set; returns what it did.
+/// Runs on the config's DDS topics until `stop` is set; returns what it did.
 pub fn run_live(
     config: &Config,
     env: &DdsEnv,
     options: &LiveOptions,
+    stop: &AtomicBool,
+) -> Result<LiveSummary, RosError> {
+    run_live_from(config, env, options, LiveInput::Dds, stop)
+}
+
+/// Runs on `input` until `stop` is set or a local source ends; outputs always go onto DDS.
+pub fn run_live_from(
+    config: &Config,
+    env: &DdsEnv,
+    options: &LiveOptions,
+    input: LiveInput,
     stop: &AtomicBool,
 ) -> Result<LiveSummary, RosError> {
     let mut processor = FrameProcessor::new(config)?;
@@ -126,14 +180,19 @@ pub fn run_live(
     let image_topic = config.camera.image_topic.clone();
     let compressed_topic = format!("{}/compressed", image_topic.trim_end_matches('/'));
     let info_topic = config.camera.info_topic.clone();
-    let input = options.input_qos.profile();
-    let readers = Readers {
-        image: subscribe::<Image>(&mut node, &image_topic, &input)?,
-        compressed: subscribe::<CompressedImage>(&mut node, &compressed_topic, &input)?,
-        info: subscribe::<CameraInfo>(&mut node, &info_topic, &input)?,
-        image_topic: image_topic.clone(),
-        compressed_topic: compressed_topic.clone(),
-        info_topic: info_topic.clone(),
+    let input_qos = options.input_qos.profile();
+    let from = input.describe(&image_topic, &compressed_topic, &info_topic);
+    let is_dds = matches!(input, LiveInput::Dds);
+    let ingest_side = match input {
+        LiveInput::Dds => Ingest::Dds(Box::new(Readers {
+            image: subscribe::<Image>(&mut node, &image_topic, &input_qos)?,
+            compressed: subscribe::<CompressedImage>(&mut node, &compressed_topic, &input_qos)?,
+            info: subscribe::<CameraInfo>(&mut node, &info_topic, &input_qos)?,
+            image_topic: image_topic.clone(),
+            compressed_topic: compressed_topic.clone(),
+            info_topic: info_topic.clone(),
+        })),
+        LiveInput::Local { source, pace } => Ingest::Local { source, pace },
     };
     let writers = Writers {
         tf: advertise(&mut node, TF_TOPIC, &qos::tf_profile())?,
@@ -143,11 +202,13 @@ pub fn run_live(
         diagnostics: advertise(&mut node, DIAGNOSTICS_TOPIC, &qos::default_profile())?,
     };
     let mut watch = QosWatch::default();
-    for t in [&image_topic, &compressed_topic, &info_topic] {
-        watch.watch(t, &input);
+    if is_dds {
+        for t in [&image_topic, &compressed_topic, &info_topic] {
+            watch.watch(t, &input_qos);
+        }
     }
     info!(
-        "node /{} on domain {}{}: {} or {} with {} ({} QoS) -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
+        "node /{} on domain {}{}: {from}{} -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
         options.node_name,
         env.domain_id,
         if env.localhost_only {
@@ -155,10 +216,11 @@ pub fn run_live(
         } else {
             ""
         },
-        image_topic,
-        compressed_topic,
-        info_topic,
-        options.input_qos
+        if is_dds {
+            format!(" ({} QoS)", options.input_qos)
+        } else {
+            String::new()
+        },
     );
 
     publish(
@@ -174,8 +236,17 @@ pub fn run_live(
     let totals = std::thread::scope(|scope| -> Result<Totals, RosError> {
         let ingest = std::thread::Builder::new()
             .name("skytrack-ingest".into())
-            .spawn_scoped(scope, || {
-                ingest(readers, &mailbox, info_tx, &counters, stop)
+            .spawn_scoped(scope, || match ingest_side {
+                Ingest::Dds(readers) => ingest(*readers, &mailbox, info_tx, &counters, stop),
+                Ingest::Local { source, pace } => ingest_local(
+                    source,
+                    pace,
+                    options.start_delay,
+                    &mailbox,
+                    info_tx,
+                    &counters,
+                    stop,
+                ),
             })
             .map_err(|source| RosError::Thread {
                 what: "ingest",
@@ -196,7 +267,8 @@ pub fn run_live(
             publish_log: Throttle::default(),
         };
         let result = processing_loop(
-            &mut work, &writers, &mailbox, &counters, &node, &context, &mut watch, options, stop,
+            &mut work, &writers, &mailbox, &counters, &node, &context, &mut watch, options, is_dds,
+            stop,
         );
         mailbox.close();
         let ingest_result = ingest
@@ -284,6 +356,71 @@ fn exact(t: Time) -> String {
 }
 
 const POLL_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// How long the node stays up after a local source ended.
+const LINGER: Duration = Duration::from_secs(1);
+
+enum Ingest {
+    Dds(Box<Readers>),
+    Local {
+        source: Box<dyn FrameSource>,
+        pace: Pace,
+    },
+}
+
+/// The ingest thread on a local source. It closes the mailbox when the source ends, so that
+/// processing finishes the frame in it and the node stops.
+fn ingest_local(
+    mut source: Box<dyn FrameSource>,
+    pace: Pace,
+    start_delay: Duration,
+    mailbox: &Mailbox<Frame>,
+    infos: Sender<CameraInfo>,
+    counters: &IngestCounters,
+    stop: &AtomicBool,
+) -> Result<(), RosError> {
+    let until = Instant::now() + start_delay;
+    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut pacer = Pacer::new(pace);
+    let lossless = pace == Pace::AsFastAsPossible;
+    let result = loop {
+        if stop.load(Ordering::Relaxed) || mailbox.is_closed() {
+            break Ok(());
+        }
+        let frame = match source.next_frame() {
+            Ok(Next::Frame(frame)) => frame,
+            Ok(Next::Waiting) => continue,
+            Ok(Next::End) => {
+                info!("{} ended", source.describe());
+                break Ok(());
+            }
+            Err(e) => {
+                break Err(RosError::Ingest {
+                    source_name: source.describe(),
+                    reason: e.to_string(),
+                });
+            }
+        };
+        if !pacer.wait(frame.timeline, stop) {
+            break Ok(());
+        }
+        if lossless && !mailbox.wait_empty(stop) {
+            break Ok(());
+        }
+        let frame = *frame;
+        if let Some(info) = frame.camera_info {
+            counters.camera_infos.fetch_add(1, Ordering::Relaxed);
+            // The receiver only goes away when processing has ended.
+            let _ = infos.send(info);
+        }
+        counters.images.fetch_add(1, Ordering::Relaxed);
+        put_frame(mailbox, Frame::from(frame.image), &frame.topic);
+    };
+    mailbox.close();
+    result
+}
 
 /// The ingest thread: takes everything the readers have whenever one of them wakes up.
 fn ingest(
@@ -530,6 +667,7 @@ fn processing_loop(
     context: &Context,
     watch: &mut QosWatch,
     options: &LiveOptions,
+    is_dds: bool,
     stop: &AtomicBool,
 ) -> Result<(), RosError> {
     let started = Instant::now();
@@ -537,9 +675,10 @@ fn processing_loop(
     let mut reported = Totals::default();
     let mut silence_log = Throttle::default();
     let participant = context.domain_participant();
+    let mut ended = false;
     while !stop.load(Ordering::Relaxed) {
         let since = last_report.elapsed();
-        if since >= options.diagnostics_period {
+        if since >= options.diagnostics_period || ended {
             let now = Totals {
                 dropped: mailbox.dropped(),
                 ..work.totals
@@ -559,7 +698,8 @@ fn processing_loop(
                 warn!("{e}{}", more_note(more));
             }
             watch.check(&participant);
-            if now.images == 0
+            if is_dds
+                && now.images == 0
                 && started.elapsed() > Duration::from_secs(5)
                 && let Some(_) = silence_log.ready()
             {
@@ -577,13 +717,25 @@ fn processing_loop(
             reported = now;
             last_report = Instant::now();
         }
+        if ended {
+            // The last /tf and the final /diagnostics are written; let reliable readers
+            // repair them before the writers go away (ros2-client has no acknowledgment wait).
+            let until = Instant::now() + LINGER;
+            while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            break;
+        }
         let wait = options
             .diagnostics_period
             .saturating_sub(last_report.elapsed())
             .min(POLL_TIMEOUT);
         work.drain_infos();
-        if let Some(frame) = mailbox.take_timeout(wait) {
-            work.process(&frame, writers);
+        match mailbox.take_timeout(wait) {
+            Some(frame) => work.process(&frame, writers),
+            // A local source ended and its last frame is done.
+            None if mailbox.is_closed() => ended = true,
+            None => {}
         }
     }
     Ok(())

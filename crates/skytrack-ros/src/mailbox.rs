@@ -2,13 +2,18 @@
 //! replaces a waiting one: the newest image is the one worth processing, and the count of
 //! replaced frames is the back-pressure figure `/diagnostics` reports.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 pub struct Mailbox<T> {
     state: Mutex<State<T>>,
     ready: Condvar,
+    taken: Condvar,
 }
+
+/// How often [`Mailbox::wait_empty`] looks at its stop flag.
+const STOP_CHECK: Duration = Duration::from_millis(50);
 
 struct State<T> {
     slot: Option<T>,
@@ -31,6 +36,7 @@ impl<T> Mailbox<T> {
                 closed: false,
             }),
             ready: Condvar::new(),
+            taken: Condvar::new(),
         }
     }
 
@@ -57,6 +63,8 @@ impl<T> Mailbox<T> {
         let mut s = self.lock();
         loop {
             if let Some(v) = s.slot.take() {
+                drop(s);
+                self.taken.notify_all();
                 return Some(v);
             }
             if s.closed {
@@ -74,6 +82,25 @@ impl<T> Mailbox<T> {
         }
     }
 
+    /// Waits until the slot is empty (taken) or closed; `false` when `stop` was set first.
+    /// A lossless producer (a recording played as fast as possible) waits here before `put`.
+    pub fn wait_empty(&self, stop: &AtomicBool) -> bool {
+        let mut s = self.lock();
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return false;
+            }
+            if s.slot.is_none() || s.closed {
+                return true;
+            }
+            s = self
+                .taken
+                .wait_timeout(s, STOP_CHECK)
+                .map(|(g, _)| g)
+                .unwrap_or_else(|p| p.into_inner().0);
+        }
+    }
+
     /// Frames replaced before they were taken.
     pub fn dropped(&self) -> u64 {
         self.lock().dropped
@@ -83,6 +110,7 @@ impl<T> Mailbox<T> {
     pub fn close(&self) {
         self.lock().closed = true;
         self.ready.notify_all();
+        self.taken.notify_all();
     }
 
     pub fn is_closed(&self) -> bool {
@@ -132,6 +160,34 @@ mod tests {
         let start = Instant::now();
         assert_eq!(m.take_timeout(Duration::from_secs(10)), None);
         assert!(start.elapsed() < Duration::from_secs(5));
+    }
+
+    #[test]
+    fn a_lossless_producer_waits_for_each_take() {
+        let m = Arc::new(Mailbox::new());
+        let stop = Arc::new(AtomicBool::new(false));
+        let (m2, stop2) = (Arc::clone(&m), Arc::clone(&stop));
+        let producer = std::thread::spawn(move || {
+            for i in 0..200u32 {
+                assert!(m2.wait_empty(&stop2));
+                m2.put(i);
+            }
+        });
+        let mut taken = Vec::new();
+        while taken.len() < 200 {
+            if let Some(v) = m.take_timeout(Duration::from_secs(10)) {
+                taken.push(v);
+            } else {
+                break;
+            }
+        }
+        producer.join().unwrap();
+        assert_eq!(taken, (0..200).collect::<Vec<_>>());
+        assert_eq!(m.dropped(), 0);
+        // A full slot and a stop request: the wait gives up.
+        m.put(1);
+        stop.store(true, Ordering::Relaxed);
+        assert!(!m.wait_empty(&stop));
     }
 
     #[test]

@@ -505,3 +505,62 @@ fn held_messages_survive_buffer_reuse_with_any_helper_count() {
         }
     }
 }
+
+/// A damaged chunk in the middle is one error in its place, and every other chunk's messages
+/// still come, in order, whatever the number of read-ahead helpers.
+#[test]
+fn a_damaged_chunk_is_reported_in_place_with_any_helper_count() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    for compression in [Compression::Zstd, Compression::None] {
+        let path = dir.path().join("six.mcap");
+        let mut w = BagWriter::create(&path, opts(compression, 1)).expect("create");
+        for i in 0..6u64 {
+            w.write("/camera/image_raw", 10 * i, &big_image(i, 3000))
+                .expect("write");
+        }
+        w.finish().expect("finish");
+        let mut bytes = std::fs::read(&path).expect("read");
+        let summary = mcap::Summary::read(&bytes)
+            .expect("summary")
+            .expect("has summary");
+        // The chunk holding the third frame (log time 20), alone.
+        let third = summary
+            .chunk_indexes
+            .iter()
+            .find(|c| (c.message_start_time, c.message_end_time) == (20, 20))
+            .expect("a chunk of frame 2 alone");
+        let at = third.compressed_data_offset().expect("offset") + third.compressed_size / 2;
+        bytes[at as usize] ^= 0x40;
+        std::fs::write(&path, &bytes).expect("write damaged");
+        for threads in 0..4 {
+            let options = ReaderOptions {
+                read_ahead: threads > 0,
+                read_threads: threads,
+                ..Default::default()
+            };
+            let got: Vec<Result<u64, String>> = BagReader::open_with(&path, options)
+                .expect("open")
+                .messages(None)
+                .expect("iter")
+                .map(|m| m.map(|m| m.log_time).map_err(|e| e.to_string()))
+                .collect();
+            assert_eq!(got.len(), 6, "{compression:?}/{threads}: {got:?}");
+            for (k, r) in got.iter().enumerate() {
+                if k == 2 {
+                    let e = r.as_ref().expect_err("damaged chunk");
+                    assert!(
+                        e.contains("six.mcap")
+                            && e.contains(&format!("byte {}", third.chunk_start_offset)),
+                        "{compression:?}/{threads}: error names file and chunk: {e}"
+                    );
+                } else {
+                    assert_eq!(
+                        r.as_ref().ok(),
+                        Some(&(10 * k as u64)),
+                        "{compression:?}/{threads}"
+                    );
+                }
+            }
+        }
+    }
+}

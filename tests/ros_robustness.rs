@@ -1,0 +1,418 @@
+//! `skytrack run` against a camera that misbehaves (tests/python/ros_camera.py, Cyclone DDS),
+//! every participant inside a network namespace the test creates: a camera faster than the
+//! node (the newest frames are processed, drops counted and reported, memory flat), a camera
+//! that stops and restarts, corrupt images, and CameraInfo missing or changing mid-stream.
+
+#[path = "ros_common.rs"]
+mod common;
+#[path = "ros_netns.rs"]
+mod netns;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use common::{Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_ok, skytrack};
+use netns::{Netns, Proc, wait_line};
+use serde_json::Value;
+
+struct Run {
+    camera: Value,
+    sub: Value,
+    summary: String,
+    log: String,
+}
+
+/// The node, a subscriber and `ros_camera.py BAG CAMERA_ARGS` in `ns`; `watch` is called with
+/// the node's pid while the camera plays.
+fn run(
+    ns: &Netns,
+    dir: &Path,
+    bag: &Path,
+    node_args: &[&str],
+    camera_args: &[&str],
+    watch: impl FnOnce(u32, &AtomicBool) + Send,
+) -> Run {
+    let mut node_cmd = ns.command(skytrack());
+    node_cmd
+        .arg("run")
+        .arg("--config")
+        .arg(bag.join("config.yaml"))
+        .args(node_args)
+        .env("RUST_LOG", "info");
+    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.join("run.log"));
+    let node_out = node.lines();
+    let mut sub_cmd = ns.python("ros_sub.py");
+    sub_cmd.args(["--expect", "100000", "--timeout", "300", "--idle", "12"]);
+    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.join("sub.log"));
+    let sub_out = sub.lines();
+    wait_line(
+        &sub_out,
+        Duration::from_secs(60),
+        "the Cyclone subscriber matching skytrack's /tf",
+        &[&node, &sub],
+        |l| l.contains("\"ready\""),
+    );
+    let pid = node.child.id();
+    let done = AtomicBool::new(false);
+    let camera = std::thread::scope(|s| {
+        let watcher = s.spawn(|| watch(pid, &done));
+        let out = run_ok(
+            ns.python("ros_camera.py").arg(bag).args(camera_args),
+            "ros_camera.py",
+        );
+        done.store(true, Ordering::SeqCst);
+        watcher.join().expect("watcher");
+        out
+    });
+    let camera: Value = serde_json::from_str(camera.trim()).expect("camera JSON");
+    let line = wait_line(
+        &sub_out,
+        Duration::from_secs(120),
+        "the subscriber's report",
+        &[&node, &sub],
+        |l| l.starts_with("{\"tf\""),
+    );
+    node.terminate();
+    let status = node
+        .wait_timeout(Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("skytrack run ignored SIGTERM\n{}", node.log_text()));
+    assert!(
+        status.success(),
+        "skytrack run: {status}\n{}",
+        node.log_text()
+    );
+    let summary = wait_line(
+        &node_out,
+        Duration::from_secs(5),
+        "summary",
+        &[&node],
+        |l| l.starts_with("ran "),
+    );
+    Run {
+        camera,
+        sub: serde_json::from_str(&line).expect("subscriber JSON"),
+        summary,
+        log: node.log_text(),
+    }
+}
+
+fn no_watch(_: u32, _: &AtomicBool) {}
+
+/// The robots' poses only: tags are solved per frame, but ball tracks carry state across frames,
+/// so after skipped frames they rightly differ from replay's.
+fn robots(p: &Poses) -> Poses {
+    p.iter()
+        .filter(|((_, child), _)| child.starts_with("robot_"))
+        .map(|(k, v)| (k.clone(), *v))
+        .collect()
+}
+
+/// /tf stamp -> poses, as received.
+fn received(sub: &Value) -> BTreeMap<u64, Poses> {
+    sub["tf"]
+        .as_array()
+        .expect("tf list")
+        .iter()
+        .map(json_poses)
+        .filter_map(|(s, p)| s.map(|s| (s, p)))
+        .collect()
+}
+
+fn published(camera: &Value) -> Vec<(u64, usize)> {
+    camera["published"]
+        .as_array()
+        .expect("published")
+        .iter()
+        .map(|p| {
+            (
+                p[0].as_u64().expect("stamp"),
+                p[1].as_u64().expect("index") as usize,
+            )
+        })
+        .collect()
+}
+
+/// A number in the summary line just before `word` (`processed 5 frames` -> 5 for "frames").
+fn summary_count(summary: &str, before: &str) -> u64 {
+    let words: Vec<&str> = summary
+        .split([' ', ',', ';'])
+        .filter(|w| !w.is_empty())
+        .collect();
+    words
+        .windows(2)
+        .find(|w| w[0] == before)
+        .and_then(|w| w[1].parse().ok())
+        .unwrap_or_else(|| panic!("no count after {before:?} in {summary}"))
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status
+        .lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn statuses(sub: &Value) -> Vec<(i64, String)> {
+    sub["diagnostics"]
+        .as_array()
+        .expect("diagnostics")
+        .iter()
+        .flat_map(|a| a.as_array().cloned().unwrap_or_default())
+        .map(|s| {
+            (
+                s["level"].as_i64().unwrap_or(-1),
+                s["message"].as_str().unwrap_or("").to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memory_flat() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = dir.path().join("bag");
+    // Compressed frames: the camera's own writes stay fast enough to outrun the node.
+    run_ok(
+        Command::new(skytrack())
+            .args([
+                "synth",
+                "--scene",
+                "thesis",
+                "--compressed",
+                "jpeg:90",
+                "--frames",
+                "10",
+                "--out",
+            ])
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let ns = Netns::new("overload");
+    let rss = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let samples = Arc::clone(&rss);
+    let r = run(
+        &ns,
+        dir.path(),
+        &bag,
+        &[],
+        &["--frames", "200", "--overload", "3"],
+        move |pid, done| {
+            while !done.load(Ordering::SeqCst) {
+                if let Some(kib) = rss_kib(pid) {
+                    samples.lock().expect("samples").push(kib);
+                }
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        },
+    );
+    let sent = published(&r.camera);
+    assert_eq!(sent.len(), 200);
+    let rate = r.camera["rate"].as_f64().expect("rate");
+    let dropped = summary_count(&r.summary, "dropped");
+    let processed = summary_count(&r.summary, "processed");
+    assert_eq!(
+        summary_count(&r.summary, "received"),
+        200,
+        "{}\n{}",
+        r.summary,
+        r.log
+    );
+    assert!(
+        dropped >= 10,
+        "at {rate:.1} Hz, 3x the node's rate, frames must drop: {}",
+        r.summary
+    );
+    assert_eq!(
+        processed + dropped,
+        200,
+        "every frame processed or dropped: {}",
+        r.summary
+    );
+    // /diagnostics reported the drops and said why.
+    assert_eq!(
+        last_diagnostic(&r.sub, "frames dropped (back-pressure)"),
+        dropped.to_string()
+    );
+    assert!(
+        statuses(&r.sub)
+            .iter()
+            .any(|(level, m)| *level == 1 && m.contains("processing slower than input")),
+        "{:?}",
+        statuses(&r.sub)
+    );
+    // The newest frame is never dropped, and what was processed came in order.
+    let tf = received(&r.sub);
+    let last = sent.last().expect("sent").0;
+    assert!(
+        tf.contains_key(&last),
+        "the last frame ({last}) was processed: {:?}",
+        tf.keys()
+    );
+    assert_eq!(tf.len() as u64, processed, "one /tf per processed frame");
+    // Memory stays bounded: after the warm-up (allocator arenas, DDS caches, the ball model;
+    // about 10 s here) RSS is flat while the backlog keeps coming; a queue that grew with it
+    // would add ~0.5 MB per dropped frame.
+    let rss = rss.lock().expect("samples").clone();
+    assert!(rss.len() >= 40, "RSS sampled: {rss:?}");
+    let n = rss.len();
+    let mid = rss[n / 2..n * 3 / 4].iter().max().copied().unwrap_or(0);
+    let end = rss[n * 3 / 4..].iter().max().copied().unwrap_or(0);
+    assert!(
+        end <= mid + 32 * 1024,
+        "RSS grew from {mid} KiB to {end} KiB in the last quarter of the overload: {rss:?}"
+    );
+}
+
+/// A mono8 thesis bag and replay's /tf for it.
+fn bag_and_replay(dir: &Path, frames: usize) -> (std::path::PathBuf, BTreeMap<u64, Poses>) {
+    let bag = common::thesis_bag(dir, frames);
+    let replayed = dir.join("replay.mcap");
+    common::replay(&bag, &replayed);
+    (bag.clone(), bag_tf(&replayed, "/tf"))
+}
+
+#[test]
+fn a_camera_that_stops_and_restarts_and_a_corrupt_image() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (bag, want) = bag_and_replay(dir.path(), 6);
+    let ns = Netns::new("restart");
+    let r = run(
+        &ns,
+        dir.path(),
+        &bag,
+        &[],
+        &[
+            "--rate",
+            "2",
+            "--pause-after",
+            "2",
+            "--pause",
+            "4",
+            "--corrupt",
+            "4",
+        ],
+        no_watch,
+    );
+    let sent = published(&r.camera);
+    assert_eq!(sent.len(), 6);
+    assert!(
+        r.summary.contains("processed 5 frames") && r.summary.contains("skipped 1"),
+        "{}\n{}",
+        r.summary,
+        r.log
+    );
+    // The corrupt frame: skipped with its topic, stamp and reason.
+    let (bad, _) = sent[4];
+    let bad_stamp = format!("{}.{:09}", bad / 1_000_000_000, bad % 1_000_000_000);
+    assert!(
+        r.log.contains(&format!(
+            "skipped the image on /camera/image_raw at {bad_stamp} s"
+        )),
+        "no skip reason naming topic and stamp {bad_stamp}:\n{}",
+        r.log
+    );
+    // During the pause /diagnostics said no images came; after it, frames are as replay's.
+    assert!(
+        statuses(&r.sub)
+            .iter()
+            .any(|(level, m)| *level == 1 && m.contains("no images on /camera/image_raw")),
+        "{:?}",
+        statuses(&r.sub)
+    );
+    let tf = received(&r.sub);
+    for (i, (stamp, _)) in sent.iter().enumerate() {
+        let want = &want[stamp];
+        match tf.get(stamp) {
+            Some(got) => assert_same_poses(&format!("frame {i}"), &robots(got), &robots(want)),
+            None => assert!(
+                i == 4 || want.is_empty(),
+                "frame {i} at {stamp} not on /tf: {:?}",
+                tf.keys()
+            ),
+        }
+    }
+    assert!(!tf.contains_key(&bad), "nothing for the corrupt frame");
+}
+
+#[test]
+fn camera_info_missing_then_changing_mid_stream() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (bag, want) = bag_and_replay(dir.path(), 6);
+    let ns = Netns::new("info");
+    let r = run(
+        &ns,
+        dir.path(),
+        &bag,
+        &["--info-wait-ms", "50"],
+        &[
+            "--rate",
+            "2",
+            "--no-info",
+            "0:2",
+            "--scale-fx-from",
+            "4",
+            "--scale",
+            "1.1",
+        ],
+        no_watch,
+    );
+    let sent = published(&r.camera);
+    assert_eq!(sent.len(), 6);
+    assert!(
+        r.summary.contains("processed 4 frames") && r.summary.contains("skipped 2"),
+        "{}\n{}",
+        r.summary,
+        r.log
+    );
+    // Frames without any CameraInfo: a warning naming both topics; nothing published.
+    let (first, _) = sent[0];
+    let first_stamp = format!("{}.{:09}", first / 1_000_000_000, first % 1_000_000_000);
+    assert!(
+        r.log.contains(&format!(
+            "image on /camera/image_raw at {first_stamp} s: no CameraInfo received on /camera/camera_info yet"
+        )),
+        "no clear warning for a missing CameraInfo:\n{}",
+        r.log
+    );
+    let tf = received(&r.sub);
+    assert!(
+        !tf.contains_key(&sent[0].0) && !tf.contains_key(&sent[1].0),
+        "{:?}",
+        tf.keys()
+    );
+    // Frames 2 and 3 with the bag's calibration: replay's poses.
+    for (stamp, _) in &sent[2..4] {
+        assert_same_poses(
+            &format!("/tf at {stamp}"),
+            &robots(&tf[stamp]),
+            &robots(&want[stamp]),
+        );
+    }
+    // From frame 4's stamp on, fx and fy are 10% larger: every tag seems 10% farther from the
+    // camera (3.37 m up, looking down) at the same x and y, so robots sit about 0.3 m lower in
+    // the field than replay has them.
+    assert!(r.log.contains("camera calibration changed"), "{}", r.log);
+    for (stamp, _) in &sent[4..] {
+        let (got, want) = (robots(&tf[stamp]), robots(&want[stamp]));
+        assert!(!want.is_empty(), "replay has robots at {stamp}");
+        assert_eq!(
+            got.keys().collect::<Vec<_>>(),
+            want.keys().collect::<Vec<_>>()
+        );
+        for (k, (t, _)) in &got {
+            let (wt, _) = &want[k];
+            assert!(
+                t[2] < wt[2] - 0.2 && (t[0] - wt[0]).abs() < 0.05 && (t[1] - wt[1]).abs() < 0.05,
+                "{k:?} at {stamp}: {t:?} with the new calibration, {wt:?} with the old one"
+            );
+        }
+    }
+}
