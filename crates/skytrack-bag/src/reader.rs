@@ -26,9 +26,12 @@ pub struct ReaderOptions {
     pub read_ahead: bool,
     /// Helper threads for `read_ahead`, each decompressing its own chunks (chunks are
     /// independent zstd frames, so two helpers decompress about twice as fast as one);
-    /// 0 picks one per core, at most 3.
+    /// 0 picks one per core, at most 3; more than 32 count as 32.
     pub read_threads: usize,
 }
+
+/// Most read-ahead helpers one iterator starts.
+const MAX_READ_THREADS: usize = 32;
 
 impl Default for ReaderOptions {
     fn default() -> Self {
@@ -1151,7 +1154,8 @@ impl Loader {
         let wanted = if !options.read_ahead || spans.len() < 2 {
             0
         } else if options.read_threads > 0 {
-            options.read_threads
+            // Each helper holds a chunk: a huge count would only hold memory.
+            options.read_threads.min(MAX_READ_THREADS)
         } else {
             // The caller's own share (file reads, CRC) is a few percent of a core, so every
             // core can decompress.
