@@ -241,7 +241,8 @@ def main():
               f"-> {1e3 / np.mean(frame_ms[1:]):.1f} frames/s sustained")
     print()
     print_table(f"All scenes: {total_ours['frames']} frames", total_ours, total_base)
-    print(f"  ball stage, caller's thread: p50 {np.percentile(all_ball_ms, 50):.1f} ms, p99 {np.percentile(all_ball_ms, 99):.1f} ms")
+    print(f"  ball stage, caller's thread: p50 {np.percentile(all_ball_ms, 50):.1f} ms, p99 {np.percentile(all_ball_ms, 99):.1f} ms, "
+          f"mean {np.mean(all_ball_ms):.1f} ms -> {1e3 / np.mean(all_ball_ms):.0f} ball updates/s if it had a core to itself")
     print(f"  balls + tags side by side: p50 {np.percentile(all_frame_ms, 50):.1f} ms, p99 {np.percentile(all_frame_ms, 99):.1f} ms "
           f"-> {1e3 / np.mean(all_frame_ms):.1f} frames/s sustained")
 

@@ -358,15 +358,16 @@ impl BallStage {
         timings.full_frame_ms = Some(result.ms);
         let detections = result.detections?;
         let margin = self.config.crop_size as f64 / 4.0;
-        let known: Vec<Point2<f64>> = self
-            .kept
+        let then = self.kept.iter().find(|k| k.frame == started);
+        let known: Vec<Point2<f64>> = then.map(|k| k.found.clone()).unwrap_or_default();
+        // A proposal that looks flat in its own frame is a disc: not worth following.
+        let flat: Vec<bool> = detections
             .iter()
-            .find(|k| k.frame == started)
-            .map(|k| k.found.clone())
-            .unwrap_or_default();
-        for d in detections {
+            .map(|d| then.is_some_and(|k| self.looks_flat(&k.image, d)))
+            .collect();
+        for (d, flat) in detections.into_iter().zip(flat) {
             let p = Point2::new(d.cx, d.cy);
-            if known.iter().any(|c| (c - p).norm() <= margin) {
+            if flat || known.iter().any(|c| (c - p).norm() <= margin) {
                 continue;
             }
             let Some(now) = self.follow(started, p, timings)? else {
@@ -417,6 +418,15 @@ impl BallStage {
             }
         }
         Ok(Some(pos + vel))
+    }
+
+    /// The flat-disc check (see [`BallStageConfig::flat_max_contrast`]).
+    fn looks_flat(&self, image: &Image8, d: &Detection) -> bool {
+        self.config.flat_max_contrast > 0.0
+            && shading(image, d).is_some_and(|(contrast, rim_ratio)| {
+                contrast < self.config.flat_max_contrast
+                    && rim_ratio > self.config.flat_min_rim_ratio
+            })
     }
 
     /// Processes one BGR image taken at `stamp_ns`.
@@ -483,16 +493,10 @@ impl BallStage {
             if d.score < self.config.score_threshold && !near_track() {
                 continue;
             }
-            if self.config.flat_max_contrast > 0.0
-                && let Some((contrast, rim_ratio)) = shading(image, &d)
-                && contrast < self.config.flat_max_contrast
-                && rim_ratio > self.config.flat_min_rim_ratio
-            {
+            if self.looks_flat(image, &d) {
                 tracing::debug!(
                     x = d.cx,
                     y = d.cy,
-                    contrast,
-                    rim_ratio,
                     "ball box rejected: evenly lit like a flat disc"
                 );
                 continue;
