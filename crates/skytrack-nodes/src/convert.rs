@@ -1,19 +1,19 @@
-//! Stage outputs to the observation messages and back. Poses travel as f64 exactly, and fusion
-//! composes `field_from_camera * camera_from_x` with the same operations as the composed run
-//! (`skytrack_tags::ros::to_tf_message`), so a split run's `/tf` equals the composed one's.
+//! Stage outputs to the observation messages, and the messages to fusion's input. Poses travel
+//! as f64 exactly and are composed with `field_from_camera` by the same operations as
+//! [`CameraObservations::from_stages`] in the composed run, so a split run's `/tf` equals the
+//! composed one's.
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3};
 use skytrack_balls::{BallReport, Detection};
+use skytrack_fusion::{BallInput, CameraObservations, PoseInput, field_covariance_from_camera};
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::geometry_msgs::{self, Point, Pose, PoseWithCovariance};
 use skytrack_msgs::skytrack_msgs::{
     BallObservation, BallObservations, RobotObservation, TagObservation, TagObservations,
 };
-use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
 use skytrack_msgs::std_msgs::Header;
-use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_tags::TagFrame;
-use skytrack_tags::ros::{tag_frame_id, transform_stamped};
+use skytrack_tags::ros::tag_frame_id;
 use tracing::warn;
 
 pub(crate) fn pose_of(iso: &Isometry3<f64>) -> Pose {
@@ -164,76 +164,57 @@ pub fn ball_reports(msg: &BallObservations) -> Vec<BallReport> {
         .collect()
 }
 
-/// `/tf` for one stamp of one camera, as the composed run publishes it: robots, then free tags
-/// (`tag<digits>:<id>`), then balls, all relative to `field`.
-pub fn tf_from_observations(
+fn matrix6(c: &[f64; 36]) -> Matrix6<f64> {
+    Matrix6::from_row_slice(c)
+}
+
+/// Fusion's input for one image of camera `camera` (its index in the fusion's camera list) from
+/// the observation messages of that stamp; equal to [`CameraObservations::from_stages`] on the
+/// stage outputs the messages were made from.
+pub fn camera_observations(
+    camera: usize,
+    stamp: Time,
     tags: Option<&TagObservations>,
     balls: Option<&BallObservations>,
-    stamp: Time,
-) -> TFMessage {
-    let mut transforms = Vec::new();
+) -> CameraObservations {
+    let mut out = CameraObservations::empty(camera, stamp);
     if let Some(t) = tags {
         let field_from_camera = isometry_of(&t.field_from_camera);
-        for r in &t.robots {
-            let camera_from_robot = isometry_of(&r.camera_from_robot.pose);
-            transforms.push(transform_stamped(
-                stamp,
-                "field",
-                &r.name,
-                &(field_from_camera * camera_from_robot),
-            ));
-        }
+        let pose = |child: String, p: &PoseWithCovariance| PoseInput {
+            child,
+            field_from_child: field_from_camera * isometry_of(&p.pose),
+            covariance: field_covariance_from_camera(&field_from_camera, &matrix6(&p.covariance)),
+        };
+        out.robots = t
+            .robots
+            .iter()
+            .map(|r| pose(r.name.clone(), &r.camera_from_robot))
+            .collect();
         for o in t.tags.iter().filter(|o| o.robot.is_empty()) {
-            let child = match skytrack_tags::TagFamily::from_name(&o.family) {
-                Ok(family) => tag_frame_id(family, o.id),
-                Err(e) => {
-                    warn!(
-                        "tag observation of camera {} at {}.{:09}: {e}; tag {} left out of /tf",
-                        t.camera, stamp.sec, stamp.nanosec, o.id
-                    );
-                    continue;
-                }
-            };
-            let camera_from_tag = isometry_of(&o.camera_from_tag.pose);
-            transforms.push(transform_stamped(
-                stamp,
-                "field",
-                &child,
-                &(field_from_camera * camera_from_tag),
-            ));
+            match skytrack_tags::TagFamily::from_name(&o.family) {
+                Ok(family) => out
+                    .tags
+                    .push(pose(tag_frame_id(family, o.id), &o.camera_from_tag)),
+                Err(e) => warn!(
+                    "tag observation of camera {} at {}.{:09}: {e}; tag {} left out",
+                    t.camera, stamp.sec, stamp.nanosec, o.id
+                ),
+            }
         }
     }
     if let Some(b) = balls {
-        transforms.extend(skytrack_balls::to_transforms(
-            &ball_reports(b),
-            stamp.as_nanos(),
-            "field",
-        ));
-    }
-    TFMessage { transforms }
-}
-
-/// `/balls` for one stamp (soccer_vision_3d_msgs/BallArray in `field`), as the composed run.
-pub(crate) fn ball_array(balls: Option<&BallObservations>, stamp: Time) -> BallArray {
-    BallArray {
-        header: Header {
-            stamp,
-            frame_id: "field".into(),
-        },
-        balls: balls
-            .map(|b| {
-                b.balls
-                    .iter()
-                    .map(|o| Ball {
-                        center: o.position,
-                        confidence: Confidence {
-                            confidence: o.confidence,
-                        },
-                    })
-                    .collect()
+        out.balls = b
+            .balls
+            .iter()
+            .map(|o| BallInput {
+                track: o.number,
+                position_in_field: Vector3::new(o.position.x, o.position.y, o.position.z),
+                covariance: Matrix3::from_row_slice(&o.covariance),
+                confidence: o.confidence,
             })
-            .unwrap_or_default(),
+            .collect();
     }
+    out
 }
 
 #[cfg(test)]
@@ -253,21 +234,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn tf_matches_the_composed_conversion() {
-        let field_from_camera = Isometry3::new(
-            Vector3::new(0.1, -0.2, 3.0),
-            Vector3::new(std::f64::consts::PI, 0.0, 0.01),
-        );
-        let mut frame = TagFrame::default();
-        let mut cov = Matrix6::identity();
-        cov[(0, 5)] = 0.5;
-        frame.robots.push(StageRobot {
-            name: "robot_1".into(),
+    fn robot(name: &str, camera_from_robot: Isometry3<f64>) -> StageRobot {
+        let mut covariance = Matrix6::identity();
+        covariance[(0, 5)] = 0.5;
+        covariance[(5, 0)] = 0.5;
+        StageRobot {
+            name: name.into(),
             tag_ids: vec![3],
-            camera_from_robot: iso(0.5, 1.0),
+            camera_from_robot,
             reprojection_rms_px: 0.2,
-            covariance: cov,
+            covariance,
             candidates: Vec::new(),
             choice: skytrack_tags::stage::Choice {
                 index: 0,
@@ -275,19 +251,11 @@ mod tests {
                 margin: 0.0,
                 costs: Vec::new(),
             },
-        });
-        let stamp = Time { sec: 5, nanosec: 7 };
-        let msg = tag_observations(&frame, stamp, "camera", "optical", &field_from_camera);
-        assert_eq!(msg.robots[0].camera_from_robot.covariance[5], 0.5);
-        assert_eq!(msg.field_from_camera, pose_of(&field_from_camera));
-        let want = skytrack_tags::ros::to_tf_message(&frame, stamp, &field_from_camera);
-        let got = tf_from_observations(Some(&msg), None, stamp);
-        assert_eq!(got, want);
+        }
     }
 
-    #[test]
-    fn balls_round_trip_and_give_the_composed_transforms() {
-        let reports = vec![BallReport {
+    fn balls() -> Vec<BallReport> {
+        vec![BallReport {
             number: 4,
             position_in_field: Vector3::new(1.0, -2.0, 0.07),
             covariance: Matrix3::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0),
@@ -299,18 +267,37 @@ mod tests {
                 width: 12.0,
                 height: 11.0,
             },
-        }];
-        let stamp = Time { sec: 1, nanosec: 2 };
-        let msg = ball_observations(&reports, stamp, "camera");
-        assert_eq!(msg.balls[0].covariance[1], 2.0);
-        assert_eq!(ball_reports(&msg), reports);
-        let tf = tf_from_observations(None, Some(&msg), stamp);
-        assert_eq!(
-            tf.transforms,
-            skytrack_balls::to_transforms(&reports, stamp.as_nanos(), "field")
+        }]
+    }
+
+    #[test]
+    fn messages_give_fusion_what_the_composed_run_gives_it() {
+        let field_from_camera = Isometry3::new(
+            Vector3::new(0.1, -0.2, 3.0),
+            Vector3::new(std::f64::consts::PI, 0.0, 0.01),
         );
-        let array = ball_array(Some(&msg), stamp);
-        assert_eq!(array.balls[0].confidence.confidence, 0.75);
-        assert_eq!(array.header.frame_id, "field");
+        let mut frame = TagFrame::default();
+        frame.robots.push(robot("robot_1", iso(0.5, 1.0)));
+        frame.robots.push(robot("robot_2", iso(-0.5, -2.0)));
+        let stamp = Time { sec: 5, nanosec: 7 };
+        let reports = balls();
+        let tags = tag_observations(&frame, stamp, "camera", "optical", &field_from_camera);
+        assert_eq!(tags.robots[0].camera_from_robot.covariance[5], 0.5);
+        let balls = ball_observations(&reports, stamp, "camera");
+        let got = camera_observations(2, stamp, Some(&tags), Some(&balls));
+        let want = CameraObservations::from_stages(2, stamp, &frame, &reports, &field_from_camera);
+        assert_eq!(got, want);
+        let tags_only = camera_observations(0, stamp, Some(&tags), None);
+        assert!(tags_only.balls.is_empty());
+        assert_eq!(tags_only.robots, want.robots);
+    }
+
+    #[test]
+    fn balls_round_trip() {
+        let reports = balls();
+        let msg = ball_observations(&reports, Time::default(), "camera");
+        assert_eq!(msg.balls[0].covariance[1], 2.0);
+        assert_eq!(msg.header.frame_id, "field");
+        assert_eq!(ball_reports(&msg), reports);
     }
 }

@@ -18,9 +18,9 @@ use skytrack_ros::live::{advertise, subscribe};
 use skytrack_ros::{BALLS_TOPIC, DIAGNOSTICS_TOPIC, DdsEnv, TF_STATIC_TOPIC, TF_TOPIC, qos};
 use tracing::{info, warn};
 
-use crate::convert::{ball_array, tf_from_observations};
+use crate::convert::camera_observations;
 use crate::runtime::{RosNode, Throttle, drain, exact, more_note, send, wait, wall_time};
-use crate::stages::{observations_profile, select_camera};
+use crate::stages::{all_cameras, observations_profile};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError};
 
 struct CameraInput {
@@ -153,14 +153,6 @@ impl Pairer {
     }
 }
 
-/// `/tf` and `/balls` for one camera's stamp, as the composed run publishes them.
-pub(crate) fn outputs(p: &Paired) -> (TFMessage, BallArray) {
-    (
-        tf_from_observations(p.tags.as_ref(), p.balls.as_ref(), p.stamp),
-        ball_array(p.balls.as_ref(), p.stamp),
-    )
-}
-
 /// `skytrack node fusion`: `configs` holds one config per camera (as `skytrack synth` writes
 /// them for multi-camera scenes).
 pub fn run_fusion(
@@ -178,8 +170,13 @@ pub fn run_fusion(
         .unwrap_or_else(|| "skytrack_fusion".into());
     let mut node = RosNode::new(env, &name)?;
     let mut cameras: Vec<CameraInput> = Vec::new();
-    for config in configs {
-        let (cam, topics) = select_camera(config, None)?;
+    for (config, (cam, topics)) in configs
+        .iter()
+        .map(|c| all_cameras(c).map(|list| list.into_iter().map(move |x| (c, x))))
+        .collect::<Result<Vec<_>, _>>()?
+        .into_iter()
+        .flatten()
+    {
         if let Some(other) = cameras
             .iter()
             .find(|c| c.topics.tag_observations == topics.tag_observations)
@@ -263,6 +260,9 @@ pub fn run_fusion(
         .iter()
         .map(|c| Pairer::new(c.balls.is_some()))
         .collect();
+    // Joins the cameras by stamp and merges them; with one camera its output is the camera's.
+    let mut fusion = skytrack_fusion::Fusion::new(&configs[0].fusion, cameras.len());
+    let mut fusion_log = Throttle::default();
     let mut s = NodeSummary::default();
     let (mut bad, mut bad_log, mut late_log, mut missing_log) = (
         0u64,
@@ -309,7 +309,7 @@ pub fn run_fusion(
                 }
             }
         }
-        for (c, pairer) in cameras.iter().zip(pairers.iter_mut()) {
+        for (i, (c, pairer)) in cameras.iter().zip(pairers.iter_mut()).enumerate() {
             while let Some(paired) = pairer.next(options.join_wait) {
                 let mut missing = Vec::new();
                 if paired.missing_tags {
@@ -329,10 +329,27 @@ pub fn run_fusion(
                         );
                     }
                 }
-                let (tf, balls) = outputs(&paired);
-                send(&tf_w, TF_TOPIC, tf, &mut log);
-                send(&balls_w, BALLS_TOPIC, balls, &mut log);
-                s.processed += 1;
+                let obs = camera_observations(
+                    i,
+                    paired.stamp,
+                    paired.tags.as_ref(),
+                    paired.balls.as_ref(),
+                );
+                match fusion.push(obs) {
+                    Ok(states) => {
+                        for state in states {
+                            send(&tf_w, TF_TOPIC, state.to_tf_message(), &mut log);
+                            send(&balls_w, BALLS_TOPIC, state.ball_array(), &mut log);
+                            s.processed += 1;
+                        }
+                    }
+                    Err(e) => {
+                        s.failed += 1;
+                        if let Some(more) = fusion_log.ready() {
+                            warn!("{e}{}", more_note(more));
+                        }
+                    }
+                }
             }
         }
         if last_report.elapsed() >= options.diagnostics_period {
@@ -342,13 +359,13 @@ pub fn run_fusion(
                 &s,
                 late,
                 bad,
-                pairers.iter().map(Pairer::waiting).sum(),
+                pairers.iter().map(Pairer::waiting).sum::<usize>() + fusion.pending(),
             );
             send(&diag_w, DIAGNOSTICS_TOPIC, status, &mut log);
             last_report = Instant::now();
         }
     }
-    s.failed = bad;
+    s.failed += bad;
     s.skipped = late;
     s.seconds = started.elapsed().as_secs_f64();
     Ok(s)

@@ -33,7 +33,7 @@ mod runtime;
 mod stages;
 mod topics;
 
-pub use convert::{ball_observations, ball_reports, tag_observations, tf_from_observations};
+pub use convert::{ball_observations, ball_reports, camera_observations, tag_observations};
 pub use fusion::run_fusion;
 pub use stages::{run_balls, run_tags, run_undistort};
 pub use topics::{CameraTopics, camera_name_from_topic};
@@ -131,6 +131,10 @@ pub enum NodesError {
     Ros(#[from] RosError),
     #[error("camera {name:?} is not in the config (its cameras: {available})")]
     UnknownCamera { name: String, available: String },
+    #[error("the config has several cameras ({available}): pick one with --camera NAME")]
+    CameraRequired { available: String },
+    #[error("fusion: {0}")]
+    Fusion(#[from] skytrack_fusion::FusionError),
     #[error("invalid camera name {name:?}: {reason}")]
     CameraName { name: String, reason: String },
     #[error("camera calibration {path}: {source}")]

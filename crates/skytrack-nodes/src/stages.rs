@@ -26,15 +26,50 @@ use crate::input::{ImageInput, Ready, calibration};
 use crate::runtime::{Diagnostics, RosNode, Throttle, exact, more_note, send, wait};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError, convert};
 
-/// The camera of `config` called `name` (any name for a single-camera config, where it names
-/// the camera's topics), with its topics.
+/// The camera of `config` called `name`, with its topics. A single-camera config (`camera:`)
+/// takes any name (it names the camera's topics; default: its image topic's namespace); a
+/// `cameras:` list names its cameras, and `name` picks one (needed when there are several).
 pub(crate) fn select_camera(
     config: &Config,
     name: Option<&str>,
 ) -> Result<(CameraConfig, CameraTopics), NodesError> {
-    let camera = config.camera.clone();
-    let topics = CameraTopics::new(&camera, name)?;
-    Ok((camera, topics))
+    if config.cameras.is_empty() {
+        let topics = CameraTopics::new(&config.camera, name)?;
+        return Ok((config.camera.clone(), topics));
+    }
+    let list = config.camera_list();
+    let available = || list.iter().map(|c| c.name).collect::<Vec<_>>().join(", ");
+    let chosen = match name {
+        Some(n) => list
+            .iter()
+            .find(|c| c.name == n)
+            .ok_or_else(|| NodesError::UnknownCamera {
+                name: n.into(),
+                available: available(),
+            })?,
+        None if list.len() == 1 => &list[0],
+        None => {
+            return Err(NodesError::CameraRequired {
+                available: available(),
+            });
+        }
+    };
+    let topics = CameraTopics::new(chosen.config, Some(chosen.name))?;
+    Ok((chosen.config.clone(), topics))
+}
+
+/// Every camera of `config` with its topics (fusion).
+pub(crate) fn all_cameras(
+    config: &Config,
+) -> Result<Vec<(CameraConfig, CameraTopics)>, NodesError> {
+    if config.cameras.is_empty() {
+        return Ok(vec![select_camera(config, None)?]);
+    }
+    config
+        .camera_list()
+        .iter()
+        .map(|c| Ok((c.config.clone(), CameraTopics::new(c.config, Some(c.name))?)))
+        .collect()
 }
 
 /// Why a frame produced nothing; the node goes on.
