@@ -28,7 +28,7 @@ struct Setup<'a> {
     stride_v: __m256i,
     /// Largest offset whose loads (top and bottom row) stay inside `src`.
     limit: __m256i,
-    /// `src_height - 1`: clamps row numbers so `y * stride` stays within `src.len()`.
+    /// `src_height - 1`: clamps row numbers so that offsets stay within i32 (see `new`).
     max_row: __m256i,
 }
 
@@ -43,7 +43,7 @@ impl<'a> Setup<'a> {
             .checked_mul(stride)?
             .checked_add(3 * usize::from(u16::MAX))?;
         i32::try_from(max_offset).ok()?;
-        let limit = i32::try_from(src.len().checked_sub(stride + read)?).ok()?;
+        let limit = i32::try_from(src.len().checked_sub(stride.checked_add(read)?)?).ok()?;
         let max_row = i32::try_from(table.src_height.checked_sub(1)?).ok()?;
         Some(Self {
             src,
@@ -57,7 +57,7 @@ impl<'a> Setup<'a> {
 
 /// The parts of eight table entries both kernels share.
 struct Entries {
-    /// Byte offset of the top-left tap, for pixels of `channels` bytes.
+    /// Byte offset of the top-left tap in `src`, for pixels of `C` bytes.
     offset: __m256i,
     /// `(32 - fx) | fx << 16`: the x weights as an i16 pair.
     wx: __m256i,
