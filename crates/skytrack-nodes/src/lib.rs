@@ -19,8 +19,15 @@
 //!
 //! Images and camera_info use sensor-data QoS by default (configurable, as for `skytrack run`);
 //! the observation topics are reliable and keep the last 100, so fusion loses no frame a fast
-//! detector sent. Observations carry the image's stamp and fusion joins them by exact stamp,
-//! waiting at most `join_wait` for a stage that is late or stopped.
+//! detector sent. Observations carry the image's stamp. The fusion node pairs each camera's tag
+//! and ball observations by exact stamp (waiting at most `join_wait` for a late detector, not at
+//! all for one that already sent a newer stamp, and up to a minute for one that has sent nothing
+//! yet, e.g. while it loads its model), then hands them to `skytrack_fusion::Fusion`, the same
+//! join and merge the composed run uses, so with one camera the output is the camera's own.
+//!
+//! Cameras: a config with the contract's `camera:` has one camera, named by `--camera` (default:
+//! its image topic's namespace); a `cameras:` list names its cameras and `--camera` picks one.
+//! The fusion node takes every camera of every `--config` it is given.
 //!
 //! The per-node loop (poll the readers, pair an image with the CameraInfo of its stamp, keep only
 //! the newest waiting image) is written here rather than reusing `skytrack_ros::live`, whose

@@ -479,3 +479,51 @@ pub(crate) fn observations_profile() -> ros2_client::QosProfile {
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 100 })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TWO: &str = "field: {length: 9.0, width: 6.0}
+cameras:
+  - {name: left, image_topic: /camera_left/image_raw, info_topic: /camera_left/camera_info,
+     frame_id: ceiling_camera_left, pose_in_field: {translation: [-2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+  - {name: right, image_topic: /camera_right/image_raw, info_topic: /camera_right/camera_info,
+     frame_id: ceiling_camera_right, pose_in_field: {translation: [2.25, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+tags: {family: tag36h11, size: 0.1}
+";
+
+    #[test]
+    fn a_camera_list_is_picked_by_name() {
+        let config = Config::from_yaml(TWO, "two.yaml").expect("config");
+        let (cam, topics) = select_camera(&config, Some("right")).expect("right");
+        assert_eq!(cam.frame_id, "ceiling_camera_right");
+        assert_eq!(topics.tag_observations, "/skytrack/right/tag_observations");
+        assert_eq!(topics.image_rect, "/camera_right/image_rect");
+        let e = select_camera(&config, None).unwrap_err().to_string();
+        assert!(e.contains("left, right") && e.contains("--camera"), "{e}");
+        let e = select_camera(&config, Some("top")).unwrap_err().to_string();
+        assert!(e.contains("\"top\"") && e.contains("left, right"), "{e}");
+        let all = all_cameras(&config).expect("all");
+        assert_eq!(
+            all.iter()
+                .map(|(_, t)| t.camera.as_str())
+                .collect::<Vec<_>>(),
+            ["left", "right"]
+        );
+    }
+
+    #[test]
+    fn a_single_camera_takes_any_name() {
+        let one = "field: {length: 9.0, width: 6.0}
+camera: {image_topic: /camera_left/image_raw, info_topic: /camera_left/camera_info,
+         pose_in_field: {translation: [0.0, 0.0, 4.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+tags: {family: tag36h11, size: 0.1}
+";
+        let config = Config::from_yaml(one, "one.yaml").expect("single-camera config");
+        let (_, topics) = select_camera(&config, Some("top")).expect("named");
+        assert_eq!(topics.tag_observations, "/skytrack/top/tag_observations");
+        let (_, topics) = select_camera(&config, None).expect("default name");
+        assert_eq!(topics.camera, "camera_left");
+    }
+}
