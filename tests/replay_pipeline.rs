@@ -1,0 +1,211 @@
+//! `skytrack replay` on the threaded runtime: deterministic output, and multi-camera fusion on
+//! the `fullfield` scene (two ceiling cameras) scored against `/ground_truth/tf`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::process::Command;
+
+use skytrack_bag::BagReader;
+use skytrack_config::{Config, NamedCameraConfig};
+use skytrack_eval::{EvalOptions, ObjectClass, evaluate_bag};
+use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
+use skytrack_msgs::tf2_msgs::TFMessage;
+
+fn skytrack(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_skytrack"))
+        .args(args)
+        .output()
+        .expect("cannot start skytrack");
+    assert!(
+        out.status.success(),
+        "skytrack {args:?} failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn replay(config: &Path, input: &Path, output: &Path) -> String {
+    skytrack(&[
+        "replay",
+        "--config",
+        config.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+        "--output",
+        output.to_str().unwrap(),
+    ])
+}
+
+fn bundled() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bags/thesis_short")
+}
+
+#[test]
+fn replay_output_is_byte_identical_run_to_run_in_both_tag_modes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = Config::load(&bundled().join("config.yaml")).unwrap();
+    for tracking in [false, true] {
+        config.tags.tracking.enabled = tracking;
+        let cfg = dir.path().join(format!("c{tracking}.yaml"));
+        std::fs::write(&cfg, config.to_yaml()).unwrap();
+        let (a, b) = (
+            dir.path().join(format!("a{tracking}.mcap")),
+            dir.path().join(format!("b{tracking}.mcap")),
+        );
+        let summary = replay(&cfg, &bundled(), &a);
+        assert!(summary.contains("dropped 0"), "{summary}");
+        replay(&cfg, &bundled(), &b);
+        let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert!(x.len() > 1000);
+        assert!(x == y, "tracking {tracking}: two replays differ");
+    }
+}
+
+/// The synth writes one config per camera; the two-camera config lists both under `cameras:`.
+fn two_camera_config(bag: &Path) -> Config {
+    let left = Config::load(&bag.join("config.yaml")).unwrap();
+    let right_file = std::fs::read_dir(bag)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("config_") && n.ends_with(".yaml"))
+        })
+        .expect("synth wrote no second camera config");
+    let right = Config::load(&right_file).unwrap();
+    let mut both = left.clone();
+    both.cameras = vec![
+        NamedCameraConfig {
+            name: "left".into(),
+            camera: left.camera.clone(),
+        },
+        NamedCameraConfig {
+            name: "right".into(),
+            camera: right.camera.clone(),
+        },
+    ];
+    // Round trip through the file format, as a user would write it.
+    Config::from_yaml(&both.to_yaml(), "two cameras").unwrap()
+}
+
+fn read<T: skytrack_msgs::RosMessage>(bag: &Path, topic: &str) -> Vec<T> {
+    let reader = BagReader::open(bag).unwrap();
+    reader
+        .messages(Some(&[topic]))
+        .unwrap()
+        .map(|m| m.unwrap().decode::<T>().unwrap())
+        .collect()
+}
+
+#[test]
+fn fullfield_two_cameras_merge_robots_and_number_balls_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("fullfield");
+    let frames = 4;
+    skytrack(&[
+        "synth",
+        "--scene",
+        "fullfield",
+        "--frames",
+        &frames.to_string(),
+        "--seed",
+        "1",
+        "--out",
+        bag.to_str().unwrap(),
+    ]);
+    let config = two_camera_config(&bag);
+    assert_eq!(config.camera_list().len(), 2);
+    let cfg = dir.path().join("both.yaml");
+    std::fs::write(&cfg, config.to_yaml()).unwrap();
+    let out = dir.path().join("out.mcap");
+    let summary = replay(&cfg, &bag, &out);
+    assert!(
+        summary.contains(&format!("replayed {} frames", 2 * frames)),
+        "{summary}"
+    );
+
+    // Accuracy against ground truth (20-frame run: robots 1.75 / 5.1 / 18.0 mm mean/p95/max,
+    // recall 98.8 %; balls 3.1 / 5.8 / 11.3 mm). A robot reported once per camera would be a
+    // duplicate, i.e. a false report.
+    let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
+    assert_eq!(e.stamps, frames as usize);
+    assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
+    assert_eq!(e.flips(), 0);
+    let robots = e.score(ObjectClass::Robot).unwrap();
+    assert!(robots.recall().unwrap() >= 0.9, "{robots:?}");
+    let p = robots.error_3d_mm.as_ref().unwrap();
+    assert!(p.mean <= 4.0 && p.max <= 30.0, "robot 3D error {p:?}");
+    let balls = e.score(ObjectClass::Ball).unwrap();
+    assert!(balls.recall().unwrap() >= 0.9, "{balls:?}");
+    let b = balls.error_3d_mm.as_ref().unwrap();
+    assert!(b.mean <= 10.0 && b.max <= 30.0, "ball 3D error {b:?}");
+
+    // Robots seen by both cameras: the same tag in both cameras' /detections at one stamp, and
+    // one transform for its robot on /tf.
+    let id_to_robot: BTreeMap<i32, String> = config
+        .robots
+        .iter()
+        .filter_map(|r| r.tag_id.map(|id| (id as i32, r.name.clone())))
+        .collect();
+    let mut seen: BTreeMap<(u64, i32), BTreeSet<String>> = BTreeMap::new();
+    for d in read::<AprilTagDetectionArray>(&out, "/detections") {
+        for t in &d.detections {
+            seen.entry((d.header.stamp.as_nanos(), t.id))
+                .or_default()
+                .insert(d.header.frame_id.clone());
+        }
+    }
+    let both: Vec<(u64, i32)> = seen
+        .iter()
+        .filter(|(_, cams)| cams.len() == 2)
+        .map(|(k, _)| *k)
+        .collect();
+    assert!(
+        !both.is_empty(),
+        "no robot in the overlap of the two cameras"
+    );
+    let tf = read::<TFMessage>(&out, "/tf");
+    let mut merged = 0;
+    for (stamp, id) in both {
+        let Some(name) = id_to_robot.get(&id) else {
+            continue;
+        };
+        let msg = tf
+            .iter()
+            .find(|m| {
+                m.transforms
+                    .first()
+                    .is_some_and(|t| t.header.stamp.as_nanos() == stamp)
+            })
+            .expect("a /tf message per stamp");
+        let n = msg
+            .transforms
+            .iter()
+            .filter(|t| &t.child_frame_id == name)
+            .count();
+        assert_eq!(n, 1, "{name} at {stamp}: {n} transforms");
+        merged += 1;
+    }
+    assert!(merged > 0);
+
+    // Balls: the scene has two; each keeps one ball_<n> across both cameras.
+    let mut ball_names = BTreeSet::new();
+    for m in &tf {
+        let here: Vec<&str> = m
+            .transforms
+            .iter()
+            .filter(|t| t.child_frame_id.starts_with("ball_"))
+            .map(|t| t.child_frame_id.as_str())
+            .collect();
+        assert!(here.len() <= 2, "{here:?}");
+        ball_names.extend(here.into_iter().map(str::to_owned));
+    }
+    assert_eq!(ball_names.len(), 2, "{ball_names:?}");
+
+    // Two cameras joined by stamp are deterministic too.
+    let again = dir.path().join("again.mcap");
+    replay(&cfg, &bag, &again);
+    assert!(std::fs::read(&out).unwrap() == std::fs::read(&again).unwrap());
+}
