@@ -114,6 +114,20 @@ impl Fusion {
         Ok(self.drain(false))
     }
 
+    /// `camera` had an image at `stamp` that produced nothing (undecodable, no calibration):
+    /// no moment waits for it at that stamp; returns the moments now complete.
+    pub fn skip(
+        &mut self,
+        camera: usize,
+        stamp: skytrack_msgs::builtin_interfaces::Time,
+    ) -> Vec<FieldState> {
+        if let Some(latest) = self.latest.get_mut(camera) {
+            let ns = stamp.as_nanos();
+            *latest = Some(latest.map_or(ns, |l| l.max(ns)));
+        }
+        self.drain(false)
+    }
+
     /// No more observations from `camera` (its stream ended); returns the moments now complete.
     pub fn finish_camera(&mut self, camera: usize) -> Vec<FieldState> {
         if let Some(f) = self.finished.get_mut(camera) {
@@ -381,6 +395,17 @@ mod tests {
         let rest = f.finish_camera(1);
         assert_eq!(out.len() + rest.len(), 7);
         f.set_camera_timeout(Some(Duration::from_secs(1)));
+    }
+
+    #[test]
+    fn a_skipped_image_releases_the_moment_waiting_for_it() {
+        let mut f = Fusion::new(&FusionConfig::default(), 2);
+        f.set_camera_timeout(None);
+        assert!(f.push(robot(0, 0, 1.0)).unwrap().is_empty());
+        let out = f.skip(1, ms(0));
+        assert!(out.is_empty(), "camera 1 may still send another image at 0");
+        let out = f.skip(1, ms(50));
+        assert_eq!(stamps(&out), [(0, vec![0])]);
     }
 
     #[test]

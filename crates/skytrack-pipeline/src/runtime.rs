@@ -182,6 +182,13 @@ struct FrameJob {
     entered: Instant,
 }
 
+/// What the decode thread hands the tag thread: a frame, or the news that an image produced
+/// none (kept in order with the frames, so fusion learns of it in order too).
+enum TagJob {
+    Frame(Arc<FrameJob>),
+    Skip(SkippedFrame),
+}
+
 enum ToFusion {
     Tags {
         camera: usize,
@@ -310,7 +317,7 @@ impl<S: Sink + 'static> Runtime<S> {
             decode_stats.push(decode.clone());
             let tag_stats = StageStats::new(format!("{name}/tags"), depth);
             all_stats.push(tag_stats.clone());
-            let (tag_tx, tag_rx) = sync_channel::<Arc<FrameJob>>(depth);
+            let (tag_tx, tag_rx) = sync_channel::<TagJob>(depth);
             let ball_chan = balls.map(|worker| {
                 let stats = StageStats::new(format!("{name}/balls"), depth);
                 all_stats.push(stats.clone());
@@ -337,8 +344,6 @@ impl<S: Sink + 'static> Runtime<S> {
             }
             {
                 let entry = entries[i].clone();
-                let out = fusion_tx.clone();
-                let fdepth = fusion_depth.clone();
                 let stats = decode.clone();
                 let tag_q = tag_stats.queue().clone();
                 let image_topic = spec.image_topic.clone();
@@ -351,7 +356,6 @@ impl<S: Sink + 'static> Runtime<S> {
                         stats,
                         (tag_tx, tag_q),
                         ball_tx,
-                        (out, fdepth),
                     )
                 })?);
             }
@@ -640,9 +644,8 @@ fn decode_loop(
     mut chain: CameraChain,
     entry: &EntryQueue<Entry>,
     stats: StageStats,
-    tags: Counted<Arc<FrameJob>>,
+    tags: Counted<TagJob>,
     balls: Option<Counted<Arc<FrameJob>>>,
-    fusion: Counted<ToFusion>,
 ) -> Result<(), PipelineError> {
     let compressed = format!("{image_topic}/compressed");
     while let Some(item) = entry.pop() {
@@ -669,7 +672,7 @@ fn decode_loop(
                     tag,
                     reason,
                 };
-                if !send(&fusion, ToFusion::Skipped(skipped)) {
+                if !send(&tags, TagJob::Skip(skipped)) {
                     return Ok(());
                 }
             }
@@ -684,7 +687,7 @@ fn decode_loop(
                 {
                     return Ok(());
                 }
-                if !send(&tags, job) {
+                if !send(&tags, TagJob::Frame(job)) {
                     return Ok(());
                 }
             }
@@ -696,7 +699,7 @@ fn decode_loop(
 fn tag_loop(
     camera: usize,
     mut worker: TagWorker,
-    input: Receiver<Arc<FrameJob>>,
+    input: Receiver<TagJob>,
     stats: StageStats,
     out: SyncSender<ToFusion>,
     depth: Arc<AtomicUsize>,
@@ -704,6 +707,15 @@ fn tag_loop(
     let out = (out, depth);
     while let Ok(job) = input.recv() {
         received(stats.queue());
+        let job = match job {
+            TagJob::Frame(job) => job,
+            TagJob::Skip(s) => {
+                if !send(&out, ToFusion::Skipped(s)) {
+                    return Ok(());
+                }
+                continue;
+            }
+        };
         let t0 = Instant::now();
         let tags = worker.process(&job.frame)?;
         stats.record(t0.elapsed());
@@ -750,9 +762,15 @@ struct FusionLoop<S> {
 
 /// Per camera: tag results waiting for their balls and vice versa, and finished frames waiting
 /// for their moment.
+/// A tag result, or an image that produced nothing, in the camera's order.
+enum TagItem {
+    Frame(Arc<FrameJob>, TagFrame),
+    Skip(SkippedFrame),
+}
+
 #[derive(Default)]
 struct CameraQueues {
-    tags: VecDeque<(Arc<FrameJob>, TagFrame)>,
+    tags: VecDeque<TagItem>,
     balls: VecDeque<Vec<BallReport>>,
     results: VecDeque<(CameraResult, Instant)>,
     done: usize,
@@ -768,11 +786,12 @@ fn fusion_loop<S: Sink>(
         let t0 = Instant::now();
         let camera = match msg {
             ToFusion::Skipped(s) => {
-                l.sink.handle(SinkEvent::Skipped(s))?;
-                continue;
+                let camera = s.camera;
+                queues[camera].tags.push_back(TagItem::Skip(s));
+                camera
             }
             ToFusion::Tags { camera, job, tags } => {
-                queues[camera].tags.push_back((job, tags));
+                queues[camera].tags.push_back(TagItem::Frame(job, tags));
                 camera
             }
             ToFusion::Balls { camera, balls } => {
@@ -792,10 +811,21 @@ fn fusion_loop<S: Sink>(
         let with_balls = l.inputs[camera] == 2;
         loop {
             let q = &mut queues[camera];
+            if let Some(TagItem::Skip(_)) = q.tags.front()
+                && let Some(TagItem::Skip(s)) = q.tags.pop_front()
+            {
+                let stamp = s.stamp;
+                l.sink.handle(SinkEvent::Skipped(s))?;
+                let states = l.fusion.skip(camera, stamp);
+                publish(&mut l, &mut queues, states)?;
+                continue;
+            }
             if q.tags.is_empty() || (with_balls && q.balls.is_empty()) {
                 break;
             }
-            let (Some((job, tags)), balls) = (q.tags.pop_front(), q.balls.pop_front()) else {
+            let (Some(TagItem::Frame(job, tags)), balls) =
+                (q.tags.pop_front(), q.balls.pop_front())
+            else {
                 break;
             };
             let balls = balls.unwrap_or_default();

@@ -247,3 +247,49 @@ fn drop_oldest_drops_old_frames_never_the_newest_and_stays_bounded() {
             .any(|s| s.name == "skytrack: camera/tags")
     );
 }
+
+#[test]
+fn an_image_before_any_calibration_is_skipped_in_order_and_the_rest_processed() {
+    let config = config();
+    let msgs = messages(&config);
+    let first = msgs
+        .iter()
+        .find_map(|m| match m {
+            Msg::Image(i) => Some(i.clone()),
+            _ => None,
+        })
+        .unwrap();
+    let events = Arc::new(Mutex::new(Vec::new()));
+    let sink_events = events.clone();
+    let runtime = Runtime::start(
+        &config,
+        RuntimeOptions::new(EntryPolicy::Block),
+        move |e: SinkEvent| {
+            sink_events.lock().unwrap().push(match e {
+                SinkEvent::Skipped(s) => format!("skipped {}: {}", s.tag, s.reason),
+                SinkEvent::Output(o) => format!("output {}", o.cameras[0].tag),
+            });
+            Ok(())
+        },
+    )
+    .unwrap();
+    runtime
+        .push_image(0, ImageMessage::Compressed(first), 1000)
+        .unwrap();
+    for (tag, m) in msgs.iter().enumerate() {
+        match m {
+            Msg::Info(i) => runtime.push_camera_info(0, (**i).clone()).unwrap(),
+            Msg::Image(i) => runtime
+                .push_image(0, ImageMessage::Compressed(i.clone()), tag as u64)
+                .unwrap(),
+        }
+    }
+    runtime.finish().unwrap();
+    let events = events.lock().unwrap().clone();
+    assert!(
+        events[0].starts_with("skipped 1000: no CameraInfo on /camera/camera_info"),
+        "{events:?}"
+    );
+    assert_eq!(events.len(), 1 + 8, "{events:?}");
+    assert!(events[1..].iter().all(|e| e.starts_with("output")));
+}
