@@ -284,7 +284,7 @@ fn an_image_before_any_calibration_is_skipped_in_order_and_the_rest_processed() 
                 .unwrap(),
         }
     }
-    runtime.finish().unwrap();
+    let (_sink, _stats) = runtime.finish().unwrap();
     let events = events.lock().unwrap().clone();
     assert!(
         events[0].starts_with("skipped 1000: no CameraInfo on /camera/camera_info"),
