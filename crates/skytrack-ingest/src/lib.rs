@@ -10,6 +10,11 @@
 //! applies to it, stamped like the image. [`Pacer`] replays a recorded timeline at its own speed
 //! (or a multiple of it); live sources are never paced.
 //!
+//! There is no camera on the machines this is built and tested on: the V4L2 format conversion
+//! (YUYV, GREY with row padding, MJPEG), a missing device and a file that is no device are
+//! tested; format negotiation, streaming and the JPEGs of a real UVC camera (some omit the
+//! Huffman tables) are not.
+//!
 //! V4L2 goes through `linuxvideo` (pure Rust ioctls) rather than the `v4l` crate: `v4l` generates
 //! its kernel bindings with bindgen at build time, which needs libclang on every build machine,
 //! and this project builds on machines without it.
