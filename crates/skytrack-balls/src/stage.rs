@@ -49,8 +49,9 @@ pub struct BallStageConfig {
     /// Side of the full-resolution crops searched around tracked and proposed balls, px.
     pub crop_size: u32,
     pub score_threshold: f32,
-    /// A box within one ball diameter of where a track predicts its ball is kept from this
-    /// lower score (hysteresis: a blurred or partly hidden ball already tracked stays tracked).
+    /// A box within one ball diameter of where a track predicts its ball, or of a whole-frame
+    /// proposal, is kept from this lower score (hysteresis: a blurred or partly hidden ball
+    /// already tracked stays tracked; a proposal already passed `score_threshold` once).
     pub track_score_threshold: f32,
     /// Flat-disc check: a box whose inner brightness varies less than this (standard deviation
     /// over mean) and whose rim is no darker than `flat_min_rim_ratio` of its centre is a flat
@@ -453,14 +454,14 @@ impl BallStage {
         let options = Self::decode_options(&self.config);
         self.tracker.predict(stamp_ns);
         let r = self.config.radius;
-        // Crop centres: predicted tracks, then whole-frame proposals not already covered.
-        let predicted: Vec<Point2<f64>> = self
+        // Crop centres: predicted tracks, then whole-frame proposals not already covered. Both
+        // are evidence of a ball there, so a box near one is kept from the lower threshold.
+        let mut centres: Vec<Point2<f64>> = self
             .tracker
             .tracks()
             .iter()
             .filter_map(|t| self.project_field(&Vector3::new(t.state[0], t.state[1], r)))
             .collect();
-        let mut centres = predicted.clone();
         if let Some((started, due)) = self.pending
             && due == frame
         {
@@ -486,7 +487,7 @@ impl BallStage {
         for d in detections {
             let near_track = || {
                 let gate = d.width.max(d.height);
-                predicted
+                centres
                     .iter()
                     .any(|c| (c - Point2::new(d.cx, d.cy)).norm() <= gate)
             };
