@@ -362,3 +362,144 @@ fn split_nodes_match_replay_in_points_mode() {
 fn split_nodes_match_replay_in_remap_mode() {
     split_matches_replay("remap");
 }
+
+/// The `fullfield` scene's two cameras as one `cameras:` config (left, right).
+fn two_camera_config(bag: &Path, out: &Path) {
+    use skytrack_config::{Config, NamedCameraConfig};
+    let left = Config::load(&bag.join("config.yaml")).expect("left config");
+    let right = Config::load(&bag.join("config_ceiling_camera_right.yaml")).expect("right config");
+    let mut both = left.clone();
+    both.cameras = vec![
+        NamedCameraConfig {
+            name: "left".into(),
+            camera: left.camera.clone(),
+        },
+        NamedCameraConfig {
+            name: "right".into(),
+            camera: right.camera.clone(),
+        },
+    ];
+    std::fs::write(out, both.to_yaml()).expect("write config");
+}
+
+/// Two cameras: a tags and a balls node per camera, one fusion merging them; the same /tf as
+/// replay's multi-camera fusion (robots seen by both cameras merged into one transform).
+#[test]
+fn split_nodes_fuse_two_cameras_as_replay_does() {
+    const FRAMES2: usize = 3;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = dir.path().join("fullfield");
+    run_ok(
+        Command::new(skytrack())
+            .args(["synth", "--scene", "fullfield", "--encoding", "mono8"])
+            .args(["--frames", &FRAMES2.to_string(), "--out"])
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let config = dir.path().join("both.yaml");
+    two_camera_config(&bag, &config);
+    let replayed = dir.path().join("replay.mcap");
+    run_ok(
+        Command::new(skytrack())
+            .arg("replay")
+            .arg("--config")
+            .arg(&config)
+            .arg("--input")
+            .arg(&bag)
+            .arg("--output")
+            .arg(&replayed),
+        "skytrack replay",
+    );
+    let want_tf = replay_tf(&replayed, "/tf");
+    assert_eq!(want_tf.len(), FRAMES2, "replay: one /tf per moment");
+
+    let ns = Netns::new("nodes2");
+    let mut fusion = node(&ns, dir.path(), "fusion", &config);
+    let fusion_out = fusion.lines();
+    let mut detectors = Vec::new();
+    for camera in ["left", "right"] {
+        for stage in ["tags", "balls"] {
+            let mut cmd = ns.command(skytrack());
+            cmd.args(["node", stage, "--camera", camera, "--config"])
+                .arg(&config)
+                .env("RUST_LOG", "info");
+            let mut p = Proc::spawn(
+                cmd,
+                &format!("skytrack node {stage} --camera {camera}"),
+                &dir.path().join(format!("{stage}_{camera}.log")),
+            );
+            let out = p.lines();
+            detectors.push((p, out, camera, stage));
+        }
+    }
+    let mut sub_cmd = ns.python("ros_sub.py");
+    sub_cmd.args(["--expect", &FRAMES2.to_string(), "--timeout", "180"]);
+    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
+    let sub_out = sub.lines();
+    {
+        let mut all: Vec<&Proc> = detectors.iter().map(|(p, ..)| p).collect();
+        all.push(&fusion);
+        wait_line(
+            &sub_out,
+            Duration::from_secs(60),
+            "the Cyclone subscriber matching fusion's /tf",
+            &all,
+            |l| l.contains("\"ready\""),
+        );
+        for (p, _, camera, stage) in &detectors {
+            let kind = if *stage == "tags" { "tag" } else { "ball" };
+            wait_log(
+                p,
+                &format!("/skytrack/{camera}/{kind}_observations: matched"),
+                Duration::from_secs(60),
+                &all,
+            );
+        }
+    }
+    let mut play = ns.command(skytrack());
+    play.arg("play")
+        .arg(&bag)
+        .args(["--rate", "0.05", "--delay", "2", "--topics"])
+        .arg(
+            "/camera_left/image_raw,/camera_left/camera_info,/camera_right/image_raw,/camera_right/camera_info",
+        );
+    run_ok(&mut play, "skytrack play");
+    let line = {
+        let mut all: Vec<&Proc> = detectors.iter().map(|(p, ..)| p).collect();
+        all.push(&fusion);
+        wait_line(
+            &sub_out,
+            Duration::from_secs(180),
+            "the subscriber's report",
+            &all,
+            |l| l.starts_with("{\"tf\""),
+        )
+    };
+    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
+    for (p, out, ..) in detectors.iter_mut() {
+        let summary = stop(p, out);
+        assert!(summary.contains("dropped 0"), "{summary}");
+    }
+    let summary = stop(&mut fusion, &fusion_out);
+    assert!(
+        summary.contains(&format!("processed {FRAMES2}")) && summary.contains("dropped 0"),
+        "{summary}\n{}",
+        fusion.log_text()
+    );
+    let tf = got["tf"].as_array().expect("tf list");
+    assert_eq!(
+        tf.len(),
+        FRAMES2,
+        "one /tf per moment\n{}",
+        fusion.log_text()
+    );
+    for msg in tf {
+        let (stamp, poses) = json_poses(msg);
+        let stamp = stamp.expect("the fullfield scene always shows robots");
+        let want = want_tf
+            .get(&stamp)
+            .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a moment replay reported"));
+        assert_same_poses(&format!("two cameras: /tf at {stamp}"), &poses, want);
+    }
+    drop(sub);
+}

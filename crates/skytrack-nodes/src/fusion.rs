@@ -22,6 +22,7 @@ use crate::convert::camera_observations;
 use crate::runtime::{RosNode, Throttle, drain, exact, more_note, send, wait, wall_time};
 use crate::stages::{all_cameras, observations_profile};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError};
+use skytrack_fusion::CameraObservations;
 
 struct CameraInput {
     topics: CameraTopics,
@@ -153,6 +154,51 @@ impl Pairer {
     }
 }
 
+/// Holds the first observations until every camera has sent some (or [`STARTUP_WAIT`] passed):
+/// live fusion gives up on a camera that lags in stamp time, and a camera that has sent nothing
+/// yet (its detectors still starting) would otherwise miss the first moments.
+pub(crate) struct Startup {
+    seen: Vec<bool>,
+    held: Vec<CameraObservations>,
+    since: Option<Instant>,
+    open: bool,
+}
+
+impl Startup {
+    pub fn new(cameras: usize) -> Self {
+        Self {
+            seen: vec![false; cameras],
+            held: Vec::new(),
+            since: None,
+            open: cameras <= 1,
+        }
+    }
+
+    /// What may go to fusion now, in stamp order, and whether this call ended the start.
+    pub fn admit(&mut self, obs: CameraObservations) -> (Vec<CameraObservations>, bool) {
+        if self.open {
+            return (vec![obs], false);
+        }
+        if let Some(seen) = self.seen.get_mut(obs.camera) {
+            *seen = true;
+        }
+        self.since.get_or_insert_with(Instant::now);
+        self.held.push(obs);
+        let waited = self.since.is_some_and(|t| t.elapsed() >= STARTUP_WAIT);
+        if !(self.seen.iter().all(|s| *s) || waited) {
+            return (Vec::new(), false);
+        }
+        self.open = true;
+        let mut out = std::mem::take(&mut self.held);
+        out.sort_by_key(|o| (o.stamp.as_nanos(), o.camera));
+        (out, true)
+    }
+
+    pub fn held(&self) -> usize {
+        self.held.len()
+    }
+}
+
 /// `skytrack node fusion`: `configs` holds one config per camera (as `skytrack synth` writes
 /// them for multi-camera scenes).
 pub fn run_fusion(
@@ -263,6 +309,9 @@ pub fn run_fusion(
     // Joins the cameras by stamp and merges them; with one camera its output is the camera's.
     let mut fusion = skytrack_fusion::Fusion::new(&configs[0].fusion, cameras.len());
     let mut fusion_log = Throttle::default();
+    let mut startup = Startup::new(cameras.len());
+    let camera_timeout = Duration::try_from_secs_f64(configs[0].fusion.camera_timeout_s)
+        .unwrap_or(Duration::from_millis(500));
     let mut s = NodeSummary::default();
     let (mut bad, mut bad_log, mut late_log, mut missing_log) = (
         0u64,
@@ -335,20 +384,31 @@ pub fn run_fusion(
                     paired.tags.as_ref(),
                     paired.balls.as_ref(),
                 );
-                match fusion.push(obs) {
-                    Ok(states) => {
-                        for state in states {
-                            send(&tf_w, TF_TOPIC, state.to_tf_message(), &mut log);
-                            send(&balls_w, BALLS_TOPIC, state.ball_array(), &mut log);
-                            s.processed += 1;
+                let (batch, opened) = startup.admit(obs);
+                // Live fusion treats a camera it has never heard from as lagging without end;
+                // the held first observations of every camera go in as one joined start.
+                if opened {
+                    fusion.set_camera_timeout(None);
+                }
+                for obs in batch {
+                    match fusion.push(obs) {
+                        Ok(states) => {
+                            for state in states {
+                                send(&tf_w, TF_TOPIC, state.to_tf_message(), &mut log);
+                                send(&balls_w, BALLS_TOPIC, state.ball_array(), &mut log);
+                                s.processed += 1;
+                            }
+                        }
+                        Err(e) => {
+                            s.failed += 1;
+                            if let Some(more) = fusion_log.ready() {
+                                warn!("{e}{}", more_note(more));
+                            }
                         }
                     }
-                    Err(e) => {
-                        s.failed += 1;
-                        if let Some(more) = fusion_log.ready() {
-                            warn!("{e}{}", more_note(more));
-                        }
-                    }
+                }
+                if opened {
+                    fusion.set_camera_timeout(Some(camera_timeout));
                 }
             }
         }
@@ -359,7 +419,9 @@ pub fn run_fusion(
                 &s,
                 late,
                 bad,
-                pairers.iter().map(Pairer::waiting).sum::<usize>() + fusion.pending(),
+                pairers.iter().map(Pairer::waiting).sum::<usize>()
+                    + fusion.pending()
+                    + startup.held(),
             );
             send(&diag_w, DIAGNOSTICS_TOPIC, status, &mut log);
             last_report = Instant::now();
@@ -493,5 +555,24 @@ mod tests {
         assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(2));
         assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(3));
         assert!(p.next(LONG).is_none());
+    }
+
+    #[test]
+    fn startup_holds_until_every_camera_has_spoken() {
+        let obs = |camera, sec| CameraObservations::empty(camera, Time { sec, nanosec: 0 });
+        let mut st = Startup::new(2);
+        assert!(st.admit(obs(0, 2)).0.is_empty());
+        assert!(st.admit(obs(0, 1)).0.is_empty());
+        assert_eq!(st.held(), 2);
+        let (out, opened) = st.admit(obs(1, 1));
+        assert!(opened);
+        let order: Vec<(i32, usize)> = out.iter().map(|o| (o.stamp.sec, o.camera)).collect();
+        assert_eq!(order, [(1, 0), (1, 1), (2, 0)]);
+        assert_eq!(
+            st.admit(obs(1, 2)),
+            (vec![obs(1, 2)], false),
+            "open from then on"
+        );
+        assert_eq!(Startup::new(1).admit(obs(0, 1)).0.len(), 1);
     }
 }
