@@ -1,10 +1,12 @@
 //! skytrack on ROS 2 over DDS, through `ros2-client` (RustDDS underneath).
 //!
 //! - [`live::run_live`]: the node behind `skytrack run`. An ingest thread takes images and
-//!   CameraInfo from DDS; images go into a one-slot [`mailbox::Mailbox`] that drops the oldest
-//!   waiting frame, never the newest, so a slow frame never makes the node fall behind; the
-//!   processing loop runs [`skytrack_pipeline::FrameProcessor`] and publishes `/tf`,
-//!   `/tf_static` (transient-local), `/detections` and `/diagnostics` (once a second).
+//!   CameraInfo from DDS for every configured camera, pairs them by stamp (an image waits
+//!   briefly for its calibration) and feeds the threaded [`skytrack_pipeline::Runtime`], whose
+//!   entry drops the oldest waiting frame, never the newest, so a slow frame never makes the
+//!   node fall behind; the runtime's sink publishes `/tf`, `/detections` and `/balls` with the
+//!   image stamp, the node `/tf_static` (transient-local) once and `/diagnostics` once a second
+//!   (its counters and the runtime's per-stage statistics).
 //!   [`live::run_live_from`] runs the same node on a local [`skytrack_ingest::FrameSource`]
 //!   (image files, a V4L2 camera, a bag) instead of DDS input; outputs still go onto DDS.
 //! - [`play::play`]: the core of `skytrack play`, like `ros2 bag play`: a bag's CDR payloads

@@ -1,19 +1,22 @@
-//! The live node: DDS in, [`FrameProcessor`] in the middle, DDS out.
+//! The live node: DDS (or a local source) in, the threaded [`Runtime`] in the middle, DDS out.
 //!
-//! Two threads. The ingest thread waits on the DDS readers (mio), puts each image into a
-//! one-slot [`Mailbox`] (a waiting frame is replaced by a newer one and counted as dropped) and
-//! forwards every CameraInfo through a channel, since calibrations are small and each image
-//! needs the one with its own stamp. The processing loop pairs an image with the CameraInfo of
-//! the same stamp (waiting a little for it, since the two topics race), runs the pipeline and
-//! publishes.
+//! An ingest thread waits on every camera's DDS readers (mio) and hands images and CameraInfo
+//! to the runtime, camera by camera. It also pairs them: the two topics race, so an image whose
+//! CameraInfo (same stamp) has not come yet waits up to `info_wait` in a small per-camera
+//! [`Pairer`] before it enters the runtime behind its calibration; the runtime's decode stage
+//! then applies the calibration of the image's stamp (a changed one from its stamp on). The
+//! runtime's entry drops the oldest waiting image, never the newest (`DropOldest`, a shallow
+//! queue so latency stays low); its fusion thread publishes `/tf`, `/detections` and `/balls`
+//! through the sink. The calling thread publishes `/diagnostics` once a second: the node's
+//! counters merged with the runtime's per-stage statistics.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
-use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use skytrack_config::Config;
 use skytrack_ingest::{FrameImage, FrameSource, Next, Pace, Pacer};
 use skytrack_msgs::RosMessage;
@@ -21,13 +24,16 @@ use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use skytrack_msgs::soccer_vision_3d_msgs::BallArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
-use skytrack_pipeline::{FrameInput, FrameProcessor, Skipped};
-use tracing::{debug, error, info, warn};
+use skytrack_pipeline::{
+    EntryPolicy, ImageMessage, PipelineError, Runtime, RuntimeOptions, Sink, SinkEvent,
+    StatsSnapshot,
+};
+use tracing::{debug, info, warn};
 
 use crate::diagnostics::{IngestCounters, Totals, report};
 use crate::env::DdsEnv;
-use crate::mailbox::Mailbox;
 use crate::qos::{self, InputQos, QosWatch};
 use crate::{
     BALLS_TOPIC, DETECTIONS_TOPIC, DIAGNOSTICS_TOPIC, RosError, TF_STATIC_TOPIC, TF_TOPIC,
@@ -45,6 +51,9 @@ pub struct LiveOptions {
     /// How long a local source waits before its first frame, so that subscribers discover the
     /// node's writers first (DDS delivers volatile samples only to readers already matched).
     pub start_delay: Duration,
+    /// Depth of the runtime's queues (entry included): small, since every waiting frame adds a
+    /// frame time of latency; the entry drops the oldest beyond it.
+    pub queue_depth: usize,
 }
 
 impl Default for LiveOptions {
@@ -55,13 +64,14 @@ impl Default for LiveOptions {
             info_wait: Duration::from_millis(100),
             diagnostics_period: Duration::from_secs(1),
             start_delay: Duration::ZERO,
+            queue_depth: 2,
         }
     }
 }
 
 /// Where the node's images come from.
 pub enum LiveInput {
-    /// The config's image and camera_info topics on DDS.
+    /// The config's image and camera_info topics on DDS (every camera of `cameras:`).
     Dds,
     /// A local source (image files, a V4L2 camera, a bag); recordings are replayed at `pace`.
     /// With [`Pace::AsFastAsPossible`] no frame is dropped: the source waits for the
@@ -73,9 +83,13 @@ pub enum LiveInput {
 }
 
 impl LiveInput {
-    fn describe(&self, image_topic: &str, compressed_topic: &str, info_topic: &str) -> String {
+    fn describe(&self, cameras: &[CameraTopics]) -> String {
         match self {
-            LiveInput::Dds => format!("{image_topic} or {compressed_topic} with {info_topic}"),
+            LiveInput::Dds => cameras
+                .iter()
+                .map(|c| format!("{} or {} with {}", c.image, c.compressed, c.info))
+                .collect::<Vec<_>>()
+                .join("; "),
             LiveInput::Local { source, pace } => format!(
                 "{} ({})",
                 source.describe(),
@@ -94,51 +108,343 @@ pub struct LiveSummary {
     pub seconds: f64,
 }
 
-/// An image as it came off DDS.
-enum Frame {
-    Raw(Image),
-    Compressed(CompressedImage),
+/// The input topics of one camera.
+#[derive(Debug, Clone)]
+struct CameraTopics {
+    /// The runtime's decode stage of this camera, for its statistics.
+    decode_stage: String,
+    image: String,
+    compressed: String,
+    info: String,
+    /// A calibration file makes CameraInfo unnecessary: images never wait.
+    fixed_calibration: bool,
 }
 
-impl From<FrameImage> for Frame {
-    fn from(image: FrameImage) -> Self {
-        match image {
-            FrameImage::Raw(m) => Frame::Raw(m),
-            FrameImage::Compressed(m) => Frame::Compressed(m),
-        }
-    }
+fn camera_topics(config: &Config) -> Vec<CameraTopics> {
+    config
+        .camera_list()
+        .iter()
+        .map(|c| CameraTopics {
+            decode_stage: format!("{}/decode", c.name),
+            image: c.config.image_topic.clone(),
+            compressed: format!("{}/compressed", c.config.image_topic.trim_end_matches('/')),
+            info: c.config.info_topic.clone(),
+            fixed_calibration: c.config.calibration_file.is_some(),
+        })
+        .collect()
 }
 
-impl Frame {
-    fn stamp(&self) -> Time {
-        match self {
-            Frame::Raw(m) => m.header.stamp,
-            Frame::Compressed(m) => m.header.stamp,
-        }
-    }
-    fn input(&self) -> FrameInput<'_> {
-        match self {
-            Frame::Raw(m) => FrameInput::Raw(m),
-            Frame::Compressed(m) => FrameInput::Compressed(m),
-        }
+fn image_message(image: FrameImage) -> ImageMessage {
+    match image {
+        FrameImage::Raw(m) => ImageMessage::Raw(m),
+        FrameImage::Compressed(m) => ImageMessage::Compressed(m),
     }
 }
 
 struct Readers {
-    image_topic: String,
-    compressed_topic: String,
-    info_topic: String,
+    camera: usize,
     image: Subscription<Image>,
     compressed: Subscription<CompressedImage>,
     info: Subscription<CameraInfo>,
 }
 
-struct Writers {
+/// The writers the sink publishes with, on the runtime's fusion thread.
+struct Outputs {
     tf: Publisher<TFMessage>,
-    tf_static: Publisher<TFMessage>,
     detections: Publisher<AprilTagDetectionArray>,
-    balls: Publisher<skytrack_msgs::soccer_vision_3d_msgs::BallArray>,
-    diagnostics: Publisher<DiagnosticArray>,
+    balls: Publisher<BallArray>,
+}
+
+/// What the sink did, read by the diagnostics loop.
+#[derive(Debug, Default)]
+struct SinkCounters {
+    /// Camera frames that reached `/tf` (a moment of several cameras counts each).
+    processed: AtomicU64,
+    skipped: AtomicU64,
+    /// Entry-to-publication latency of the processed frames, summed and at most, in ns.
+    latency_ns: AtomicU64,
+    latency_max_ns: AtomicU64,
+}
+
+/// Counters of the pairing step, per camera where the runtime's figures are per camera.
+#[derive(Debug)]
+struct PairCounters {
+    /// Images handed to the runtime.
+    pushed: Vec<AtomicU64>,
+    /// Images dropped while waiting for their CameraInfo (a newer image came behind them).
+    dropped_waiting: AtomicU64,
+    /// Images without a CameraInfo of the same stamp.
+    unpaired: AtomicU64,
+}
+
+impl PairCounters {
+    fn new(cameras: usize) -> Self {
+        Self {
+            pushed: (0..cameras).map(|_| AtomicU64::new(0)).collect(),
+            dropped_waiting: AtomicU64::new(0),
+            unpaired: AtomicU64::new(0),
+        }
+    }
+}
+
+/// Where a paired image or a CameraInfo goes: the runtime (a trait so the pairing is testable
+/// without one).
+trait Intake {
+    fn info(&self, camera: usize, info: CameraInfo) -> Result<(), PipelineError>;
+    fn image(&self, camera: usize, image: ImageMessage) -> Result<(), PipelineError>;
+}
+
+impl<S: Sink + 'static> Intake for Runtime<S> {
+    fn info(&self, camera: usize, info: CameraInfo) -> Result<(), PipelineError> {
+        self.push_camera_info(camera, info)
+    }
+    fn image(&self, camera: usize, image: ImageMessage) -> Result<(), PipelineError> {
+        self.push_image(camera, image, 0)
+    }
+}
+
+/// Stamps of CameraInfo remembered for pairing (as many as the runtime's decode stage keeps).
+const RECENT_INFOS: usize = 64;
+/// Images of one camera waiting for their CameraInfo at most; the oldest is dropped beyond.
+const MAX_WAITING: usize = 4;
+
+struct Waiting {
+    image: ImageMessage,
+    topic: String,
+    until: Instant,
+}
+
+/// Holds an image until the CameraInfo of its stamp has gone into the runtime before it, or
+/// until `wait` is over (then it goes with a warning and the newest calibration). Images leave
+/// in arrival order.
+struct Pairer {
+    camera: usize,
+    info_topic: String,
+    fixed_calibration: bool,
+    wait: Duration,
+    info_stamps: VecDeque<Time>,
+    waiting: VecDeque<Waiting>,
+    unpaired_log: Throttle,
+}
+
+impl Pairer {
+    fn new(camera: usize, topics: &CameraTopics, wait: Duration) -> Self {
+        Self {
+            camera,
+            info_topic: topics.info.clone(),
+            fixed_calibration: topics.fixed_calibration,
+            wait,
+            info_stamps: VecDeque::new(),
+            waiting: VecDeque::new(),
+            unpaired_log: Throttle::default(),
+        }
+    }
+
+    fn info(
+        &mut self,
+        info: CameraInfo,
+        intake: &dyn Intake,
+        counters: &PairCounters,
+    ) -> Result<(), PipelineError> {
+        if self.info_stamps.len() == RECENT_INFOS {
+            self.info_stamps.pop_front();
+        }
+        self.info_stamps.push_back(info.header.stamp);
+        intake.info(self.camera, info)?;
+        self.release(intake, counters, Instant::now())
+    }
+
+    fn image(
+        &mut self,
+        image: ImageMessage,
+        topic: &str,
+        intake: &dyn Intake,
+        counters: &PairCounters,
+    ) -> Result<(), PipelineError> {
+        let now = Instant::now();
+        if self.waiting.len() >= MAX_WAITING
+            && let Some(old) = self.waiting.pop_front()
+        {
+            counters.dropped_waiting.fetch_add(1, Ordering::Relaxed);
+            debug!(
+                "dropped the image on {} at {} s waiting for its CameraInfo, for a newer one",
+                old.topic,
+                exact(old.image.stamp())
+            );
+        }
+        self.waiting.push_back(Waiting {
+            image,
+            topic: topic.to_string(),
+            until: now + self.wait,
+        });
+        self.release(intake, counters, now)
+    }
+
+    /// Hands on the waiting images, in order, whose CameraInfo has come or whose wait is over.
+    fn release(
+        &mut self,
+        intake: &dyn Intake,
+        counters: &PairCounters,
+        now: Instant,
+    ) -> Result<(), PipelineError> {
+        while let Some(front) = self.waiting.front() {
+            let stamp = front.image.stamp();
+            let paired = self.fixed_calibration || self.info_stamps.contains(&stamp);
+            if !paired && now < front.until {
+                break;
+            }
+            let Some(w) = self.waiting.pop_front() else {
+                break;
+            };
+            if !paired {
+                counters.unpaired.fetch_add(1, Ordering::Relaxed);
+                self.warn_unpaired(&w.topic, stamp);
+            }
+            intake.image(self.camera, w.image)?;
+            if let Some(n) = counters.pushed.get(self.camera) {
+                n.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        Ok(())
+    }
+
+    fn warn_unpaired(&mut self, topic: &str, stamp: Time) {
+        let Some(more) = self.unpaired_log.ready() else {
+            return;
+        };
+        match self.info_stamps.back() {
+            Some(newest) => warn!(
+                "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
+                exact(stamp),
+                self.info_topic,
+                self.wait.as_millis(),
+                exact(*newest),
+                more_note(more)
+            ),
+            None => warn!(
+                "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
+                exact(stamp),
+                self.info_topic,
+                more_note(more)
+            ),
+        }
+    }
+
+    fn next_deadline(&self) -> Option<Instant> {
+        self.waiting.front().map(|w| w.until)
+    }
+
+    /// Hands on everything still waiting (the input ended).
+    fn flush(&mut self, intake: &dyn Intake, counters: &PairCounters) -> Result<(), PipelineError> {
+        let far = Instant::now() + self.wait + Duration::from_secs(1);
+        self.release(intake, counters, far)
+    }
+}
+
+/// The sink of the runtime: publishes each moment with its image stamp.
+fn output_sink(outputs: Outputs, counters: Arc<SinkCounters>) -> impl Sink + 'static {
+    let mut skip_log = Throttle::default();
+    let mut publish_log = Throttle::default();
+    move |event: SinkEvent| -> Result<(), PipelineError> {
+        match event {
+            SinkEvent::Output(out) => {
+                let frames = out.cameras.len().max(1) as u64;
+                counters.processed.fetch_add(frames, Ordering::Relaxed);
+                let ns = u64::try_from(out.latency.as_nanos()).unwrap_or(u64::MAX);
+                counters
+                    .latency_ns
+                    .fetch_add(ns.saturating_mul(frames), Ordering::Relaxed);
+                counters.latency_max_ns.fetch_max(ns, Ordering::Relaxed);
+                let out = *out;
+                let mut sent = publish(&outputs.tf, TF_TOPIC, out.tf);
+                for camera in out.cameras {
+                    sent = sent.and_then(|()| {
+                        publish(&outputs.detections, DETECTIONS_TOPIC, camera.detections)
+                    });
+                }
+                sent = sent.and_then(|()| publish(&outputs.balls, BALLS_TOPIC, out.ball_array));
+                if let Err(e) = sent
+                    && let Some(more) = publish_log.ready()
+                {
+                    warn!("{e}{}", more_note(more));
+                }
+            }
+            SinkEvent::Skipped(s) => {
+                counters.skipped.fetch_add(1, Ordering::Relaxed);
+                if let Some(more) = skip_log.ready() {
+                    warn!(
+                        "skipped the image on {} at {} s: {}{}",
+                        s.topic,
+                        exact(s.stamp),
+                        s.reason,
+                        more_note(more)
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Every counter of the node, read by the diagnostics loop and for the summary.
+struct Tally<'a> {
+    cameras: &'a [CameraTopics],
+    ingest: &'a IngestCounters,
+    pair: &'a PairCounters,
+    sink: &'a SinkCounters,
+}
+
+impl Tally<'_> {
+    /// The totals so far. Drops: images dropped while waiting for their CameraInfo plus those
+    /// the runtime's entry dropped (handed in, never decoded, no longer queued). The entry's own
+    /// drop counter misses an image dropped for a CameraInfo pushed behind it, so the count is
+    /// derived; it is exact whenever the entry is empty (between frames, at the end).
+    fn totals(&self, stats: &StatsSnapshot) -> Totals {
+        let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        let mut dropped = load(&self.pair.dropped_waiting);
+        for (c, topics) in self.cameras.iter().enumerate() {
+            let pushed = self.pair.pushed.get(c).map_or(0, load);
+            let (decoded, queued) = stats
+                .stage(&topics.decode_stage)
+                .map_or((0, 0), |s| (s.frames, s.queue_depth as u64));
+            dropped += pushed.saturating_sub(decoded + queued);
+        }
+        let processed = load(&self.sink.processed);
+        Totals {
+            processed,
+            skipped: load(&self.sink.skipped),
+            failed: 0,
+            dropped,
+            unpaired: load(&self.pair.unpaired),
+            processing: Duration::from_nanos(load(&self.sink.latency_ns)),
+            processing_max: Duration::from_nanos(load(&self.sink.latency_max_ns)),
+            ..Totals::default()
+        }
+        .with_ingest(self.ingest)
+    }
+
+    /// The node's status followed by the runtime's per-stage statuses.
+    fn diagnostics(
+        &self,
+        node: &str,
+        stats: &StatsSnapshot,
+        now: &Totals,
+        before: &Totals,
+        period: Duration,
+    ) -> DiagnosticArray {
+        let stamp = wall_time();
+        let topics = self
+            .cameras
+            .iter()
+            .map(|c| c.image.as_str())
+            .collect::<Vec<_>>()
+            .join(", ");
+        let mut array = report(stamp, node, &topics, now, before, period);
+        array
+            .status
+            .extend(stats.to_diagnostics(stamp, node).status);
+        array
+    }
 }
 
 /// Runs on the config's DDS topics until `stop` is set; returns what it did.
@@ -159,7 +465,6 @@ pub fn run_live_from(
     input: LiveInput,
     stop: &AtomicBool,
 ) -> Result<LiveSummary, RosError> {
-    let mut processor = FrameProcessor::new(config)?;
     let context = env.context()?;
     let node_name = NodeName::new("/", &options.node_name).map_err(|e| RosError::Node {
         name: options.node_name.clone(),
@@ -177,34 +482,47 @@ pub fn run_live_from(
             reason: format!("{e:?}"),
         })?;
 
-    let image_topic = config.camera.image_topic.clone();
-    let compressed_topic = format!("{}/compressed", image_topic.trim_end_matches('/'));
-    let info_topic = config.camera.info_topic.clone();
+    let cameras = camera_topics(config);
     let input_qos = options.input_qos.profile();
-    let from = input.describe(&image_topic, &compressed_topic, &info_topic);
+    let from = input.describe(&cameras);
     let is_dds = matches!(input, LiveInput::Dds);
+    let lossless = matches!(
+        input,
+        LiveInput::Local {
+            pace: Pace::AsFastAsPossible,
+            ..
+        }
+    );
     let ingest_side = match input {
-        LiveInput::Dds => Ingest::Dds(Box::new(Readers {
-            image: subscribe::<Image>(&mut node, &image_topic, &input_qos)?,
-            compressed: subscribe::<CompressedImage>(&mut node, &compressed_topic, &input_qos)?,
-            info: subscribe::<CameraInfo>(&mut node, &info_topic, &input_qos)?,
-            image_topic: image_topic.clone(),
-            compressed_topic: compressed_topic.clone(),
-            info_topic: info_topic.clone(),
-        })),
+        LiveInput::Dds => {
+            let mut readers = Vec::with_capacity(cameras.len());
+            for (camera, t) in cameras.iter().enumerate() {
+                readers.push(Readers {
+                    camera,
+                    image: subscribe::<Image>(&mut node, &t.image, &input_qos)?,
+                    compressed: subscribe::<CompressedImage>(&mut node, &t.compressed, &input_qos)?,
+                    info: subscribe::<CameraInfo>(&mut node, &t.info, &input_qos)?,
+                });
+            }
+            Ingest::Dds(readers)
+        }
         LiveInput::Local { source, pace } => Ingest::Local { source, pace },
     };
-    let writers = Writers {
+    let outputs = Outputs {
         tf: advertise(&mut node, TF_TOPIC, &qos::tf_profile())?,
-        tf_static: advertise(&mut node, TF_STATIC_TOPIC, &qos::tf_static_profile())?,
         detections: advertise(&mut node, DETECTIONS_TOPIC, &qos::default_profile())?,
         balls: advertise(&mut node, BALLS_TOPIC, &qos::default_profile())?,
-        diagnostics: advertise(&mut node, DIAGNOSTICS_TOPIC, &qos::default_profile())?,
     };
+    let tf_static: Publisher<TFMessage> =
+        advertise(&mut node, TF_STATIC_TOPIC, &qos::tf_static_profile())?;
+    let diagnostics: Publisher<DiagnosticArray> =
+        advertise(&mut node, DIAGNOSTICS_TOPIC, &qos::default_profile())?;
     let mut watch = QosWatch::default();
     if is_dds {
-        for t in [&image_topic, &compressed_topic, &info_topic] {
-            watch.watch(t, &input_qos);
+        for t in &cameras {
+            for topic in [&t.image, &t.compressed, &t.info] {
+                watch.watch(topic, &input_qos);
+            }
         }
     }
     info!(
@@ -223,69 +541,189 @@ pub fn run_live_from(
         },
     );
 
-    publish(
-        &writers.tf_static,
-        TF_STATIC_TOPIC,
-        processor.tf_static(wall_time()),
+    let sink_counters = Arc::new(SinkCounters::default());
+    let policy = if lossless {
+        EntryPolicy::Block
+    } else {
+        EntryPolicy::DropOldest
+    };
+    let runtime = Runtime::start(
+        config,
+        RuntimeOptions {
+            policy,
+            queue_depth: Some(options.queue_depth.max(1)),
+        },
+        output_sink(outputs, Arc::clone(&sink_counters)),
     )?;
+    publish(&tf_static, TF_STATIC_TOPIC, runtime.tf_static(wall_time()))?;
 
-    let mailbox = Mailbox::new();
-    let counters = IngestCounters::default();
-    let (info_tx, info_rx) = mpsc::channel();
+    let ingest_counters = IngestCounters::default();
+    let pair_counters = PairCounters::new(cameras.len());
+    let tally = Tally {
+        cameras: &cameras,
+        ingest: &ingest_counters,
+        pair: &pair_counters,
+        sink: &sink_counters,
+    };
+    // A local source waits for nothing: its CameraInfo comes with the image or not at all.
+    let wait = if is_dds {
+        options.info_wait
+    } else {
+        Duration::ZERO
+    };
+    let mut pairers: Vec<Pairer> = cameras
+        .iter()
+        .enumerate()
+        .map(|(c, t)| Pairer::new(c, t, wait))
+        .collect();
+    let stats = runtime.stats_reader();
+    let ingest_done = AtomicBool::new(false);
     let started = Instant::now();
-    let totals = std::thread::scope(|scope| -> Result<Totals, RosError> {
+    let mut reported = Totals::default();
+    let mut last_report = Instant::now();
+    let (loop_result, ended) = std::thread::scope(|scope| {
         let ingest = std::thread::Builder::new()
             .name("skytrack-ingest".into())
-            .spawn_scoped(scope, || match ingest_side {
-                Ingest::Dds(readers) => ingest(*readers, &mailbox, info_tx, &counters, stop),
-                Ingest::Local { source, pace } => ingest_local(
-                    source,
-                    pace,
-                    options.start_delay,
-                    &mailbox,
-                    info_tx,
-                    &counters,
+            .spawn_scoped(scope, || {
+                let halt = Halt {
                     stop,
-                ),
-            })
-            .map_err(|source| RosError::Thread {
-                what: "ingest",
-                source,
-            })?;
-        let mut work = Work {
-            processor: &mut processor,
-            has_calibration_file: config.camera.calibration_file.is_some(),
-            image_topic: &image_topic,
-            info_topic: &info_topic,
-            info_rx,
-            info_stamps: VecDeque::new(),
-            info_wait: options.info_wait,
-            totals: Totals::default(),
-            skip_log: Throttle::default(),
-            unpaired_log: Throttle::default(),
-            fail_log: Throttle::default(),
-            publish_log: Throttle::default(),
+                    done: &ingest_done,
+                };
+                let input = Input {
+                    cameras: &cameras,
+                    intake: &runtime,
+                    pairers: &mut pairers,
+                    ingest: &ingest_counters,
+                    pair: &pair_counters,
+                };
+                match ingest_side {
+                    Ingest::Dds(readers) => ingest_dds(readers, input, &halt),
+                    Ingest::Local { source, pace } => {
+                        ingest_local(source, pace, options.start_delay, input, &halt)
+                    }
+                }
+            });
+        let ingest = match ingest {
+            Ok(h) => h,
+            Err(source) => {
+                return (
+                    Err(RosError::Thread {
+                        what: "ingest",
+                        source,
+                    }),
+                    false,
+                );
+            }
         };
-        let result = processing_loop(
-            &mut work, &writers, &mailbox, &counters, &node, &context, &mut watch, options, is_dds,
-            stop,
-        );
-        mailbox.close();
-        let ingest_result = ingest
-            .join()
-            .map_err(|_| RosError::ThreadPanicked { what: "ingest" })?;
-        result?;
-        ingest_result?;
-        Ok(work.totals.with_ingest(&counters))
-    })?;
-    let totals = Totals {
-        dropped: mailbox.dropped(),
-        ..totals
+        let mut silence_log = Throttle::default();
+        let participant = context.domain_participant();
+        let mut ended = false;
+        while !stop.load(Ordering::Relaxed) && !runtime.failed() {
+            if ingest.is_finished() {
+                ended = true;
+                break;
+            }
+            let since = last_report.elapsed();
+            if since >= options.diagnostics_period {
+                let snapshot = stats.snapshot();
+                let now = tally.totals(&snapshot);
+                let array =
+                    tally.diagnostics(&options.node_name, &snapshot, &now, &reported, since);
+                publish_diagnostics(&diagnostics, array);
+                watch.check(&participant);
+                if is_dds
+                    && now.images == 0
+                    && started.elapsed() > Duration::from_secs(5)
+                    && silence_log.ready().is_some()
+                {
+                    warn_silence(&node, &cameras);
+                }
+                reported = now;
+                last_report = Instant::now();
+            }
+            let wait = options
+                .diagnostics_period
+                .saturating_sub(last_report.elapsed())
+                .min(Duration::from_millis(20));
+            std::thread::sleep(wait);
+        }
+        ingest_done.store(true, Ordering::Relaxed);
+        let result = match ingest.join() {
+            Ok(r) => r,
+            Err(_) => Err(RosError::ThreadPanicked { what: "ingest" }),
+        };
+        (result, ended)
+    });
+    // The runtime's own failure says more than the ingest's "runtime stopped".
+    let (sink, final_stats) = match (runtime.finish(), loop_result) {
+        (Err(e), _) => return Err(RosError::Pipeline(e)),
+        (Ok(_), Err(e)) => return Err(e),
+        (Ok(done), Ok(())) => done,
     };
+    let totals = tally.totals(&final_stats);
+    let array = tally.diagnostics(
+        &options.node_name,
+        &final_stats,
+        &totals,
+        &reported,
+        last_report.elapsed(),
+    );
+    publish_diagnostics(&diagnostics, array);
+    if ended {
+        // The last /tf and the final /diagnostics are written; let reliable readers repair them
+        // before the writers go away (ros2-client has no acknowledgment wait).
+        let until = Instant::now() + LINGER;
+        while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    drop(sink);
     Ok(LiveSummary {
         totals,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+fn publish_diagnostics(w: &Publisher<DiagnosticArray>, array: DiagnosticArray) {
+    if let Err(e) = publish(w, DIAGNOSTICS_TOPIC, array) {
+        warn!("{e}");
+    }
+}
+
+fn warn_silence(node: &Node, cameras: &[CameraTopics]) {
+    let seen = cameras
+        .iter()
+        .flat_map(|c| [&c.image, &c.compressed, &c.info])
+        .map(|t| format!("{} on {t}", node.publisher_count(t)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    warn!("no image received yet; publishers seen: {seen}");
+}
+
+/// Why the ingest thread stops: the user's stop, or the node ending.
+struct Halt<'a> {
+    stop: &'a AtomicBool,
+    done: &'a AtomicBool,
+}
+
+impl Halt<'_> {
+    fn now(&self) -> bool {
+        self.stop.load(Ordering::Relaxed) || self.done.load(Ordering::Relaxed)
+    }
+}
+
+/// What the ingest thread feeds.
+struct Input<'a> {
+    cameras: &'a [CameraTopics],
+    intake: &'a dyn Intake,
+    pairers: &'a mut [Pairer],
+    ingest: &'a IngestCounters,
+    pair: &'a PairCounters,
+}
+
+/// The error of a push into a runtime that has stopped (its own error comes from `finish`).
+fn pushed(r: Result<(), PipelineError>) -> Result<(), RosError> {
+    r.map_err(RosError::Pipeline)
 }
 
 /// The error for a subscription or publisher of `M` on `topic` that could not be made.
@@ -361,126 +799,167 @@ const POLL_TIMEOUT: Duration = Duration::from_millis(100);
 const LINGER: Duration = Duration::from_secs(1);
 
 enum Ingest {
-    Dds(Box<Readers>),
+    Dds(Vec<Readers>),
     Local {
         source: Box<dyn FrameSource>,
         pace: Pace,
     },
 }
 
-/// The ingest thread on a local source. It closes the mailbox when the source ends, so that
-/// processing finishes the frame in it and the node stops.
+/// The ingest thread on a local source; returns when the source ends.
 fn ingest_local(
     mut source: Box<dyn FrameSource>,
     pace: Pace,
     start_delay: Duration,
-    mailbox: &Mailbox<Frame>,
-    infos: Sender<CameraInfo>,
-    counters: &IngestCounters,
-    stop: &AtomicBool,
+    input: Input<'_>,
+    halt: &Halt<'_>,
 ) -> Result<(), RosError> {
     let until = Instant::now() + start_delay;
-    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+    while Instant::now() < until && !halt.now() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let mut pacer = Pacer::new(pace);
-    let lossless = pace == Pace::AsFastAsPossible;
-    let result = loop {
-        if stop.load(Ordering::Relaxed) || mailbox.is_closed() {
-            break Ok(());
+    loop {
+        if halt.now() {
+            return Ok(());
         }
         let frame = match source.next_frame() {
             Ok(Next::Frame(frame)) => frame,
             Ok(Next::Waiting) => continue,
             Ok(Next::End) => {
                 info!("{} ended", source.describe());
-                break Ok(());
+                return Ok(());
             }
             Err(e) => {
-                break Err(RosError::Ingest {
+                return Err(RosError::Ingest {
                     source_name: source.describe(),
                     reason: e.to_string(),
                 });
             }
         };
-        if !pacer.wait(frame.timeline, stop) {
-            break Ok(());
-        }
-        if lossless && !mailbox.wait_empty(stop) {
-            break Ok(());
+        if !pacer.wait(frame.timeline, halt.stop) {
+            return Ok(());
         }
         let frame = *frame;
+        // A source of one camera feeds the camera of its topic, or the first.
+        let camera = input
+            .cameras
+            .iter()
+            .position(|c| frame.topic == c.image || frame.topic == c.compressed)
+            .unwrap_or(0);
+        let Some(pairer) = input.pairers.get_mut(camera) else {
+            return Ok(());
+        };
         if let Some(info) = frame.camera_info {
-            counters.camera_infos.fetch_add(1, Ordering::Relaxed);
-            // The receiver only goes away when processing has ended.
-            let _ = infos.send(info);
+            input.ingest.camera_infos.fetch_add(1, Ordering::Relaxed);
+            pushed(pairer.info(info, input.intake, input.pair))?;
         }
-        counters.images.fetch_add(1, Ordering::Relaxed);
-        put_frame(mailbox, Frame::from(frame.image), &frame.topic);
-    };
-    mailbox.close();
-    result
+        input.ingest.images.fetch_add(1, Ordering::Relaxed);
+        pushed(pairer.image(
+            image_message(frame.image),
+            &frame.topic,
+            input.intake,
+            input.pair,
+        ))?;
+    }
 }
 
-/// The ingest thread: takes everything the readers have whenever one of them wakes up.
-fn ingest(
-    mut r: Readers,
-    mailbox: &Mailbox<Frame>,
-    infos: Sender<CameraInfo>,
-    counters: &IngestCounters,
-    stop: &AtomicBool,
+/// The ingest thread on DDS: takes everything the readers have whenever one of them wakes up,
+/// and hands on images whose CameraInfo wait is over.
+fn ingest_dds(
+    mut readers: Vec<Readers>,
+    input: Input<'_>,
+    halt: &Halt<'_>,
 ) -> Result<(), RosError> {
     let mut poll = Poll::new().map_err(RosError::Poll)?;
     let registry = poll.registry();
-    registry
-        .register(&mut r.image, Token(0), Interest::READABLE)
-        .map_err(RosError::Poll)?;
-    registry
-        .register(&mut r.compressed, Token(1), Interest::READABLE)
-        .map_err(RosError::Poll)?;
-    registry
-        .register(&mut r.info, Token(2), Interest::READABLE)
-        .map_err(RosError::Poll)?;
-    let mut events = Events::with_capacity(8);
+    for r in &mut readers {
+        let base = 3 * r.camera;
+        registry
+            .register(&mut r.image, Token(base), Interest::READABLE)
+            .map_err(RosError::Poll)?;
+        registry
+            .register(&mut r.compressed, Token(base + 1), Interest::READABLE)
+            .map_err(RosError::Poll)?;
+        registry
+            .register(&mut r.info, Token(base + 2), Interest::READABLE)
+            .map_err(RosError::Poll)?;
+    }
+    let mut events = Events::with_capacity(8 * readers.len().max(1));
     let mut bad_log = Throttle::default();
-    while !stop.load(Ordering::Relaxed) && !mailbox.is_closed() {
-        if let Err(e) = poll.poll(&mut events, Some(POLL_TIMEOUT)) {
+    let Input {
+        cameras,
+        intake,
+        pairers,
+        ingest: counters,
+        pair,
+    } = input;
+    while !halt.now() {
+        let now = Instant::now();
+        let timeout = pairers
+            .iter()
+            .filter_map(Pairer::next_deadline)
+            .min()
+            .map_or(POLL_TIMEOUT, |d| {
+                d.saturating_duration_since(now).min(POLL_TIMEOUT)
+            });
+        if let Err(e) = poll.poll(&mut events, Some(timeout)) {
             if e.kind() == std::io::ErrorKind::Interrupted {
                 continue;
             }
             return Err(RosError::Poll(e));
         }
-        // Edge-triggered: drain every reader, whichever woke us.
-        drain(&r.info, &r.info_topic, counters, &mut bad_log, |m| {
-            counters.camera_infos.fetch_add(1, Ordering::Relaxed);
-            // The receiver only goes away when processing has ended.
-            let _ = infos.send(m);
-        });
-        drain(&r.image, &r.image_topic, counters, &mut bad_log, |m| {
-            counters.images.fetch_add(1, Ordering::Relaxed);
-            put_frame(mailbox, Frame::Raw(m), &r.image_topic);
-        });
-        drain(
-            &r.compressed,
-            &r.compressed_topic,
-            counters,
-            &mut bad_log,
-            |m| {
+        // Edge-triggered: drain every reader, whichever woke us; CameraInfo first, so an image
+        // that came with its calibration finds it.
+        for r in &readers {
+            let (Some(topics), Some(pairer)) = (cameras.get(r.camera), pairers.get_mut(r.camera))
+            else {
+                continue;
+            };
+            let mut result = Ok(());
+            drain(&r.info, &topics.info, counters, &mut bad_log, |m| {
+                counters.camera_infos.fetch_add(1, Ordering::Relaxed);
+                result = result.clone().and(pushed_msg(pairer.info(m, intake, pair)));
+            });
+            drain(&r.image, &topics.image, counters, &mut bad_log, |m| {
                 counters.images.fetch_add(1, Ordering::Relaxed);
-                put_frame(mailbox, Frame::Compressed(m), &r.compressed_topic);
-            },
-        );
+                result = result.clone().and(pushed_msg(pairer.image(
+                    ImageMessage::Raw(m),
+                    &topics.image,
+                    intake,
+                    pair,
+                )));
+            });
+            drain(
+                &r.compressed,
+                &topics.compressed,
+                counters,
+                &mut bad_log,
+                |m| {
+                    counters.images.fetch_add(1, Ordering::Relaxed);
+                    result = result.clone().and(pushed_msg(pairer.image(
+                        ImageMessage::Compressed(m),
+                        &topics.compressed,
+                        intake,
+                        pair,
+                    )));
+                },
+            );
+            pushed_msg(pairer.release(intake, pair, Instant::now()))
+                .and(result)
+                .map_err(|reason| RosError::Pipeline(PipelineError::Stopped { reason }))?;
+        }
+    }
+    for pairer in pairers.iter_mut() {
+        // The runtime may already have stopped (a failed stage); `finish` reports that.
+        let _ = pairer.flush(intake, pair);
     }
     Ok(())
 }
 
-fn put_frame(mailbox: &Mailbox<Frame>, frame: Frame, topic: &str) {
-    if let Some(old) = mailbox.put(frame) {
-        debug!(
-            "dropped the waiting image on {topic} at {} for a newer one",
-            exact(old.stamp())
-        );
-    }
+/// A push's error as text, so that results of several pushes combine.
+fn pushed_msg(r: Result<(), PipelineError>) -> Result<(), String> {
+    r.map_err(|e| e.to_string())
 }
 
 fn drain<M>(
@@ -535,214 +1014,10 @@ fn more_note(n: u64) -> String {
     }
 }
 
-struct Work<'a> {
-    processor: &'a mut FrameProcessor,
-    has_calibration_file: bool,
-    image_topic: &'a str,
-    info_topic: &'a str,
-    info_rx: Receiver<CameraInfo>,
-    /// Stamps of the recent CameraInfo, newest last (as many as the processor keeps).
-    info_stamps: VecDeque<Time>,
-    info_wait: Duration,
-    totals: Totals,
-    skip_log: Throttle,
-    unpaired_log: Throttle,
-    fail_log: Throttle,
-    publish_log: Throttle,
-}
-
-const RECENT_INFOS: usize = 64;
-
-impl Work<'_> {
-    fn push_info(&mut self, info: CameraInfo) {
-        if self.info_stamps.len() == RECENT_INFOS {
-            self.info_stamps.pop_front();
-        }
-        self.info_stamps.push_back(info.header.stamp);
-        self.processor.push_camera_info(&info);
-    }
-
-    fn drain_infos(&mut self) {
-        while let Ok(info) = self.info_rx.try_recv() {
-            self.push_info(info);
-        }
-    }
-
-    /// Waits up to `info_wait` for the CameraInfo of `stamp`; warns when it does not come.
-    fn pair(&mut self, topic: &str, stamp: Time) {
-        self.drain_infos();
-        if self.has_calibration_file || self.info_stamps.contains(&stamp) {
-            return;
-        }
-        let deadline = Instant::now() + self.info_wait;
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            match self.info_rx.recv_timeout(left) {
-                Ok(info) => {
-                    let matched = info.header.stamp == stamp;
-                    self.push_info(info);
-                    if matched {
-                        return;
-                    }
-                }
-                Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => break,
-            }
-        }
-        self.totals.unpaired += 1;
-        if let Some(more) = self.unpaired_log.ready() {
-            match self.info_stamps.back() {
-                Some(newest) => warn!(
-                    "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
-                    exact(stamp),
-                    self.info_topic,
-                    self.info_wait.as_millis(),
-                    exact(*newest),
-                    more_note(more)
-                ),
-                None => warn!(
-                    "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                    exact(stamp),
-                    self.info_topic,
-                    more_note(more)
-                ),
-            }
-        }
-    }
-
-    fn process(&mut self, frame: &Frame, writers: &Writers) {
-        let topic = match frame {
-            Frame::Raw(_) => self.image_topic.to_string(),
-            Frame::Compressed(_) => format!("{}/compressed", self.image_topic),
-        };
-        let stamp = frame.stamp();
-        self.pair(&topic, stamp);
-        let t0 = Instant::now();
-        let result = self.processor.process(&topic, frame.input());
-        let dt = t0.elapsed();
-        self.totals.processing += dt;
-        self.totals.processing_max = self.totals.processing_max.max(dt);
-        match result {
-            Ok(Ok(out)) => {
-                self.totals.processed += 1;
-                let sent = publish(&writers.tf, TF_TOPIC, out.tf)
-                    .and_then(|()| publish(&writers.detections, DETECTIONS_TOPIC, out.detections))
-                    .and_then(|()| publish(&writers.balls, BALLS_TOPIC, out.ball_array));
-                if let Err(e) = sent
-                    && let Some(more) = self.publish_log.ready()
-                {
-                    warn!("{e}{}", more_note(more));
-                }
-            }
-            Ok(Err(Skipped(reason))) => {
-                self.totals.skipped += 1;
-                if let Some(more) = self.skip_log.ready() {
-                    warn!(
-                        "skipped the image on {topic} at {} s: {reason}{}",
-                        exact(stamp),
-                        more_note(more)
-                    );
-                }
-            }
-            Err(e) => {
-                self.totals.failed += 1;
-                if let Some(more) = self.fail_log.ready() {
-                    error!(
-                        "processing the image on {topic} at {} s failed: {e}{}",
-                        exact(stamp),
-                        more_note(more)
-                    );
-                }
-            }
-        }
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn processing_loop(
-    work: &mut Work<'_>,
-    writers: &Writers,
-    mailbox: &Mailbox<Frame>,
-    counters: &IngestCounters,
-    node: &Node,
-    context: &Context,
-    watch: &mut QosWatch,
-    options: &LiveOptions,
-    is_dds: bool,
-    stop: &AtomicBool,
-) -> Result<(), RosError> {
-    let started = Instant::now();
-    let mut last_report = Instant::now();
-    let mut reported = Totals::default();
-    let mut silence_log = Throttle::default();
-    let participant = context.domain_participant();
-    let mut ended = false;
-    while !stop.load(Ordering::Relaxed) {
-        let since = last_report.elapsed();
-        if since >= options.diagnostics_period || ended {
-            let now = Totals {
-                dropped: mailbox.dropped(),
-                ..work.totals
-            }
-            .with_ingest(counters);
-            let array = report(
-                wall_time(),
-                &options.node_name,
-                work.image_topic,
-                &now,
-                &reported,
-                since,
-            );
-            if let Err(e) = publish(&writers.diagnostics, DIAGNOSTICS_TOPIC, array)
-                && let Some(more) = work.publish_log.ready()
-            {
-                warn!("{e}{}", more_note(more));
-            }
-            watch.check(&participant);
-            if is_dds
-                && now.images == 0
-                && started.elapsed() > Duration::from_secs(5)
-                && let Some(_) = silence_log.ready()
-            {
-                let compressed = format!("{}/compressed", work.image_topic);
-                warn!(
-                    "no image received yet; publishers seen: {} on {}, {} on {}, {} on {}",
-                    node.publisher_count(work.image_topic),
-                    work.image_topic,
-                    node.publisher_count(&compressed),
-                    compressed,
-                    node.publisher_count(work.info_topic),
-                    work.info_topic
-                );
-            }
-            reported = now;
-            last_report = Instant::now();
-        }
-        if ended {
-            // The last /tf and the final /diagnostics are written; let reliable readers
-            // repair them before the writers go away (ros2-client has no acknowledgment wait).
-            let until = Instant::now() + LINGER;
-            while Instant::now() < until && !stop.load(Ordering::Relaxed) {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            break;
-        }
-        let wait = options
-            .diagnostics_period
-            .saturating_sub(last_report.elapsed())
-            .min(POLL_TIMEOUT);
-        work.drain_infos();
-        match mailbox.take_timeout(wait) {
-            Some(frame) => work.process(&frame, writers),
-            // A local source ended and its last frame is done.
-            None if mailbox.is_closed() => ended = true,
-            None => {}
-        }
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
+    use std::cell::RefCell;
+
     use super::*;
 
     #[test]
@@ -753,5 +1028,123 @@ mod tests {
         };
         assert_eq!(exact(t), "1700000000.000001000");
         assert_eq!(exact(Time::default()), "0.000000000");
+    }
+
+    /// What reached the runtime, in order: ("info" | "image", stamp nanoseconds).
+    #[derive(Default)]
+    struct Recorder(RefCell<Vec<(&'static str, u64)>>);
+
+    impl Intake for Recorder {
+        fn info(&self, _camera: usize, info: CameraInfo) -> Result<(), PipelineError> {
+            self.0
+                .borrow_mut()
+                .push(("info", info.header.stamp.as_nanos()));
+            Ok(())
+        }
+        fn image(&self, _camera: usize, image: ImageMessage) -> Result<(), PipelineError> {
+            self.0
+                .borrow_mut()
+                .push(("image", image.stamp().as_nanos()));
+            Ok(())
+        }
+    }
+
+    fn topics(fixed: bool) -> CameraTopics {
+        CameraTopics {
+            decode_stage: "camera/decode".into(),
+            image: "/camera/image_raw".into(),
+            compressed: "/camera/image_raw/compressed".into(),
+            info: "/camera/camera_info".into(),
+            fixed_calibration: fixed,
+        }
+    }
+
+    fn image(ns: u64) -> ImageMessage {
+        let mut m = Image::default();
+        m.header.stamp = Time::from_nanos(ns);
+        ImageMessage::Raw(m)
+    }
+
+    fn info(ns: u64) -> CameraInfo {
+        let mut m = CameraInfo::default();
+        m.header.stamp = Time::from_nanos(ns);
+        m
+    }
+
+    #[test]
+    fn an_image_waits_for_the_camera_info_of_its_stamp_and_goes_in_behind_it() {
+        let rec = Recorder::default();
+        let counters = PairCounters::new(1);
+        let mut p = Pairer::new(0, &topics(false), Duration::from_secs(60));
+        p.image(image(10), "/camera/image_raw", &rec, &counters)
+            .unwrap();
+        p.info(info(5), &rec, &counters).unwrap();
+        assert_eq!(*rec.0.borrow(), [("info", 5)], "image 10 still waits");
+        p.info(info(10), &rec, &counters).unwrap();
+        // An image whose info is already in goes straight on.
+        p.info(info(20), &rec, &counters).unwrap();
+        p.image(image(20), "/camera/image_raw", &rec, &counters)
+            .unwrap();
+        assert_eq!(
+            *rec.0.borrow(),
+            [
+                ("info", 5),
+                ("info", 10),
+                ("image", 10),
+                ("info", 20),
+                ("image", 20)
+            ]
+        );
+        assert_eq!(counters.pushed[0].load(Ordering::Relaxed), 2);
+        assert_eq!(counters.unpaired.load(Ordering::Relaxed), 0);
+        assert!(p.next_deadline().is_none());
+    }
+
+    #[test]
+    fn an_unpaired_image_goes_on_after_its_wait_counted_and_in_order() {
+        let rec = Recorder::default();
+        let counters = PairCounters::new(1);
+        let mut p = Pairer::new(0, &topics(false), Duration::from_millis(30));
+        p.info(info(1), &rec, &counters).unwrap();
+        p.image(image(2), "/camera/image_raw", &rec, &counters)
+            .unwrap();
+        // Image 3's info is there, but image 2 is ahead of it and still waiting.
+        p.info(info(3), &rec, &counters).unwrap();
+        p.image(image(3), "/camera/image_raw", &rec, &counters)
+            .unwrap();
+        assert_eq!(*rec.0.borrow(), [("info", 1), ("info", 3)]);
+        let deadline = p.next_deadline().expect("image 2 waits");
+        p.release(&rec, &counters, deadline).unwrap();
+        assert_eq!(
+            *rec.0.borrow(),
+            [("info", 1), ("info", 3), ("image", 2), ("image", 3)]
+        );
+        assert_eq!(counters.unpaired.load(Ordering::Relaxed), 1);
+    }
+
+    #[test]
+    fn waiting_images_drop_the_oldest_never_the_newest() {
+        let rec = Recorder::default();
+        let counters = PairCounters::new(1);
+        let mut p = Pairer::new(0, &topics(false), Duration::from_secs(60));
+        for ns in 1..=(MAX_WAITING as u64 + 2) {
+            p.image(image(ns), "/camera/image_raw", &rec, &counters)
+                .unwrap();
+        }
+        assert_eq!(counters.dropped_waiting.load(Ordering::Relaxed), 2);
+        p.flush(&rec, &counters).unwrap();
+        let stamps: Vec<u64> = rec.0.borrow().iter().map(|(_, s)| *s).collect();
+        assert_eq!(stamps, (3..=(MAX_WAITING as u64 + 2)).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_calibration_file_means_no_wait() {
+        let rec = Recorder::default();
+        let counters = PairCounters::new(1);
+        let mut p = Pairer::new(0, &topics(true), Duration::from_secs(60));
+        p.image(image(7), "/camera/image_raw", &rec, &counters)
+            .unwrap();
+        assert_eq!(*rec.0.borrow(), [("image", 7)]);
+        assert_eq!(counters.unpaired.load(Ordering::Relaxed), 0);
     }
 }
