@@ -4,8 +4,10 @@
 # (exits at once in points mode, where it is not needed), tags and balls; then one fusion node
 # over every config's camera. Stops every node on Ctrl-C / SIGTERM, or when one of them fails.
 #
-# usage: launch_scripts/run_split.sh --config FILE [--config FILE ...] [--stages LIST]
+# usage: launch_scripts/run_split.sh --config FILE [--config FILE ...] [--cameras A,B] [--stages LIST]
 #                                    [--netns NAME | --real-network] [skytrack node options...]
+#   --cameras: for a config with a `cameras:` list, the cameras to start detectors for (by name;
+#             needed when the list has several); fusion always takes every camera
 #   --stages: comma-separated subset of undistort,tags,balls,fusion (default: all), e.g. only
 #             the detectors on a second computer: --stages undistort,tags,balls --real-network
 #   e.g. launch_scripts/run_split.sh --config bags/thesis_short/config.yaml
@@ -13,12 +15,14 @@ source "$(dirname "$0")/lib.sh"
 parse_network_args "$@"
 configs=()
 stages="undistort,tags,balls,fusion"
+cameras=""
 node_args=()
 set -- "${REST[@]}"
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --config) [[ $# -ge 2 ]] || die "--config needs a file"; configs+=("$2"); shift 2 ;;
     --stages) [[ $# -ge 2 ]] || die "--stages needs a list"; stages="$2"; shift 2 ;;
+    --cameras) [[ $# -ge 2 ]] || die "--cameras needs a list"; cameras="$2"; shift 2 ;;
     *) node_args+=("$1"); shift ;;
   esac
 done
@@ -52,10 +56,15 @@ if want fusion; then
   for c in "${configs[@]}"; do fusion_args+=(--config "$c"); done
   start fusion "${fusion_args[@]}"
 fi
+IFS=, read -r -a camera_names <<< "$cameras"
 for c in "${configs[@]}"; do
-  want undistort && start undistort --config "$c"
-  want tags && start tags --config "$c"
-  want balls && start balls --config "$c"
+  for cam in "${camera_names[@]:-}"; do
+    pick=()
+    [[ -n "$cam" ]] && pick=(--camera "$cam")
+    want undistort && start undistort --config "$c" "${pick[@]}"
+    want tags && start tags --config "$c" "${pick[@]}"
+    want balls && start balls --config "$c" "${pick[@]}"
+  done
 done
 
 # Until one node ends: undistort in points mode ends at once with status 0 (nothing to do);

@@ -49,6 +49,10 @@ pub(crate) struct Pairer {
     slots: BTreeMap<Time, Slot>,
     newest_tags: Option<Time>,
     newest_balls: Option<Time>,
+    /// An input given up on once at startup is waited for like a live one from then on, so a
+    /// detector that never sends (failing on every frame) costs one startup wait, not one each.
+    tags_given_up: bool,
+    balls_given_up: bool,
     /// Newest stamp already given out: anything not newer is late.
     published: Option<Time>,
 }
@@ -75,6 +79,8 @@ impl Pairer {
             slots: BTreeMap::new(),
             newest_tags: None,
             newest_balls: None,
+            tags_given_up: false,
+            balls_given_up: false,
             published: None,
         }
     }
@@ -116,9 +122,16 @@ impl Pairer {
     }
 
     /// Whether a stamp may go out without the input whose newest stamp is `newest`.
-    fn give_up(stamp: Time, newest: Option<Time>, waited: Duration, wait: Duration) -> bool {
+    fn give_up(
+        stamp: Time,
+        newest: Option<Time>,
+        given_up: bool,
+        waited: Duration,
+        wait: Duration,
+    ) -> bool {
         match newest {
-            None => waited >= STARTUP_WAIT,
+            None if !given_up => waited >= STARTUP_WAIT,
+            None => waited >= wait,
             Some(n) => n > stamp || waited >= wait,
         }
     }
@@ -129,16 +142,19 @@ impl Pairer {
         let stamp = *stamp;
         let waited = slot.first_seen.elapsed();
         let overfull = self.slots.len() > MAX_SLOTS;
-        let tags_done =
-            slot.tags.is_some() || overfull || Self::give_up(stamp, self.newest_tags, waited, wait);
+        let tags_done = slot.tags.is_some()
+            || overfull
+            || Self::give_up(stamp, self.newest_tags, self.tags_given_up, waited, wait);
         let balls_done = !self.expect_balls
             || slot.balls.is_some()
             || overfull
-            || Self::give_up(stamp, self.newest_balls, waited, wait);
+            || Self::give_up(stamp, self.newest_balls, self.balls_given_up, waited, wait);
         if !(tags_done && balls_done) {
             return None;
         }
         let slot = self.slots.remove(&stamp)?;
+        self.tags_given_up |= slot.tags.is_none();
+        self.balls_given_up |= self.expect_balls && slot.balls.is_none();
         self.published = Some(stamp);
         Some(Paired {
             stamp,
@@ -545,6 +561,24 @@ mod tests {
             .next(Duration::ZERO)
             .expect("balls known alive, so not waited for");
         assert!(out.missing_balls);
+    }
+
+    #[test]
+    fn a_detector_that_never_sends_costs_one_startup_wait() {
+        let mut p = Pairer::new(true);
+        assert!(p.put_tags(tags(1)));
+        assert!(p.next(Duration::ZERO).is_none(), "startup wait");
+        // Pretend the startup wait passed for stamp 1.
+        if let Some(slot) = p.slots.get_mut(&Time { sec: 1, nanosec: 0 }) {
+            slot.first_seen -= STARTUP_WAIT;
+        }
+        assert!(p.next(Duration::ZERO).expect("given up").missing_balls);
+        assert!(p.put_tags(tags(2)));
+        assert!(
+            p.next(Duration::ZERO)
+                .expect("no second startup wait")
+                .missing_balls,
+        );
     }
 
     #[test]

@@ -24,6 +24,9 @@
 //! all for one that already sent a newer stamp, and up to a minute for one that has sent nothing
 //! yet, e.g. while it loads its model), then hands them to `skytrack_fusion::Fusion`, the same
 //! join and merge the composed run uses, so with one camera the output is the camera's own.
+//! With several cameras the first observations are held until every camera has sent some, so
+//! the first moments are joined like the rest rather than published with whichever camera
+//! started first.
 //!
 //! Cameras: a config with the contract's `camera:` has one camera, named by `--camera` (default:
 //! its image topic's namespace); a `cameras:` list names its cameras and `--camera` picks one.
