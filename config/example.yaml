@@ -44,7 +44,11 @@ robots:
     tags:
       - {id: 7, tag_to_robot: {translation: [0.0, 0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
       - {id: 8, tag_to_robot: {translation: [0.0, -0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}
-balls: {radius: 0.07, enabled: true}       # model: path to an ONNX file; default is the bundled model
+balls:
+  radius: 0.07
+  enabled: true
+  # model: path to an ONNX file; default is the bundled model
+  full_frame_interval: 8                   # whole-frame search every N frames (worker thread); crops around tracks every frame
 pipeline:
   queue_depth: 4                           # frames waiting at each stage's input (1..64); bounds memory
 fusion:

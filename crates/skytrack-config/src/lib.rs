@@ -413,10 +413,19 @@ pub struct BallsConfig {
     /// Run the ball detector at all (extension; a tag-only set-up saves the CPU).
     #[serde(default = "default_true")]
     pub enabled: bool,
+    /// The whole frame is searched every this many frames (on the ball stage's worker thread);
+    /// in between only crops around tracked balls are. Higher saves CPU, lower finds a ball that
+    /// appears out of nowhere sooner.
+    #[serde(default = "default_full_frame_interval")]
+    pub full_frame_interval: u32,
 }
 
 fn default_true() -> bool {
     true
+}
+
+fn default_full_frame_interval() -> u32 {
+    8
 }
 
 impl Default for BallsConfig {
@@ -425,6 +434,7 @@ impl Default for BallsConfig {
             radius: default_ball_radius(),
             model: None,
             enabled: true,
+            full_frame_interval: default_full_frame_interval(),
         }
     }
 }
@@ -503,6 +513,12 @@ impl Config {
         positive("field.width", self.field.width)?;
         positive("tags.size", self.tags.size)?;
         positive("balls.radius", self.balls.radius)?;
+        if self.balls.full_frame_interval == 0 {
+            return Err(invalid(
+                "balls.full_frame_interval",
+                "must be at least 1 (frames between whole-frame searches)".into(),
+            ));
+        }
         let single = [("camera".to_string(), &self.camera)];
         let listed: Vec<(String, &CameraConfig)> = self
             .cameras
@@ -755,6 +771,13 @@ balls: {radius: 0.07}
             (
                 CONTRACT_EXAMPLE.replace("size: 0.16", "size: 0"),
                 "robots[1].size",
+            ),
+            (
+                CONTRACT_EXAMPLE.replace(
+                    "balls: {radius: 0.07}",
+                    "balls: {radius: 0.07, full_frame_interval: 0}",
+                ),
+                "balls.full_frame_interval",
             ),
             (
                 CONTRACT_EXAMPLE.replace("image_topic: /camera/image_raw", "image_topic: camera"),

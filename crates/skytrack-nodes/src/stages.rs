@@ -412,7 +412,9 @@ pub fn run_balls(
         .model
         .clone()
         .unwrap_or_else(skytrack_balls::default_model_path);
-    let stage_config = BallStageConfig::new(config.balls.radius, model_path);
+    let mut stage_config = BallStageConfig::new(config.balls.radius, model_path);
+    stage_config.full_frame_interval = config.balls.full_frame_interval;
+    stage_config.full_frame_lag = config.balls.full_frame_interval;
     if !config.balls.enabled {
         warn!(
             "camera {}: balls.enabled is false in the config; the balls node runs anyway, since it was started",

@@ -8,7 +8,9 @@
 //!     [--input bags/cache/match_40] [--config BAG/config.yaml] [--passes 2] [--no-python]
 //! ```
 //! Prints sustained frames/s (all frames over the wall time of the whole replay, bag reading and
-//! output writing included) and per-stage time per frame (p50/p99 from the runtime's stats).
+//! output writing included), the steady rate after the first output (without the start-up: model
+//! loading and the first frame's whole-frame searches, which dominate a 40-frame bag) and per-stage
+//! time per frame (p50/p99 from the runtime's stats).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -126,15 +128,16 @@ fn run() -> Result<(), String> {
     }
     println!();
     println!(
-        "{:<28} {:>8} {:>10} {:>7} {:>13}",
-        "pipeline", "frames", "frames/s", "drops", "CPU ms/frame"
+        "{:<28} {:>8} {:>10} {:>14} {:>7} {:>13}",
+        "pipeline", "frames", "frames/s", "after 1st f/s", "drops", "CPU ms/frame"
     );
     for (name, (s, cpu, _)) in &rows {
         println!(
-            "{:<28} {:>8} {:>10.1} {:>7} {:>13.1}",
+            "{:<28} {:>8} {:>10.1} {:>14.1} {:>7} {:>13.1}",
             name,
             s.frames,
             s.rate(),
+            s.steady_rate().unwrap_or(f64::NAN),
             s.dropped,
             cpu * 1e3 / s.frames.max(1) as f64
         );
@@ -150,10 +153,11 @@ fn run() -> Result<(), String> {
             let (frames, seconds) = sequential(&config, &a.input)?;
             let cpu = cpu_seconds() - cpu0;
             println!(
-                "{:<28} {:>8} {:>10.1} {:>7} {:>13.1}",
+                "{:<28} {:>8} {:>10.1} {:>14} {:>7} {:>13.1}",
                 name,
                 frames,
                 frames as f64 / seconds,
+                "-",
                 0,
                 cpu * 1e3 / frames.max(1) as f64
             );

@@ -209,8 +209,11 @@ impl BallWorker {
                 .model
                 .clone()
                 .unwrap_or_else(skytrack_balls::default_model_path);
+            let mut stage_config = BallStageConfig::new(config.balls.radius, model);
+            stage_config.full_frame_interval = config.balls.full_frame_interval;
+            stage_config.full_frame_lag = config.balls.full_frame_interval;
             Self {
-                config: BallStageConfig::new(config.balls.radius, model),
+                config: stage_config,
                 field_from_camera,
                 stage: None,
             }

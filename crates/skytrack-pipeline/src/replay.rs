@@ -63,6 +63,11 @@ pub struct ReplaySummary {
     pub tracked: Vec<String>,
     /// The runtime's statistics at the end (per-stage latency, queue use).
     pub stats: crate::StatsSnapshot,
+    /// Wall time from the first output to the last: the steady state, without the start-up
+    /// (model loading, the first frame's whole-frame searches) that dominates a short bag.
+    pub steady_seconds: f64,
+    /// Outputs (fused moments) written.
+    pub outputs: u64,
 }
 
 impl ReplaySummary {
@@ -72,6 +77,12 @@ impl ReplaySummary {
         } else {
             0.0
         }
+    }
+
+    /// Moments per second after the first output (`None` with fewer than two outputs).
+    pub fn steady_rate(&self) -> Option<f64> {
+        (self.outputs >= 2 && self.steady_seconds > 0.0)
+            .then(|| (self.outputs - 1) as f64 / self.steady_seconds)
     }
 }
 
@@ -102,6 +113,7 @@ struct ReplaySink {
     done: Arc<AtomicU64>,
     summary: ReplaySummary,
     last_skip_reason: String,
+    first_output: Option<Instant>,
 }
 
 impl ReplaySink {
@@ -187,6 +199,10 @@ impl Sink for ReplaySink {
             }
             SinkEvent::Output(out) => out,
         };
+        let now = Instant::now();
+        let first = *self.first_output.get_or_insert(now);
+        self.summary.steady_seconds = (now - first).as_secs_f64();
+        self.summary.outputs += 1;
         let tag = out.cameras.iter().map(|c| c.tag).max();
         let log_time = self.drain_to(tag)?;
         if !self.wrote_static {
@@ -336,6 +352,7 @@ pub fn replay(
         done: done.clone(),
         summary: ReplaySummary::default(),
         last_skip_reason: String::new(),
+        first_output: None,
     };
     let start = Instant::now();
     let runtime = Runtime::start(config, RuntimeOptions::new(EntryPolicy::Block), sink)?;

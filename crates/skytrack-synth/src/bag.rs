@@ -218,8 +218,7 @@ fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> 
                 .collect(),
             balls: BallsConfig {
                 radius: scene.ball_radius,
-                model: None,
-                enabled: true,
+                ..Default::default()
             },
             cameras: Vec::new(),
             pipeline: Default::default(),

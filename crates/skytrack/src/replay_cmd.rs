@@ -77,5 +77,12 @@ pub fn run(args: ReplayArgs) -> Result<()> {
         })
         .collect();
     println!("stage ms p50/p99: {}", stages.join(", "));
+    if let Some(rate) = summary.steady_rate() {
+        println!(
+            "steady state: {} outputs in {:.2} s after the first ({rate:.1} per second)",
+            summary.outputs.saturating_sub(1),
+            summary.steady_seconds
+        );
+    }
     Ok(())
 }
