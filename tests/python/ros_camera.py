@@ -3,7 +3,7 @@
 a bag's images (raw or compressed) and CameraInfo, cycling through them with a unique stamp per
 sent frame, best effort as camera drivers do.
 
-usage: ros_camera.py BAG [--frames N] [--rate HZ | --overload K] [--pause-after I --pause S]
+usage: ros_camera.py BAG [--image-topic T[,T2..] --info-topic I[,I2..]] [--frames N] [--rate HZ | --overload K] [--pause-after I --pause S]
                          [--no-info FROM:TO] [--scale-fx-from I --scale F] [--corrupt I,...]
 
 --overload K: first 4 frames at 1 Hz, then reads skytrack's /diagnostics "processing mean (ms)"
@@ -12,6 +12,8 @@ and sends the rest at K times the rate that figure allows.
 --no-info A:B: frames A..B-1 are sent without their CameraInfo.
 --scale-fx-from I --scale F: from frame I on, the CameraInfo's fx and fy (K and P) times F.
 --corrupt I,...: these frames' pixel data is cut short (raw) or garbled (compressed).
+Several cameras (comma-separated topics, one info topic per image topic): their frames go in
+lockstep, frame i of every camera with the same new stamp offset, so they stay one moment.
 
 Prints one JSON line: {"published": [[stamp_ns, bag_index], ...], "rate": the rate used,
 "processing_ms": the figure read (overload only)}. Exit 2 when skytrack's readers did not match.
@@ -73,24 +75,37 @@ def main():
     ap.add_argument("--corrupt", default="")
     a = ap.parse_args()
 
-    topic, kind, pairs = load(a.bag, a.image_topic, a.info_topic)
+    image_topics, info_topics = a.image_topic.split(","), a.info_topic.split(",")
+    if len(image_topics) != len(info_topics):
+        sys.exit(f"{len(image_topics)} image topics but {len(info_topics)} info topics")
+    cams = [load(a.bag, t, i) for t, i in zip(image_topics, info_topics)]
+    if len({len(c[2]) for c in cams}) != 1:
+        sys.exit(f"the cameras have different frame counts: {[len(c[2]) for c in cams]}")
+    pairs = cams[0][2]
     frames = a.frames or len(pairs)
     no_info = range(*map(int, a.no_info.split(":"))) if a.no_info else range(0)
     corrupt = {int(i) for i in a.corrupt.split(",") if i}
 
     dp = DomainParticipant(rt.domain_id())
     qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5))
-    wi = DataWriter(dp, Topic(dp, rt.dds_topic(topic), kind), qos=qos)
-    wc = DataWriter(dp, Topic(dp, rt.dds_topic(a.info_topic), rt.CameraInfo), qos=qos)
+    writers = [
+        (
+            DataWriter(dp, Topic(dp, rt.dds_topic(topic), kind), qos=qos),
+            DataWriter(dp, Topic(dp, rt.dds_topic(info_topic), rt.CameraInfo), qos=qos),
+            kind,
+            cam_pairs,
+        )
+        for (topic, kind, cam_pairs), info_topic in zip(cams, info_topics)
+    ]
     diag = DataReader(
         dp,
         Topic(dp, rt.dds_topic("/diagnostics"), rt.DiagnosticArray),
         qos=Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile, Policy.History.KeepLast(100)),
     )
     deadline = time.monotonic() + 30
-    while not (wi.get_matched_subscriptions() and wc.get_matched_subscriptions()):
+    while not all(wi.get_matched_subscriptions() and wc.get_matched_subscriptions() for wi, wc, _, _ in writers):
         if time.monotonic() > deadline:
-            print(f"no reader matched {topic} and {a.info_topic}", file=sys.stderr)
+            print(f"no reader matched {image_topics} and {info_topics}", file=sys.stderr)
             sys.exit(2)
         time.sleep(0.05)
     time.sleep(0.5)
@@ -115,27 +130,29 @@ def main():
             rate = a.overload * 1000.0 / processing_ms
             next_t = time.monotonic()
         index = i % len(pairs)
-        img, info = pairs[index]
         s = rt.stamp_ns(pairs[index][0].header.stamp) + (i // len(pairs)) * CYCLE_NS
-        stamp = rt.Time(s // 10**9, s % 10**9)
-        img, info = copy.copy(img), copy.copy(info)
-        img.header = rt.Header(stamp, img.header.frame_id)
-        info.header = rt.Header(stamp, info.header.frame_id)
-        if a.scale_fx_from >= 0 and i >= a.scale_fx_from:
-            k, p = list(info.k), list(info.p)
-            k[0] *= a.scale
-            k[4] *= a.scale
-            p[0] *= a.scale
-            p[5] *= a.scale
-            info.k, info.p = k, p
-        if i in corrupt:
-            if kind is rt.Image:
-                img.data = img.data[: len(img.data) // 2]
-            else:
-                img.data = b"\xff\xd8 not a jpeg" + img.data[100:200]
-        if i not in no_info:
-            wc.write(info)
-        wi.write(img)
+        for wi, wc, kind, cam_pairs in writers:
+            img, info = cam_pairs[index]
+            cs = rt.stamp_ns(img.header.stamp) + (i // len(pairs)) * CYCLE_NS
+            stamp = rt.Time(cs // 10**9, cs % 10**9)
+            img, info = copy.copy(img), copy.copy(info)
+            img.header = rt.Header(stamp, img.header.frame_id)
+            info.header = rt.Header(stamp, info.header.frame_id)
+            if a.scale_fx_from >= 0 and i >= a.scale_fx_from:
+                k, p = list(info.k), list(info.p)
+                k[0] *= a.scale
+                k[4] *= a.scale
+                p[0] *= a.scale
+                p[5] *= a.scale
+                info.k, info.p = k, p
+            if i in corrupt:
+                if kind is rt.Image:
+                    img.data = img.data[: len(img.data) // 2]
+                else:
+                    img.data = b"\xff\xd8 not a jpeg" + img.data[100:200]
+            if i not in no_info:
+                wc.write(info)
+            wi.write(img)
         published.append([s, index])
         if i == a.pause_after:
             time.sleep(a.pause)

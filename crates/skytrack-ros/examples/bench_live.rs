@@ -5,11 +5,14 @@
 //!
 //! usage: cargo run --release -p skytrack-ros --example bench_live -- \
 //!          --skytrack target/release/skytrack --bag DIR [--rates 2,5,10,20] [--repeat 3] [--tracking]
+//!          [--queue-depth N]
 //!
 //! The bag's images may be raw or compressed. Each frame is stamped with the wall clock at its
 //! write, so "stamp p50/p99" is image stamp to /tf reception in the subscriber (what a tf2
 //! listener sees); "p50/p99" is write to the /tf's DDS source timestamp (the node's share).
-//! `--tracking` runs with `tags.tracking.enabled: true`.
+//! `--tracking` runs with `tags.tracking.enabled: true`; `--queue-depth` is passed to
+//! `skytrack run` (the depth of the runtime's queues). The node's per-stage p50/p99 line is
+//! printed under each rate's row.
 
 #[path = "../../../tests/ros_netns.rs"]
 mod netns;
@@ -48,6 +51,7 @@ fn main() {
         .map(|r| r.parse().expect("--rates: numbers"))
         .collect();
     let repeat = arg(&args, "--repeat").unwrap_or("3".into());
+    let queue_depth = arg(&args, "--queue-depth");
     let dir = tempfile::tempdir().expect("tempdir");
     let mut config = bag.join("config.yaml");
     if args.iter().any(|a| a == "--tracking") {
@@ -111,6 +115,11 @@ fn main() {
             .arg("run")
             .arg("--config")
             .arg(&config)
+            .args(
+                queue_depth
+                    .iter()
+                    .flat_map(|d| ["--queue-depth", d.as_str()]),
+            )
             .env("RUST_LOG", "warn");
         let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.path().join("run.log"));
         let node_out = node.lines();
@@ -140,6 +149,13 @@ fn main() {
             "summary",
             &[&node],
             |l| l.starts_with("ran "),
+        );
+        let stages = wait_line(
+            &node_out,
+            Duration::from_secs(5),
+            "per-stage line",
+            &[&node],
+            |l| l.starts_with("stage ms p50/p99: "),
         );
         let v: serde_json::Value =
             serde_json::from_slice(&out.stdout).expect("ros_latency.py JSON");
@@ -184,5 +200,6 @@ fn main() {
             percentile(&stamp, 0.99),
             summary
         );
+        println!("{:>8} {stages}", "");
     }
 }

@@ -102,10 +102,12 @@ impl LiveInput {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct LiveSummary {
     pub totals: Totals,
     pub seconds: f64,
+    /// The runtime's per-stage statistics at the end (where the time went).
+    pub stats: StatsSnapshot,
 }
 
 /// The input topics of one camera.
@@ -681,6 +683,7 @@ pub fn run_live_from(
     Ok(LiveSummary {
         totals,
         seconds: started.elapsed().as_secs_f64(),
+        stats: final_stats,
     })
 }
 

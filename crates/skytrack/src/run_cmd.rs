@@ -28,6 +28,11 @@ pub struct RunArgs {
     /// Milliseconds an image waits for the CameraInfo with its stamp before the newest one is used.
     #[arg(long, default_value_t = 100)]
     info_wait_ms: u64,
+    /// Depth of the pipeline's queues; beyond it the oldest waiting image is dropped. Each
+    /// waiting frame adds a frame time of latency, so keep it small; at 1 an overloaded node can
+    /// lose a CameraInfo (the entry holds calibrations and images together), hence 2.
+    #[arg(long, default_value_t = LiveOptions::default().queue_depth as u64, value_parser = clap::value_parser!(u64).range(1..=64))]
+    queue_depth: u64,
     /// Stop after this many seconds (default: until Ctrl-C or SIGTERM, or the end of a local source).
     #[arg(long)]
     duration: Option<f64>,
@@ -202,6 +207,7 @@ pub fn run(args: RunArgs) -> Result<()> {
         node_name: args.node_name,
         input_qos: args.qos,
         info_wait: Duration::from_millis(args.info_wait_ms),
+        queue_depth: usize::try_from(args.queue_depth).unwrap_or(1),
         ..LiveOptions::default()
     };
     let stop = stop_flag()?;
@@ -220,6 +226,20 @@ pub fn run(args: RunArgs) -> Result<()> {
         t.dropped,
         t.unpaired
     );
+    // Where the time went, per stage of the runtime (ms per frame, p50/p99 over the run).
+    let stages: Vec<String> = summary
+        .stats
+        .stages
+        .iter()
+        .filter(|s| s.frames > 0)
+        .map(|s| {
+            format!(
+                "{} {:.1}/{:.1}",
+                s.name, s.latency_total.p50_ms, s.latency_total.p99_ms
+            )
+        })
+        .collect();
+    println!("stage ms p50/p99: {}", stages.join(", "));
     Ok(())
 }
 
