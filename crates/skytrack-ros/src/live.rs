@@ -1150,4 +1150,74 @@ mod tests {
         assert_eq!(*rec.0.borrow(), [("image", 7)]);
         assert_eq!(counters.unpaired.load(Ordering::Relaxed), 0);
     }
+    fn stage(name: &str, frames: u64, queue_depth: usize) -> skytrack_pipeline::StageSnapshot {
+        skytrack_pipeline::StageSnapshot {
+            name: name.into(),
+            frames,
+            drops: 0,
+            queue_depth,
+            queue_capacity: 2,
+            latency_last_second: Default::default(),
+            latency_total: Default::default(),
+            latency_max_ms: 0.0,
+            rate_hz: 0.0,
+        }
+    }
+
+    #[test]
+    fn drops_are_what_went_in_and_was_neither_decoded_nor_queued_and_diagnostics_merge() {
+        let cameras = [topics(false), {
+            let mut t = topics(false);
+            t.decode_stage = "right/decode".into();
+            t
+        }];
+        let ingest = IngestCounters::default();
+        ingest.images.store(14, Ordering::Relaxed);
+        ingest.camera_infos.store(14, Ordering::Relaxed);
+        let pair = PairCounters::new(2);
+        pair.pushed[0].store(10, Ordering::Relaxed);
+        pair.pushed[1].store(2, Ordering::Relaxed);
+        pair.dropped_waiting.store(2, Ordering::Relaxed);
+        let sink = SinkCounters::default();
+        sink.processed.store(7, Ordering::Relaxed);
+        let tally = Tally {
+            cameras: &cameras,
+            ingest: &ingest,
+            pair: &pair,
+            sink: &sink,
+        };
+        let stats = StatsSnapshot {
+            stages: vec![
+                stage("camera/decode", 6, 1),
+                stage("camera/tags", 6, 0),
+                stage("right/decode", 2, 0),
+            ],
+            elapsed_s: 1.0,
+        };
+        let t = tally.totals(&stats);
+        // 2 dropped waiting + (10 - 6 decoded - 1 queued) + (2 - 2).
+        assert_eq!(t.dropped, 5);
+        assert_eq!((t.images, t.processed), (14, 7));
+        let a = tally.diagnostics(
+            "skytrack",
+            &stats,
+            &t,
+            &Totals::default(),
+            Duration::from_secs(1),
+        );
+        assert_eq!(
+            a.status.len(),
+            1 + stats
+                .to_diagnostics(Time::default(), "skytrack")
+                .status
+                .len()
+        );
+        let node = &a.status[0];
+        assert!(
+            node.values
+                .iter()
+                .any(|kv| kv.key == "frames dropped (back-pressure)" && kv.value == "5"),
+            "{node:?}"
+        );
+    }
 }
