@@ -110,7 +110,7 @@ fn no_ball_is_reported_on_a_flat_disc() {
     assert!(discs.len() >= 8, "scene has {} discs", discs.len());
     let rendered = render(&scene);
     let config = BallStageConfig::new(scene.ball_radius, default_model_path());
-    let frames = run(&scene, &rendered, config);
+    let frames = run(&scene, &rendered, config.clone());
     let (found, visible, _, false_reports) = score(&frames);
     eprintln!(
         "discs: {found}/{visible} balls found, {} false reports",
@@ -122,21 +122,12 @@ fn no_ball_is_reported_on_a_flat_disc() {
         false_reports.is_empty(),
         "reports away from every ball (on discs?): {false_reports:?}"
     );
-    // The scene does test something: discs lie in view (with the previous model, the detector
-    // alone reported some of them; the flat-disc check in the stage removed them).
-    let cam = &scene.cameras[0];
-    let in_view = discs
-        .iter()
-        .filter(|d| {
-            let p = cam.field_from_camera.inverse()
-                * nalgebra::Point3::from(d.field_from_decoy.translation.vector);
-            cam.model.project(&p.coords).is_some_and(|px| {
-                px.x >= 0.0
-                    && px.y >= 0.0
-                    && px.x < cam.model.width() as f64
-                    && px.y < cam.model.height() as f64
-            })
-        })
-        .count();
-    assert!(in_view >= 6, "only {in_view} discs in view");
+    // The scene does test something: without the flat-disc check the detector alone reports
+    // some of the discs.
+    let unchecked = BallStageConfig {
+        flat_max_contrast: 0.0,
+        ..config
+    };
+    let (_, _, _, without) = score(&run(&scene, &rendered, unchecked));
+    assert!(!without.is_empty(), "no disc fooled the detector alone");
 }
