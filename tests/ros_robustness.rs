@@ -379,6 +379,13 @@ fn camera_info_missing_then_changing_mid_stream() {
             "2",
             "--no-info",
             "0:2",
+            // A gap after the second info-less frame, so that frame 2's CameraInfo cannot
+            // arrive within the info wait of frame 1 even when the camera's writes are slow
+            // on a loaded machine (the node would then rightly use it for frame 1).
+            "--pause-after",
+            "1",
+            "--pause",
+            "2",
             "--scale-fx-from",
             "4",
             "--scale",

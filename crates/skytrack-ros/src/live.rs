@@ -177,7 +177,13 @@ struct PairCounters {
     dropped_waiting: AtomicU64,
     /// Images without a CameraInfo of the same stamp.
     unpaired: AtomicU64,
+    /// When each camera last handed the runtime an image, in ns since `base` (0: never).
+    last_push_ns: Vec<AtomicU64>,
+    base: Instant,
 }
+
+/// How long after a camera's last image one may still be in its decode stage.
+const DECODE_QUIET: Duration = Duration::from_secs(5);
 
 impl PairCounters {
     fn new(cameras: usize) -> Self {
@@ -185,7 +191,29 @@ impl PairCounters {
             pushed: (0..cameras).map(|_| AtomicU64::new(0)).collect(),
             dropped_waiting: AtomicU64::new(0),
             unpaired: AtomicU64::new(0),
+            last_push_ns: (0..cameras).map(|_| AtomicU64::new(0)).collect(),
+            base: Instant::now(),
         }
+    }
+
+    fn pushed_one(&self, camera: usize) {
+        if let Some(n) = self.pushed.get(camera) {
+            n.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Some(t) = self.last_push_ns.get(camera) {
+            let ns = u64::try_from(self.base.elapsed().as_nanos()).unwrap_or(u64::MAX);
+            t.store(ns.max(1), Ordering::Relaxed);
+        }
+    }
+
+    /// Whether `camera` handed in an image so recently that it may still be in decoding.
+    fn may_be_decoding(&self, camera: usize) -> bool {
+        self.last_push_ns
+            .get(camera)
+            .map(|t| t.load(Ordering::Relaxed))
+            .is_some_and(|t| {
+                t > 0 && self.base.elapsed().saturating_sub(Duration::from_nanos(t)) < DECODE_QUIET
+            })
     }
 }
 
@@ -303,9 +331,7 @@ impl Pairer {
                 self.warn_unpaired(&w.topic, stamp);
             }
             intake.image(self.camera, w.image)?;
-            if let Some(n) = counters.pushed.get(self.camera) {
-                n.fetch_add(1, Ordering::Relaxed);
-            }
+            counters.pushed_one(self.camera);
         }
         Ok(())
     }
@@ -400,16 +426,21 @@ impl Tally<'_> {
     /// The totals so far. Drops: images dropped while waiting for their CameraInfo plus those
     /// the runtime's entry dropped (handed in, never decoded, no longer queued). The entry's own
     /// drop counter misses an image dropped for a CameraInfo pushed behind it, so the count is
-    /// derived; it is exact whenever the entry is empty (between frames, at the end).
-    fn totals(&self, stats: &StatsSnapshot) -> Totals {
+    /// derived. While images arrive one per camera may be in the decode stage, neither queued
+    /// nor decoded, so the count is then a lower bound (at most one per camera short); it is
+    /// exact once a camera has been quiet for [`DECODE_QUIET`] and when the runtime has finished.
+    fn totals(&self, stats: &StatsSnapshot, finished: bool) -> Totals {
         let load = |a: &AtomicU64| a.load(Ordering::Relaxed);
         let mut dropped = load(&self.pair.dropped_waiting);
         for (c, topics) in self.cameras.iter().enumerate() {
+            let in_flight = u64::from(!finished && self.pair.may_be_decoding(c));
             let pushed = self.pair.pushed.get(c).map_or(0, load);
-            let (decoded, queued) = stats
+            let (decoded, queued, counted) = stats
                 .stage(&topics.decode_stage)
-                .map_or((0, 0), |s| (s.frames, s.queue_depth as u64));
-            dropped += pushed.saturating_sub(decoded + queued);
+                .map_or((0, 0, 0), |s| (s.frames, s.queue_depth as u64, s.drops));
+            dropped += pushed
+                .saturating_sub(decoded + queued + in_flight)
+                .max(counted);
         }
         let processed = load(&self.sink.processed);
         Totals {
@@ -628,10 +659,11 @@ pub fn run_live_from(
             let since = last_report.elapsed();
             if since >= options.diagnostics_period {
                 let snapshot = stats.snapshot();
-                let now = tally.totals(&snapshot);
+                let now = tally.totals(&snapshot, false);
                 let array =
                     tally.diagnostics(&options.node_name, &snapshot, &now, &reported, since);
                 publish_diagnostics(&diagnostics, array);
+                log_period(&snapshot, &now, &reported, since);
                 watch.check(&participant);
                 if is_dds
                     && now.images == 0
@@ -662,7 +694,7 @@ pub fn run_live_from(
         (Ok(_), Err(e)) => return Err(e),
         (Ok(done), Ok(())) => done,
     };
-    let totals = tally.totals(&final_stats);
+    let totals = tally.totals(&final_stats, true);
     let array = tally.diagnostics(
         &options.node_name,
         &final_stats,
@@ -691,6 +723,25 @@ fn publish_diagnostics(w: &Publisher<DiagnosticArray>, array: DiagnosticArray) {
     if let Err(e) = publish(w, DIAGNOSTICS_TOPIC, array) {
         warn!("{e}");
     }
+}
+
+/// The figures of the period in one log line (what `/diagnostics` says, for a terminal).
+fn log_period(stats: &StatsSnapshot, now: &Totals, before: &Totals, period: Duration) {
+    let secs = period.as_secs_f64().max(1e-9);
+    let d = |a: u64, b: u64| a.saturating_sub(b);
+    let e2e = stats
+        .stage("end_to_end")
+        .map(|s| s.latency_last_second)
+        .unwrap_or_default();
+    info!(
+        "last {secs:.1} s: {:.1} images/s in, {:.1} frames/s out, {} dropped, {} skipped; entry to /tf p50 {:.1} ms, p99 {:.1} ms",
+        d(now.images, before.images) as f64 / secs,
+        d(now.processed, before.processed) as f64 / secs,
+        d(now.dropped, before.dropped),
+        d(now.skipped, before.skipped),
+        e2e.p50_ms,
+        e2e.p99_ms
+    );
 }
 
 fn warn_silence(node: &Node, cameras: &[CameraTopics]) {
@@ -1194,9 +1245,15 @@ mod tests {
             ],
             elapsed_s: 1.0,
         };
-        let t = tally.totals(&stats);
+        let t = tally.totals(&stats, true);
         // 2 dropped waiting + (10 - 6 decoded - 1 queued) + (2 - 2).
         assert_eq!(t.dropped, 5);
+        // Quiet cameras: nothing can be in decoding.
+        assert_eq!(tally.totals(&stats, false).dropped, 5);
+        // Camera 0 just handed in an image: it may be in the decode stage.
+        pair.pushed_one(0);
+        assert_eq!(tally.totals(&stats, false).dropped, 5);
+        assert_eq!(tally.totals(&stats, true).dropped, 6);
         assert_eq!((t.images, t.processed), (14, 7));
         let a = tally.diagnostics(
             "skytrack",
