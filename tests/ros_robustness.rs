@@ -525,18 +525,10 @@ fn two_cameras_each_on_their_own_topics_fuse_as_replay_does() {
         r.summary,
         r.log
     );
-    // Known defect of skytrack-fusion (reported): a camera never heard from counts as timed
-    // out (`fusion.camera_timeout_s` measured from stamp 0), so when the first moment's first
-    // camera is fused before the other camera's first frame arrives, that moment is published
-    // with one camera and the other's observations are dropped as late. Every later moment has
-    // both cameras.
+    // Every moment has both cameras: a camera not heard from yet is waited for (up to
+    // `fusion.camera_timeout_s` of stamps), not counted as timed out from stamp 0.
     let processed = summary_count(&r.summary, "processed");
-    assert!(
-        processed == both as u64 || processed == both as u64 - 1,
-        "{}\n{}",
-        r.summary,
-        r.log
-    );
+    assert_eq!(processed, both as u64, "{}\n{}", r.summary, r.log);
     // /tf_static: field -> both cameras, as replay has it.
     let statics = r.sub["tf_static"].as_array().expect("tf_static list");
     assert!(!statics.is_empty(), "/tf_static not received");
@@ -557,13 +549,8 @@ fn two_cameras_each_on_their_own_topics_fuse_as_replay_does() {
         want.keys().collect::<Vec<_>>(),
         "one /tf per moment, at the images' stamps"
     );
-    for (i, (stamp, want)) in want.iter().enumerate() {
+    for (stamp, want) in &want {
         assert!(!robots(want).is_empty(), "replay has robots at {stamp}");
-        if i == 0 && processed < both as u64 {
-            // The moment published with one camera (see above): robots from it alone.
-            assert!(!robots(&tf[stamp]).is_empty(), "/tf at {stamp} has robots");
-            continue;
-        }
         assert_same_poses(
             &format!("/tf at {stamp}"),
             &robots(&tf[stamp]),

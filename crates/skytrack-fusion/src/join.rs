@@ -28,6 +28,9 @@ pub struct Fusion {
     timeout_ns: Option<u64>,
     pending: VecDeque<CameraObservations>,
     latest: Vec<Option<u64>>,
+    /// The oldest stamp any camera has reported: a camera not heard from yet lags from here,
+    /// not from stamp 0 (which would time it out at once with wall-clock stamps).
+    first_stamp: Option<u64>,
     finished: Vec<bool>,
     /// The newest stamp of a published moment.
     horizon: Option<u64>,
@@ -44,6 +47,7 @@ impl Fusion {
             timeout_ns: Some((config.camera_timeout_s * 1e9).round() as u64),
             pending: VecDeque::new(),
             latest: vec![None; cameras],
+            first_stamp: None,
             finished: vec![false; cameras],
             horizon: None,
             late: 0,
@@ -96,6 +100,7 @@ impl Fusion {
             });
         }
         self.latest[obs.camera] = Some(stamp);
+        self.note_stamp(stamp);
         if self.horizon.is_some_and(|h| stamp <= h) && self.cameras > 1 {
             self.late += 1;
             warn!(
@@ -121,11 +126,16 @@ impl Fusion {
         camera: usize,
         stamp: skytrack_msgs::builtin_interfaces::Time,
     ) -> Vec<FieldState> {
+        let ns = stamp.as_nanos();
         if let Some(latest) = self.latest.get_mut(camera) {
-            let ns = stamp.as_nanos();
             *latest = Some(latest.map_or(ns, |l| l.max(ns)));
         }
+        self.note_stamp(ns);
         self.drain(false)
+    }
+
+    fn note_stamp(&mut self, ns: u64) {
+        self.first_stamp = Some(self.first_stamp.map_or(ns, |f| f.min(ns)));
     }
 
     /// No more observations from `camera` (its stream ended); returns the moments now complete.
@@ -173,7 +183,10 @@ impl Fusion {
                         || self.latest[c].is_some_and(|l| l > end)
                         || self
                             .timeout_ns
-                            .is_some_and(|t| newest.saturating_sub(self.latest[c].unwrap_or(0)) > t)
+                            .is_some_and(|t| {
+                                let since = self.latest[c].or(self.first_stamp).unwrap_or(anchor);
+                                newest.saturating_sub(since) > t
+                            })
                 });
             if !complete {
                 break;
@@ -395,6 +408,23 @@ mod tests {
         let rest = f.finish_camera(1);
         assert_eq!(out.len() + rest.len(), 7);
         f.set_camera_timeout(Some(Duration::from_secs(1)));
+    }
+
+    #[test]
+    fn a_camera_not_heard_from_yet_is_waited_for_up_to_the_timeout_with_wall_clock_stamps() {
+        let cfg = FusionConfig {
+            camera_timeout_s: 0.2,
+            ..Default::default()
+        };
+        let mut f = Fusion::new(&cfg, 2);
+        // Stamps like a live camera's (seconds since 1970), not near zero.
+        let base = 1_765_000_000_000u64;
+        assert!(f.push(robot(0, base, 1.0)).unwrap().is_empty());
+        assert!(f.push(robot(0, base + 50, 1.0)).unwrap().is_empty());
+        // Camera 1 speaks 50 ms of stamps later, inside the timeout: the first moment has both.
+        let out = f.push(robot(1, base, 1.0)).unwrap();
+        assert_eq!(stamps(&out).first().map(|s| s.1.clone()), Some(vec![0, 1]));
+        assert_eq!(f.late_dropped(), 0);
     }
 
     #[test]
