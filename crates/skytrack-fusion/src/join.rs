@@ -181,12 +181,10 @@ impl Fusion {
                     have[c]
                         || self.finished[c]
                         || self.latest[c].is_some_and(|l| l > end)
-                        || self
-                            .timeout_ns
-                            .is_some_and(|t| {
-                                let since = self.latest[c].or(self.first_stamp).unwrap_or(anchor);
-                                newest.saturating_sub(since) > t
-                            })
+                        || self.timeout_ns.is_some_and(|t| {
+                            let since = self.latest[c].or(self.first_stamp).unwrap_or(anchor);
+                            newest.saturating_sub(since) > t
+                        })
                 });
             if !complete {
                 break;
