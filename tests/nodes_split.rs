@@ -4,39 +4,22 @@
 //! them along their topics, and a Cyclone DDS subscriber (an independent implementation)
 //! receives `/tf` and `/tf_static`. Same frames, same poses within 1e-6 m as replay.
 
+#[path = "ros_common.rs"]
+mod common;
 #[path = "ros_netns.rs"]
 mod netns;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+use common::{assert_poses_within, bag_tf as replay_tf, json_poses, run_ok, skytrack};
 use netns::{Netns, Proc, wait_line};
 use serde_json::Value;
-use skytrack_msgs::tf2_msgs::TFMessage;
 
 const FRAMES: usize = 6;
 /// Metres, and the same number for quaternion components.
 const TOLERANCE: f64 = 1e-6;
-
-fn skytrack() -> &'static str {
-    env!("CARGO_BIN_EXE_skytrack")
-}
-
-fn run_ok(cmd: &mut Command, what: &str) -> String {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {what}: {e}"));
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 /// A synthetic thesis bag (mono8, so best-effort frames fit the default socket buffers; the
 /// thesis camera is distorted, so remap mode really remaps), its config in `mode`, and replay's
@@ -79,77 +62,6 @@ fn bag_and_replay(dir: &Path, mode: &str) -> (PathBuf, PathBuf, PathBuf) {
         "skytrack replay",
     );
     (bag, config, replayed)
-}
-
-type Pose = ([f64; 3], [f64; 4]);
-type Poses = BTreeMap<(String, String), Pose>;
-
-fn replay_tf(path: &Path, topic: &str) -> BTreeMap<u64, Poses> {
-    let reader = skytrack_bag::BagReader::open(path).expect("replay output opens");
-    let mut out: BTreeMap<u64, Poses> = BTreeMap::new();
-    for m in reader.messages(Some(&[topic])).expect("messages") {
-        let m: TFMessage = m.expect("message").decode().expect("TFMessage");
-        let mut poses = Poses::new();
-        let mut stamp = None;
-        for t in m.transforms {
-            let tr = &t.transform;
-            stamp = Some(t.header.stamp.as_nanos());
-            poses.insert(
-                (t.header.frame_id.clone(), t.child_frame_id.clone()),
-                (
-                    [tr.translation.x, tr.translation.y, tr.translation.z],
-                    [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w],
-                ),
-            );
-        }
-        if let Some(s) = stamp {
-            out.insert(s, poses);
-        }
-    }
-    out
-}
-
-fn json_poses(msg: &Value) -> (Option<u64>, Poses) {
-    let mut stamp = None;
-    let mut poses = Poses::new();
-    for t in msg.as_array().expect("tf message is a list") {
-        stamp = t["stamp_ns"].as_u64();
-        let f = |v: &Value, i: usize| v[i].as_f64().expect("number");
-        poses.insert(
-            (
-                t["frame_id"].as_str().expect("frame_id").to_string(),
-                t["child"].as_str().expect("child").to_string(),
-            ),
-            (
-                [f(&t["t"], 0), f(&t["t"], 1), f(&t["t"], 2)],
-                [f(&t["q"], 0), f(&t["q"], 1), f(&t["q"], 2), f(&t["q"], 3)],
-            ),
-        );
-    }
-    (stamp, poses)
-}
-
-fn assert_same_poses(what: &str, got: &Poses, want: &Poses) {
-    assert_eq!(
-        got.keys().collect::<Vec<_>>(),
-        want.keys().collect::<Vec<_>>(),
-        "{what}: frames differ"
-    );
-    for (k, (t, q)) in got {
-        let (wt, wq) = &want[k];
-        for i in 0..3 {
-            assert!(
-                (t[i] - wt[i]).abs() < TOLERANCE,
-                "{what} {k:?}: translation {t:?} vs {wt:?}"
-            );
-        }
-        for i in 0..4 {
-            assert!(
-                (q[i] - wq[i]).abs() < TOLERANCE,
-                "{what} {k:?}: rotation {q:?} vs {wq:?}"
-            );
-        }
-    }
 }
 
 /// Waits until the process's log holds `needle`; panics with every log otherwise.
@@ -323,7 +235,7 @@ fn split_matches_replay(mode: &str) {
         let want = want_tf
             .get(&stamp)
             .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a frame replay reported"));
-        assert_same_poses(&format!("{mode}: /tf at {stamp}"), &poses, want);
+        assert_poses_within(&format!("{mode}: /tf at {stamp}"), &poses, want, TOLERANCE);
         seen.push(stamp);
     }
     assert_eq!(
@@ -342,7 +254,7 @@ fn split_matches_replay(mode: &str) {
         .values()
         .next()
         .expect("replay wrote /tf_static");
-    assert_same_poses("/tf_static", &got_static, want_static);
+    assert_poses_within("/tf_static", &got_static, want_static, TOLERANCE);
     assert!(
         !got["diagnostics"]
             .as_array()
@@ -499,7 +411,12 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
         let want = want_tf
             .get(&stamp)
             .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a moment replay reported"));
-        assert_same_poses(&format!("two cameras: /tf at {stamp}"), &poses, want);
+        assert_poses_within(
+            &format!("two cameras: /tf at {stamp}"),
+            &poses,
+            want,
+            TOLERANCE,
+        );
     }
     drop(sub);
 }

@@ -1,4 +1,4 @@
-//! Shared by the DDS tests of `skytrack run`: synthetic bags, replay's poses, the Cyclone
+//! Shared by the DDS tests of `skytrack run` and the split nodes: synthetic bags, replay's poses, the Cyclone
 //! subscriber's JSON.
 
 #![allow(dead_code)]
@@ -108,6 +108,11 @@ pub fn json_poses(msg: &Value) -> (Option<u64>, Poses) {
 }
 
 pub fn assert_same_poses(what: &str, got: &Poses, want: &Poses) {
+    assert_poses_within(what, got, want, 1e-9);
+}
+
+/// As [`assert_same_poses`], within `tolerance` (metres, and the same for quaternion parts).
+pub fn assert_poses_within(what: &str, got: &Poses, want: &Poses, tolerance: f64) {
     assert_eq!(
         got.keys().collect::<Vec<_>>(),
         want.keys().collect::<Vec<_>>(),
@@ -117,13 +122,13 @@ pub fn assert_same_poses(what: &str, got: &Poses, want: &Poses) {
         let (wt, wq) = &want[k];
         for i in 0..3 {
             assert!(
-                (t[i] - wt[i]).abs() < 1e-9,
+                (t[i] - wt[i]).abs() < tolerance,
                 "{what} {k:?}: translation {t:?} vs {wt:?}"
             );
         }
         for i in 0..4 {
             assert!(
-                (q[i] - wq[i]).abs() < 1e-9,
+                (q[i] - wq[i]).abs() < tolerance,
                 "{what} {k:?}: rotation {q:?} vs {wq:?}"
             );
         }

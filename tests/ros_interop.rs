@@ -4,6 +4,8 @@
 //! /tf, /tf_static and /diagnostics; the poses must be the ones `skytrack replay` computes for
 //! the same frames.
 
+#[path = "ros_common.rs"]
+mod common;
 #[path = "ros_netns.rs"]
 mod netns;
 
@@ -12,29 +14,11 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
+use common::{assert_same_poses, bag_tf as replay_tf, json_poses, run_ok, skytrack};
 use netns::{Netns, Proc, wait_line};
 use serde_json::Value;
-use skytrack_msgs::tf2_msgs::TFMessage;
 
 const FRAMES: usize = 10;
-
-fn skytrack() -> &'static str {
-    env!("CARGO_BIN_EXE_skytrack")
-}
-
-fn run_ok(cmd: &mut Command, what: &str) -> String {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {what}: {e}"));
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 /// A synthetic thesis bag with raw bgr8 images, and replay's output for it.
 fn bag_and_replay(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
@@ -69,75 +53,6 @@ fn bag_and_replay(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
         "skytrack replay",
     );
     (bag, replayed)
-}
-
-type Pose = ([f64; 3], [f64; 4]);
-
-/// stamp -> (frame_id, child) -> pose, from replay's bag.
-fn replay_tf(path: &Path, topic: &str) -> BTreeMap<u64, BTreeMap<(String, String), Pose>> {
-    let reader = skytrack_bag::BagReader::open(path).expect("replay output opens");
-    let mut out: BTreeMap<u64, BTreeMap<(String, String), Pose>> = BTreeMap::new();
-    for m in reader.messages(Some(&[topic])).expect("messages") {
-        let m: TFMessage = m.expect("message").decode().expect("TFMessage");
-        for t in m.transforms {
-            let tr = &t.transform;
-            out.entry(t.header.stamp.as_nanos()).or_default().insert(
-                (t.header.frame_id.clone(), t.child_frame_id.clone()),
-                (
-                    [tr.translation.x, tr.translation.y, tr.translation.z],
-                    [tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w],
-                ),
-            );
-        }
-    }
-    out
-}
-
-fn json_poses(msg: &Value) -> (Option<u64>, BTreeMap<(String, String), Pose>) {
-    let mut stamp = None;
-    let mut poses = BTreeMap::new();
-    for t in msg.as_array().expect("tf message is a list") {
-        stamp = t["stamp_ns"].as_u64();
-        let f = |v: &Value, i: usize| v[i].as_f64().expect("number");
-        poses.insert(
-            (
-                t["frame_id"].as_str().expect("frame_id").to_string(),
-                t["child"].as_str().expect("child").to_string(),
-            ),
-            (
-                [f(&t["t"], 0), f(&t["t"], 1), f(&t["t"], 2)],
-                [f(&t["q"], 0), f(&t["q"], 1), f(&t["q"], 2), f(&t["q"], 3)],
-            ),
-        );
-    }
-    (stamp, poses)
-}
-
-fn assert_same_poses(
-    what: &str,
-    got: &BTreeMap<(String, String), Pose>,
-    want: &BTreeMap<(String, String), Pose>,
-) {
-    assert_eq!(
-        got.keys().collect::<Vec<_>>(),
-        want.keys().collect::<Vec<_>>(),
-        "{what}: frames differ"
-    );
-    for (k, (t, q)) in got {
-        let (wt, wq) = &want[k];
-        for i in 0..3 {
-            assert!(
-                (t[i] - wt[i]).abs() < 1e-9,
-                "{what} {k:?}: translation {t:?} vs {wt:?}"
-            );
-        }
-        for i in 0..4 {
-            assert!(
-                (q[i] - wq[i]).abs() < 1e-9,
-                "{what} {k:?}: rotation {q:?} vs {wq:?}"
-            );
-        }
-    }
 }
 
 #[test]
