@@ -7,7 +7,7 @@ use std::time::Instant;
 use nalgebra::Isometry3;
 use ros2_client::Publisher;
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
-use skytrack_balls::{BallStage, BallStageConfig};
+use skytrack_balls::BallStage;
 use skytrack_camera::CameraModel;
 use skytrack_config::{CameraConfig, Config, UndistortModeConfig};
 use skytrack_image::Target;
@@ -407,14 +407,7 @@ pub fn run_balls(
 ) -> Result<NodeSummary, NodesError> {
     let (cam, topics) = select_camera(config, camera)?;
     let field_from_camera = cam.pose_in_field.isometry();
-    let model_path = config
-        .balls
-        .model
-        .clone()
-        .unwrap_or_else(skytrack_balls::default_model_path);
-    let mut stage_config = BallStageConfig::new(config.balls.radius, model_path);
-    stage_config.full_frame_interval = config.balls.full_frame_interval;
-    stage_config.full_frame_lag = config.balls.full_frame_interval;
+    let stage_config = skytrack_pipeline::ball_stage_config(config);
     if !config.balls.enabled {
         warn!(
             "camera {}: balls.enabled is false in the config; the balls node runs anyway, since it was started",

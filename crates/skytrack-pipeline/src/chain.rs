@@ -200,23 +200,27 @@ pub struct BallWorker {
     stage: Option<BallStage>,
 }
 
+/// The ball stage's settings from the config's `balls:` section (the composed run and the split
+/// balls node build their stage from the same function).
+pub fn ball_stage_config(config: &Config) -> BallStageConfig {
+    let model = config
+        .balls
+        .model
+        .clone()
+        .unwrap_or_else(skytrack_balls::default_model_path);
+    let mut stage_config = BallStageConfig::new(config.balls.radius, model);
+    stage_config.full_frame_interval = config.balls.full_frame_interval;
+    stage_config.full_frame_lag = config.balls.full_frame_interval;
+    stage_config
+}
+
 impl BallWorker {
     /// `None` when balls are disabled.
     pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Option<Self> {
-        config.balls.enabled.then(|| {
-            let model = config
-                .balls
-                .model
-                .clone()
-                .unwrap_or_else(skytrack_balls::default_model_path);
-            let mut stage_config = BallStageConfig::new(config.balls.radius, model);
-            stage_config.full_frame_interval = config.balls.full_frame_interval;
-            stage_config.full_frame_lag = config.balls.full_frame_interval;
-            Self {
-                config: stage_config,
-                field_from_camera,
-                stage: None,
-            }
+        config.balls.enabled.then(|| Self {
+            config: ball_stage_config(config),
+            field_from_camera,
+            stage: None,
         })
     }
 
