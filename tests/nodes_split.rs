@@ -275,53 +275,15 @@ fn split_nodes_match_replay_in_remap_mode() {
     split_matches_replay("remap");
 }
 
-/// The `fullfield` scene's two cameras as one `cameras:` config (left, right).
-fn two_camera_config(bag: &Path, out: &Path) {
-    use skytrack_config::{Config, NamedCameraConfig};
-    let left = Config::load(&bag.join("config.yaml")).expect("left config");
-    let right = Config::load(&bag.join("config_ceiling_camera_right.yaml")).expect("right config");
-    let mut both = left.clone();
-    both.cameras = vec![
-        NamedCameraConfig {
-            name: "left".into(),
-            camera: left.camera.clone(),
-        },
-        NamedCameraConfig {
-            name: "right".into(),
-            camera: right.camera.clone(),
-        },
-    ];
-    std::fs::write(out, both.to_yaml()).expect("write config");
-}
-
 /// Two cameras: a tags and a balls node per camera, one fusion merging them; the same /tf as
 /// replay's multi-camera fusion (robots seen by both cameras merged into one transform).
 #[test]
 fn split_nodes_fuse_two_cameras_as_replay_does() {
     const FRAMES2: usize = 3;
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("fullfield");
-    run_ok(
-        Command::new(skytrack())
-            .args(["synth", "--scene", "fullfield", "--encoding", "mono8"])
-            .args(["--frames", &FRAMES2.to_string(), "--out"])
-            .arg(&bag),
-        "skytrack synth",
-    );
-    let config = dir.path().join("both.yaml");
-    two_camera_config(&bag, &config);
+    let (bag, config) = common::fullfield_bag(dir.path(), FRAMES2);
     let replayed = dir.path().join("replay.mcap");
-    run_ok(
-        Command::new(skytrack())
-            .arg("replay")
-            .arg("--config")
-            .arg(&config)
-            .arg("--input")
-            .arg(&bag)
-            .arg("--output")
-            .arg(&replayed),
-        "skytrack replay",
-    );
+    common::replay_with(&config, &bag, &replayed);
     let want_tf = replay_tf(&replayed, "/tf");
     assert_eq!(want_tf.len(), FRAMES2, "replay: one /tf per moment");
 
@@ -329,7 +291,7 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
     let mut fusion = node(&ns, dir.path(), "fusion", &config);
     let fusion_out = fusion.lines();
     let mut detectors = Vec::new();
-    for camera in ["left", "right"] {
+    for camera in ["ceiling_camera_left", "ceiling_camera_right"] {
         for stage in ["tags", "balls"] {
             let mut cmd = ns.command(skytrack());
             cmd.args(["node", stage, "--camera", camera, "--config"])

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::Command;
 
 use skytrack_bag::BagReader;
-use skytrack_config::{Config, NamedCameraConfig};
+use skytrack_config::Config;
 use skytrack_eval::{EvalOptions, ObjectClass, evaluate_bag};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
@@ -62,34 +62,6 @@ fn replay_output_is_byte_identical_run_to_run_in_both_tag_modes() {
     }
 }
 
-/// The synth writes one config per camera; the two-camera config lists both under `cameras:`.
-fn two_camera_config(bag: &Path) -> Config {
-    let left = Config::load(&bag.join("config.yaml")).unwrap();
-    let right_file = std::fs::read_dir(bag)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .find(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("config_") && n.ends_with(".yaml"))
-        })
-        .expect("synth wrote no second camera config");
-    let right = Config::load(&right_file).unwrap();
-    let mut both = left.clone();
-    both.cameras = vec![
-        NamedCameraConfig {
-            name: "left".into(),
-            camera: left.camera.clone(),
-        },
-        NamedCameraConfig {
-            name: "right".into(),
-            camera: right.camera.clone(),
-        },
-    ];
-    // Round trip through the file format, as a user would write it.
-    Config::from_yaml(&both.to_yaml(), "two cameras").unwrap()
-}
-
 fn read<T: skytrack_msgs::RosMessage>(bag: &Path, topic: &str) -> Vec<T> {
     let reader = BagReader::open(bag).unwrap();
     reader
@@ -99,6 +71,7 @@ fn read<T: skytrack_msgs::RosMessage>(bag: &Path, topic: &str) -> Vec<T> {
         .collect()
 }
 
+/// Replays the `cameras:` config synth writes for the scene as it is, scored against ground truth.
 #[test]
 fn fullfield_two_cameras_merge_robots_and_number_balls_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -115,10 +88,10 @@ fn fullfield_two_cameras_merge_robots_and_number_balls_once() {
         "--out",
         bag.to_str().unwrap(),
     ]);
-    let config = two_camera_config(&bag);
-    assert_eq!(config.camera_list().len(), 2);
-    let cfg = dir.path().join("both.yaml");
-    std::fs::write(&cfg, config.to_yaml()).unwrap();
+    let cfg = bag.join(skytrack_synth::MULTI_CAMERA_CONFIG);
+    let config = Config::load(&cfg).unwrap();
+    let names: Vec<&str> = config.camera_list().iter().map(|c| c.name).collect();
+    assert_eq!(names, ["ceiling_camera_left", "ceiling_camera_right"]);
     let out = dir.path().join("out.mcap");
     let summary = replay(&cfg, &bag, &out);
     assert!(

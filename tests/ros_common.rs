@@ -49,12 +49,31 @@ pub fn thesis_bag(dir: &Path, frames: usize) -> PathBuf {
     bag
 }
 
+/// A synthetic `fullfield` bag (two cameras, mono8) and the `cameras:` config synth writes for it.
+pub fn fullfield_bag(dir: &Path, frames: usize) -> (PathBuf, PathBuf) {
+    let bag = dir.join("fullfield");
+    run_ok(
+        Command::new(skytrack())
+            .args(["synth", "--scene", "fullfield", "--encoding", "mono8"])
+            .args(["--frames", &frames.to_string(), "--out"])
+            .arg(&bag),
+        "skytrack synth",
+    );
+    let config = bag.join(skytrack_synth::MULTI_CAMERA_CONFIG);
+    (bag, config)
+}
+
+/// `skytrack replay` of `bag` with its own `config.yaml`.
 pub fn replay(bag: &Path, out: &Path) {
+    replay_with(&bag.join("config.yaml"), bag, out);
+}
+
+pub fn replay_with(config: &Path, bag: &Path, out: &Path) {
     run_ok(
         Command::new(skytrack())
             .arg("replay")
             .arg("--config")
-            .arg(bag.join("config.yaml"))
+            .arg(config)
             .arg("--input")
             .arg(bag)
             .arg("--output")

@@ -446,51 +446,13 @@ fn camera_info_missing_then_changing_mid_stream() {
     }
 }
 
-/// The `fullfield` scene's two cameras as one `cameras:` config (left, right).
-fn two_camera_config(bag: &Path, out: &Path) {
-    use skytrack_config::{Config, NamedCameraConfig};
-    let left = Config::load(&bag.join("config.yaml")).expect("left config");
-    let right = Config::load(&bag.join("config_ceiling_camera_right.yaml")).expect("right config");
-    let mut both = left.clone();
-    both.cameras = vec![
-        NamedCameraConfig {
-            name: "left".into(),
-            camera: left.camera.clone(),
-        },
-        NamedCameraConfig {
-            name: "right".into(),
-            camera: right.camera.clone(),
-        },
-    ];
-    std::fs::write(out, both.to_yaml()).expect("write config");
-}
-
 #[test]
 fn two_cameras_each_on_their_own_topics_fuse_as_replay_does() {
     const FRAMES: usize = 4;
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("fullfield");
-    run_ok(
-        Command::new(skytrack())
-            .args(["synth", "--scene", "fullfield", "--encoding", "mono8"])
-            .args(["--frames", &FRAMES.to_string(), "--out"])
-            .arg(&bag),
-        "skytrack synth",
-    );
-    let config = dir.path().join("both.yaml");
-    two_camera_config(&bag, &config);
+    let (bag, config) = common::fullfield_bag(dir.path(), FRAMES);
     let replayed = dir.path().join("replay.mcap");
-    run_ok(
-        Command::new(skytrack())
-            .arg("replay")
-            .arg("--config")
-            .arg(&config)
-            .arg("--input")
-            .arg(&bag)
-            .arg("--output")
-            .arg(&replayed),
-        "skytrack replay",
-    );
+    common::replay_with(&config, &bag, &replayed);
     let want = bag_tf(&replayed, "/tf");
     let want_static = bag_tf(&replayed, "/tf_static");
     assert_eq!(want.len(), FRAMES, "replay: one /tf per moment");

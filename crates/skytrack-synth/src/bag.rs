@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::Isometry3;
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_config::{
-    BallsConfig, CameraConfig, Config, FieldConfig, PoseConfig, RobotConfig, TagsConfig,
-    UndistortConfig,
+    BallsConfig, CameraConfig, Config, FieldConfig, NamedCameraConfig, PoseConfig, RobotConfig,
+    TagsConfig, UndistortConfig,
 };
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
@@ -18,7 +18,7 @@ use skytrack_tags::ros::transform_stamped;
 
 use crate::SynthError;
 use crate::render::{CameraRays, TagTextures, render_with};
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneCamera};
 use crate::scenes::build_scene;
 
 pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth/tf";
@@ -181,59 +181,86 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
     TFMessage { transforms }
 }
 
-/// The config skytrack needs for each camera of the scene (`config.yaml` for the first).
+/// The config that processes every camera of a multi-camera scene in one run (a `cameras:` list,
+/// each entry named as the scene names the camera), written next to the per-camera ones.
+pub const MULTI_CAMERA_CONFIG: &str = "config_cameras.yaml";
+
+/// The config skytrack needs for each camera of the scene (`config.yaml` for the first), and for a
+/// scene with several cameras [`MULTI_CAMERA_CONFIG`] listing them all, so it replays as is.
 fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> {
-    let mut paths = Vec::new();
+    let camera_config = |cam: &SceneCamera| CameraConfig {
+        image_topic: cam.image_topic.clone(),
+        info_topic: cam.info_topic.clone(),
+        frame_id: cam.frame_id.clone(),
+        pose_in_field: PoseConfig::from_isometry(&cam.field_from_camera),
+        calibration_file: None,
+        undistort: UndistortConfig::default(),
+    };
+    let config = |camera: CameraConfig, cameras: Vec<NamedCameraConfig>| Config {
+        field: FieldConfig {
+            length: scene.field.length,
+            width: scene.field.width,
+        },
+        camera,
+        tags: TagsConfig {
+            family: scene.family,
+            size: scene.default_tag_size,
+            ids: scene.tags.iter().map(|t| t.id).collect(),
+            ..TagsConfig::default()
+        },
+        robots: scene
+            .robots
+            .iter()
+            .map(|r| {
+                RobotConfig::single(
+                    &r.name,
+                    r.tag_id,
+                    (r.tag_size != scene.default_tag_size).then_some(r.tag_size),
+                    Some(PoseConfig::from_isometry(&r.tag_from_robot)),
+                )
+            })
+            .collect(),
+        balls: BallsConfig {
+            radius: scene.ball_radius,
+            ..Default::default()
+        },
+        cameras,
+        pipeline: Default::default(),
+        fusion: Default::default(),
+    };
+    let mut files = Vec::new();
     for (i, cam) in scene.cameras.iter().enumerate() {
-        let config = Config {
-            field: FieldConfig {
-                length: scene.field.length,
-                width: scene.field.width,
-            },
-            camera: CameraConfig {
-                image_topic: cam.image_topic.clone(),
-                info_topic: cam.info_topic.clone(),
-                frame_id: cam.frame_id.clone(),
-                pose_in_field: PoseConfig::from_isometry(&cam.field_from_camera),
-                calibration_file: None,
-                undistort: UndistortConfig::default(),
-            },
-            tags: TagsConfig {
-                family: scene.family,
-                size: scene.default_tag_size,
-                ids: scene.tags.iter().map(|t| t.id).collect(),
-                ..TagsConfig::default()
-            },
-            robots: scene
-                .robots
-                .iter()
-                .map(|r| {
-                    RobotConfig::single(
-                        &r.name,
-                        r.tag_id,
-                        (r.tag_size != scene.default_tag_size).then_some(r.tag_size),
-                        Some(PoseConfig::from_isometry(&r.tag_from_robot)),
-                    )
-                })
-                .collect(),
-            balls: BallsConfig {
-                radius: scene.ball_radius,
-                ..Default::default()
-            },
-            cameras: Vec::new(),
-            pipeline: Default::default(),
-            fusion: Default::default(),
-        };
         let name = if i == 0 {
             "config.yaml".to_string()
         } else {
             format!("config_{}.yaml", cam.name)
         };
+        let config = config(camera_config(cam), Vec::new());
+        files.push((name, format!("camera '{}'", cam.name), config));
+    }
+    if let [first, _, ..] = scene.cameras.as_slice() {
+        let cameras = scene
+            .cameras
+            .iter()
+            .map(|cam| NamedCameraConfig {
+                name: cam.name.clone(),
+                camera: camera_config(cam),
+            })
+            .collect();
+        let config = config(camera_config(first), cameras);
+        let names: Vec<&str> = scene.cameras.iter().map(|c| c.name.as_str()).collect();
+        files.push((
+            MULTI_CAMERA_CONFIG.to_string(),
+            format!("cameras {}", names.join(", ")),
+            config,
+        ));
+    }
+    let mut paths = Vec::new();
+    for (name, what, config) in files {
         let path = dir.join(name);
         let text = format!(
-            "# skytrack config for the synthetic scene '{}', camera '{}' (written by skytrack synth)\n{}",
+            "# skytrack config for the synthetic scene '{}', {what} (written by skytrack synth)\n{}",
             scene.name,
-            cam.name,
             config.to_yaml()
         );
         std::fs::write(&path, text).map_err(|source| SynthError::Io {
@@ -243,4 +270,63 @@ fn write_configs(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>, SynthError> 
         paths.push(path);
     }
     Ok(paths)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_two_camera_scene_gets_a_cameras_config_that_loads_with_both_cameras() {
+        let scene = build_scene("fullfield", 1, Some(1)).expect("fullfield");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let paths = write_configs(&scene, dir.path()).expect("configs");
+        let names: Vec<String> = paths
+            .iter()
+            .map(|p| {
+                p.file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned()
+            })
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "config.yaml",
+                "config_ceiling_camera_right.yaml",
+                MULTI_CAMERA_CONFIG
+            ]
+        );
+        let load = |name: &str| Config::load(&dir.path().join(name)).expect(name);
+        let (left, right, both) = (
+            load("config.yaml"),
+            load("config_ceiling_camera_right.yaml"),
+            load(MULTI_CAMERA_CONFIG),
+        );
+        let list = both.camera_list();
+        assert_eq!(list.len(), 2);
+        assert_eq!(list[0].name, "ceiling_camera_left");
+        assert_eq!(list[1].name, "ceiling_camera_right");
+        assert_eq!(*list[0].config, left.camera);
+        assert_eq!(*list[1].config, right.camera);
+        // Everything but the cameras is what the per-camera configs say.
+        assert_eq!(
+            Config {
+                cameras: Vec::new(),
+                ..both.clone()
+            },
+            left
+        );
+    }
+
+    #[test]
+    fn a_one_camera_scene_gets_only_config_yaml() {
+        let scene = build_scene("thesis", 1, Some(1)).expect("thesis");
+        let dir = tempfile::tempdir().expect("tempdir");
+        let paths = write_configs(&scene, dir.path()).expect("configs");
+        assert_eq!(paths, [dir.path().join("config.yaml")]);
+        let config = Config::load(&paths[0]).expect("config.yaml loads");
+        assert!(config.cameras.is_empty());
+    }
 }

@@ -19,7 +19,7 @@ mod render;
 mod scene;
 mod scenes;
 
-pub use bag::{SynthOptions, SynthSummary, write_scene};
+pub use bag::{MULTI_CAMERA_CONFIG, SynthOptions, SynthSummary, write_scene};
 pub use effects::SensorEffects;
 pub use motion::Trajectory;
 pub use render::{FrameRender, ObjectVisibility, render_frame};
