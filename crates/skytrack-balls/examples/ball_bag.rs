@@ -3,13 +3,18 @@
 //! ground truth, visibility and nearest report, then recall as `skytrack eval` counts it (visible
 //! = at least half of the ball seen, found = a report within 0.3 m). For finding out why a bag's
 //! ball recall differs from the bench's:
-//! `cargo run --release -p skytrack-balls --example ball_bag -- BAG [RADIUS_M] [--interval N]`.
+//! `cargo run --release -p skytrack-balls --example ball_bag -- BAG [RADIUS_M] [--interval N]
+//! [--model PATH] [--full-frame]`. `--full-frame` also prints, for every frame the stage searches
+//! whole, that pass's raw boxes down to score 0.05 beside each ball's expected box, so that a
+//! ball the pass misses shows whether its score, its box or the later checks lost it.
 
 use std::collections::HashMap;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use skytrack_bag::BagReader;
-use skytrack_balls::{BallStage, BallStageConfig, default_model_path};
+use skytrack_balls::{
+    BallDetector, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,
+};
 use skytrack_camera::CameraModel;
 use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
 use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
@@ -19,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let bag = args
         .get(1)
-        .ok_or("usage: ball_bag BAG [RADIUS_M] [--interval N]")?;
+        .ok_or("usage: ball_bag BAG [RADIUS_M] [--interval N] [--model PATH] [--full-frame]")?;
     let radius: f64 = args
         .get(2)
         .filter(|a| !a.starts_with("--"))
@@ -32,6 +37,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .and_then(|i| args.get(i + 1))
         .map(|s| s.parse())
         .transpose()?;
+    let model_path = args
+        .iter()
+        .position(|a| a == "--model")
+        .and_then(|i| args.get(i + 1))
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(default_model_path);
+    let show_full = args.iter().any(|a| a == "--full-frame");
     let reader = BagReader::open(bag)?;
     let mut truth: HashMap<u64, Vec<(String, Vector3<f64>)>> = HashMap::new();
     let mut visible: HashMap<(u64, String), f64> = HashMap::new();
@@ -79,16 +91,50 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Translation3::new(0.0, 0.0, 3.37),
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(0.0, 1.0, 0.0, 0.0)),
     );
-    let mut config = BallStageConfig::new(radius, default_model_path());
+    let mut config = BallStageConfig::new(radius, model_path.clone());
     if let Some(n) = interval {
         config.full_frame_interval = n;
     }
+    let mut probe = if show_full {
+        Some(BallDetector::load(&model_path, 1)?)
+    } else {
+        None
+    };
+    let (probe_interval, probe_shrink) = (
+        config.full_frame_interval.max(1) as usize,
+        config.full_frame_shrink,
+    );
     let mut stage = BallStage::new(config, &model, field_from_camera)?;
     let (mut n_visible, mut n_found) = (0, 0);
     let t0 = images.first().map(|i| i.0).unwrap_or(0);
-    for (stamp, im) in &images {
+    for (index, (stamp, im)) in images.iter().enumerate() {
         let bgr =
             skytrack_image::decode_image(im, "/camera/image_raw", skytrack_image::Target::Bgr)?;
+        if let Some(probe) = probe.as_mut().filter(|_| index % probe_interval == 0) {
+            let options = DecodeOptions {
+                score_threshold: 0.05,
+                ..DecodeOptions::default()
+            };
+            let found = probe.detect(&bgr, Region::whole(&bgr, probe_shrink), &options)?;
+            println!("frame {index}: whole-frame pass (shrink {probe_shrink}), boxes >= 0.05:");
+            for d in &found {
+                println!(
+                    "    score {:.3} at ({:7.1}, {:7.1}) size {:5.1} x {:5.1}",
+                    d.score, d.cx, d.cy, d.width, d.height
+                );
+            }
+            for (name, p) in truth.get(stamp).map(Vec::as_slice).unwrap_or(&[]) {
+                if let Some(b) = stage.expected_box(p) {
+                    println!(
+                        "    {name} expected at ({:7.1}, {:7.1}) size {:5.1} x {:5.1}",
+                        (b[0] + b[2]) / 2.0,
+                        (b[1] + b[3]) / 2.0,
+                        b[2] - b[0],
+                        b[3] - b[1]
+                    );
+                }
+            }
+        }
         let reports = stage.process(&bgr, *stamp)?;
         let timings = stage.timings();
         let mut line = format!(

@@ -1,5 +1,10 @@
 //! Renders training (or held-out) tiles for the ball detector with exact box labels:
-//! `cargo run --release -p skytrack-balls --example ball_tiles -- OUT_DIR COUNT SEED [SIZE]`.
+//! `cargo run --release -p skytrack-balls --example ball_tiles -- OUT_DIR COUNT SEED [SIZE [SHRINK]]`.
+//!
+//! With `SHRINK` > 1 each tile is rendered at `SHRINK` x its side through a window of the camera
+//! at (about) its full resolution and then area-averaged down, exactly as the stage's whole-frame
+//! pass shrinks a frame (`Region::whole`), so that the detector also learns balls as that pass
+//! sees them: resampled after the sensor's noise, Bayer and JPEG round trips, not rendered small.
 //!
 //! Each tile is its own tiny scene seen through a window of the thesis camera (principal point
 //! shifted, focal length scaled), so the lens distortion, the ball sizes (about 10-60 px), motion
@@ -19,7 +24,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skytrack_balls::silhouette_box;
 use skytrack_camera::{CameraModel, Distortion};
-use skytrack_image::{CompressedFormat, encode_compressed};
+use skytrack_image::{CompressedFormat, Image8, encode_compressed};
 use skytrack_synth::{
     Ball, BallPattern, Decoy, DecoyKind, FieldSpec, Robot, Scene, SceneCamera, SensorEffects,
     Trajectory,
@@ -29,11 +34,15 @@ use skytrack_tags::family::TagFamily;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let [_, out, count, seed, rest @ ..] = args.as_slice() else {
-        return Err("usage: ball_tiles OUT_DIR COUNT SEED [SIZE]".into());
+        return Err("usage: ball_tiles OUT_DIR COUNT SEED [SIZE [SHRINK]]".into());
     };
     let count: u32 = count.parse()?;
     let seed: u64 = seed.parse()?;
     let size: u32 = rest.first().map(|s| s.parse()).transpose()?.unwrap_or(128);
+    let shrink: u32 = rest.get(1).map(|s| s.parse()).transpose()?.unwrap_or(1);
+    if shrink == 0 {
+        return Err("SHRINK must be at least 1".into());
+    }
     let out = std::path::PathBuf::from(out);
     std::fs::create_dir_all(&out)?;
     let mut labels = std::fs::File::create(out.join("labels.jsonl"))?;
@@ -41,12 +50,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for i in 0..count {
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed.wrapping_mul(1_000_003).wrapping_add(i as u64));
-        let (scene, window) = random_scene(&mut rng, size)?;
+        // The whole-frame pass sees frames at the camera's own resolution (scale about 1).
+        let scales = if shrink > 1 { (0.8, 1.15) } else { (0.2, 1.15) };
+        let (scene, window) = random_scene(&mut rng, size * shrink, scales)?;
         let mut render = skytrack_synth::render_frame(&scene, 0, 0)?;
-        let image =
+        let full =
             scene
                 .effects
                 .apply(render.width, render.height, &mut render.rgb, rng.random())?;
+        let image = area_shrink(&full, shrink)?;
         let name = format!("tile_{i:06}.png");
         std::fs::write(
             out.join(&name),
@@ -74,6 +86,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if inside <= 0.0 {
                 continue;
             }
+            // Pixel centres at integers: full-resolution x maps to (x + 0.5) / shrink - 0.5.
+            let s = shrink as f64;
+            let b = b.map(|v| (v + 0.5) / s - 0.5);
             boxes.push(format!(
                 "[{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}]",
                 b[0], b[1], b[2], b[3], visible, inside
@@ -94,6 +109,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// Area-averages by `shrink` (rounded to the nearest byte), as the stage's whole-frame pass does.
+fn area_shrink(image: &Image8, shrink: u32) -> Result<Image8, Box<dyn std::error::Error>> {
+    if shrink == 1 {
+        return Ok(image.clone());
+    }
+    let c = image.channels() as usize;
+    let s = shrink as usize;
+    let (w, h) = (image.width() / shrink, image.height() / shrink);
+    let mut data = Vec::with_capacity(w as usize * h as usize * c);
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            for ch in 0..c {
+                let mut acc = 0u32;
+                for dy in 0..s {
+                    let row = image.row((y * s + dy) as u32);
+                    for dx in 0..s {
+                        acc += row[(x * s + dx) * c + ch] as u32;
+                    }
+                }
+                data.push(((acc as f64) / (s * s) as f64).round() as u8);
+            }
+        }
+    }
+    Ok(Image8::from_vec(w, h, c as u8, data)?)
+}
+
 fn thesis_k() -> (Matrix3<f64>, Distortion) {
     (
         Matrix3::new(1160.57, 0.0, 1053.60, 0.0, 1161.45, 754.44, 0.0, 0.0, 1.0),
@@ -108,10 +149,11 @@ type Window = (u32, u32, f64);
 fn random_scene(
     rng: &mut ChaCha8Rng,
     size: u32,
+    scales: (f64, f64),
 ) -> Result<(Scene, Window), Box<dyn std::error::Error>> {
     let (k, distortion) = thesis_k();
     // Log-uniform scale: a 7 cm ball at 3.3 m spans about 51 px at scale 1.
-    let scale = (rng.random_range((0.2f64).ln()..(1.15f64).ln())).exp();
+    let scale = (rng.random_range(scales.0.ln()..scales.1.ln())).exp();
     let full_w = (2048.0 * scale) as u32;
     let full_h = (1536.0 * scale) as u32;
     let x0 = rng.random_range(0..=full_w.saturating_sub(size));

@@ -300,46 +300,14 @@ impl BallDetector {
             (pw, ph),
             self.contract.input.scale,
         );
-        let tensor = Tensor::from_array((
-            [1usize, 3, ph as usize, pw as usize],
-            std::mem::take(&mut self.input).into_boxed_slice(),
-        ))
-        .map_err(|e| self.model_error(e))?;
-        let input_name = self.contract.input.name.clone();
-        let output_name = self.contract.output.name.clone();
+        let input = std::mem::take(&mut self.input).into_boxed_slice();
         let stride = self.contract.output.stride;
-        let outputs = self
-            .session
-            .run(ort::inputs![input_name.as_str() => tensor])
-            .map_err(|e| BallError::Model {
-                path: self.model_path.clone(),
-                message: e.to_string(),
-            })?;
-        let value = outputs
-            .get(output_name.as_str())
-            .ok_or_else(|| BallError::Model {
-                path: self.model_path.clone(),
-                message: format!("no output {output_name}"),
-            })?;
-        let (shape, data) = value
-            .try_extract_tensor::<f32>()
-            .map_err(|e| BallError::Model {
-                path: self.model_path.clone(),
-                message: e.to_string(),
-            })?;
         let (gh, gw) = (ph / stride, pw / stride);
-        if shape.to_vec() != [1, 5, gh as i64, gw as i64] || data.len() != 5 * (gh * gw) as usize {
-            return Err(BallError::Model {
-                path: self.model_path.clone(),
-                message: format!(
-                    "output shape {:?} for a {pw}x{ph} input, expected [1, 5, {gh}, {gw}]",
-                    shape.to_vec()
-                ),
-            });
-        }
         // Only peaks whose centre lies in the unpadded part count.
         let valid = ((w as f64) - 0.5, (h as f64) - 0.5);
-        let dets = decode(data, gw as usize, gh as usize, stride, options, valid);
+        let dets = self.run_head(input, pw, ph, |head| {
+            decode(head, gw as usize, gh as usize, stride, options, valid)
+        })?;
         let sf = s as f64;
         // A shrunk pixel (i, j) covers source pixels s*i .. s*i+s-1: centre at s*i + (s-1)/2.
         Ok(dets
@@ -371,37 +339,57 @@ impl BallDetector {
             || input.len() != 3 * (width * height) as usize
         {
             return Err(BallError::Input(format!(
-                "input tensor of {} values for {width}x{height}: need 3 * width * height values,                  sides positive multiples of {m}",
+                "input tensor of {} values for {width}x{height}: need 3 * width * height values, sides positive multiples of {m}",
                 input.len()
             )));
         }
-        let tensor = Tensor::from_array((
-            [1usize, 3, height as usize, width as usize],
+        self.run_head(
             input.to_vec().into_boxed_slice(),
-        ))
-        .map_err(|e| self.model_error(e))?;
-        let input_name = self.contract.input.name.clone();
-        let output_name = self.contract.output.name.clone();
+            width,
+            height,
+            <[f32]>::to_vec,
+        )
+    }
+
+    /// One session run on a `[1, 3, height, width]` input; `use_head` gets the raw head, checked
+    /// to be `[1, channels, height/stride, width/stride]`, without a copy.
+    fn run_head<T>(
+        &mut self,
+        input: Box<[f32]>,
+        width: u32,
+        height: u32,
+        use_head: impl FnOnce(&[f32]) -> T,
+    ) -> Result<T, BallError> {
+        let tensor = Tensor::from_array(([1usize, 3, height as usize, width as usize], input))
+            .map_err(|e| self.model_error(e))?;
+        let stride = self.contract.output.stride;
+        let channels = self.contract.output.channels.len();
+        let (gh, gw) = (height / stride, width / stride);
+        let model_path = &self.model_path;
+        let output_name = self.contract.output.name.as_str();
+        let failed = |message: String| BallError::Model {
+            path: model_path.clone(),
+            message,
+        };
         let outputs = self
             .session
-            .run(ort::inputs![input_name.as_str() => tensor])
-            .map_err(|e| BallError::Model {
-                path: self.model_path.clone(),
-                message: e.to_string(),
-            })?;
+            .run(ort::inputs![self.contract.input.name.as_str() => tensor])
+            .map_err(|e| failed(e.to_string()))?;
         let value = outputs
-            .get(output_name.as_str())
-            .ok_or_else(|| BallError::Model {
-                path: self.model_path.clone(),
-                message: format!("no output {output_name}"),
-            })?;
-        let (_, data) = value
+            .get(output_name)
+            .ok_or_else(|| failed(format!("no output {output_name}")))?;
+        let (shape, data) = value
             .try_extract_tensor::<f32>()
-            .map_err(|e| BallError::Model {
-                path: self.model_path.clone(),
-                message: e.to_string(),
-            })?;
-        Ok(data.to_vec())
+            .map_err(|e| failed(e.to_string()))?;
+        if shape.to_vec() != [1, channels as i64, gh as i64, gw as i64]
+            || data.len() != channels * (gh * gw) as usize
+        {
+            return Err(failed(format!(
+                "output {output_name} shape {:?} for a {width}x{height} input, expected [1, {channels}, {gh}, {gw}]",
+                shape.to_vec()
+            )));
+        }
+        Ok(use_head(data))
     }
 
     fn model_error(&self, e: ort::Error) -> BallError {
