@@ -1,14 +1,18 @@
-//! Shared by the DDS tests of `skytrack run` and the split nodes: synthetic bags, replay's poses, the Cyclone
-//! subscriber's JSON.
+//! Shared by the DDS tests of `skytrack run` and the split nodes: synthetic bags, replay's poses, the
+//! start-up of a node and a Cyclone subscriber, the subscriber's JSON. Needs `ros_netns.rs` as `netns`.
 
 #![allow(dead_code)]
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::mpsc::Receiver;
+use std::time::Duration;
 
 use serde_json::Value;
 use skytrack_msgs::tf2_msgs::TFMessage;
+
+use crate::netns::{Netns, Proc, wait_line};
 
 pub fn skytrack() -> &'static str {
     env!("CARGO_BIN_EXE_skytrack")
@@ -47,6 +51,122 @@ pub fn thesis_bag(dir: &Path, frames: usize) -> PathBuf {
         "skytrack synth",
     );
     bag
+}
+
+/// `skytrack run --config CONFIG ARGS` in `ns` (info log in `dir/run.log`) and its stdout.
+pub fn spawn_run(ns: &Netns, dir: &Path, config: &Path, args: &[&str]) -> (Proc, Receiver<String>) {
+    let mut cmd = ns.command(skytrack());
+    cmd.arg("run")
+        .arg("--config")
+        .arg(config)
+        .args(args)
+        .env("RUST_LOG", "info");
+    let mut node = Proc::spawn(cmd, "skytrack run", &dir.join("run.log"));
+    let out = node.lines();
+    (node, out)
+}
+
+/// A Python peer `script ARGS` of tests/python in `ns` (log in `dir/<script>.log`) and its stdout.
+pub fn spawn_python(
+    ns: &Netns,
+    dir: &Path,
+    script: &str,
+    args: &[&str],
+) -> (Proc, Receiver<String>) {
+    let mut cmd = ns.python(script);
+    cmd.args(args);
+    let mut p = Proc::spawn(cmd, script, &dir.join(format!("{script}.log")));
+    let out = p.lines();
+    (p, out)
+}
+
+/// Waits until a Cyclone peer says it matched its DDS peers (`"ready"`); panics with every log.
+pub fn wait_ready(out: &Receiver<String>, what: &str, logs: &[&Proc]) {
+    wait_line(out, Duration::from_secs(60), what, logs, |l| {
+        l.contains("\"ready\"")
+    });
+}
+
+/// Stops `p` with SIGTERM, asserts it exited successfully and returns its summary line (the first
+/// line of its stdout that `summary` accepts).
+pub fn stop(p: &mut Proc, out: &Receiver<String>, summary: impl Fn(&str) -> bool) -> String {
+    p.terminate();
+    let status = p
+        .wait_timeout(Duration::from_secs(30))
+        .unwrap_or_else(|| panic!("{} ignored SIGTERM\n{}", p.what, p.log_text()));
+    assert!(
+        status.success(),
+        "{} exited {status}\n{}",
+        p.what,
+        p.log_text()
+    );
+    wait_line(out, Duration::from_secs(5), "the summary", &[&*p], summary)
+}
+
+/// `skytrack run`'s summary line.
+pub fn run_summary(line: &str) -> bool {
+    line.starts_with("ran ")
+}
+
+/// `skytrack run` with ros_sub.py receiving its `/tf`, `/tf_static` and `/diagnostics`, started
+/// the way every live test starts them: the node first, then the subscriber, until it has matched
+/// the node's writers (so no output is sent before someone hears it).
+pub struct Live {
+    pub node: Proc,
+    node_out: Receiver<String>,
+    pub sub: Proc,
+    sub_out: Receiver<String>,
+}
+
+/// What a [`Live`] run left: the subscriber's report, the node's summary line and its log.
+pub struct LiveResult {
+    pub report: Value,
+    pub summary: String,
+    pub log: String,
+}
+
+impl Live {
+    pub fn start(
+        ns: &Netns,
+        dir: &Path,
+        config: &Path,
+        node_args: &[&str],
+        sub_args: &[&str],
+    ) -> Self {
+        let (node, node_out) = spawn_run(ns, dir, config, node_args);
+        let (sub, sub_out) = spawn_python(ns, dir, "ros_sub.py", sub_args);
+        wait_ready(
+            &sub_out,
+            "the Cyclone subscriber matching skytrack's /tf and /tf_static",
+            &[&node, &sub],
+        );
+        Self {
+            node,
+            node_out,
+            sub,
+            sub_out,
+        }
+    }
+
+    /// Waits for the subscriber's report (after the camera has sent everything), then stops the
+    /// node; panics with both logs if either fails.
+    pub fn finish(mut self) -> LiveResult {
+        let line = wait_line(
+            &self.sub_out,
+            Duration::from_secs(120),
+            "the subscriber's report",
+            &[&self.node, &self.sub],
+            |l| l.starts_with("{\"tf\""),
+        );
+        let report =
+            serde_json::from_str(&line).unwrap_or_else(|e| panic!("subscriber JSON: {e}: {line}"));
+        let summary = stop(&mut self.node, &self.node_out, run_summary);
+        LiveResult {
+            report,
+            summary,
+            log: self.node.log_text(),
+        }
+    }
 }
 
 /// A synthetic `fullfield` bag (two cameras, mono8) and the `cameras:` config synth writes for it.

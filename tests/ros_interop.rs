@@ -10,48 +10,25 @@ mod common;
 mod netns;
 
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Command;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use common::{assert_same_poses, bag_tf as replay_tf, json_poses, run_ok, skytrack};
-use netns::{Netns, Proc, wait_line};
+use common::{
+    Live, LiveResult, assert_same_poses, bag_tf as replay_tf, json_poses, replay, run_ok,
+    run_summary, spawn_run, stop, thesis_bag,
+};
+use netns::Netns;
 use serde_json::Value;
 
 const FRAMES: usize = 10;
 
-/// A synthetic thesis bag with raw bgr8 images, and replay's output for it.
-fn bag_and_replay(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
-    let bag = dir.join("bag");
-    run_ok(
-        // mono8: a 2048x1536 bgr8 frame (9 MB) in best-effort fragments overflows the default
-        // socket buffers; a camera that big needs net.core.rmem_max raised (as with any DDS).
-        Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--encoding",
-                "mono8",
-                "--frames",
-            ])
-            .arg(FRAMES.to_string())
-            .arg("--out")
-            .arg(&bag),
-        "skytrack synth",
-    );
+/// A synthetic thesis bag and replay's output for it. mono8: a 2048x1536 bgr8 frame (9 MB) in
+/// best-effort fragments overflows the default socket buffers; a camera that big needs
+/// net.core.rmem_max raised (as with any DDS).
+fn bag_and_replay(dir: &Path) -> (PathBuf, PathBuf) {
+    let bag = thesis_bag(dir, FRAMES);
     let replayed = dir.join("replay.mcap");
-    run_ok(
-        Command::new(skytrack())
-            .arg("replay")
-            .arg("--config")
-            .arg(bag.join("config.yaml"))
-            .arg("--input")
-            .arg(&bag)
-            .arg("--output")
-            .arg(&replayed),
-        "skytrack replay",
-    );
+    replay(&bag, &replayed);
     (bag, replayed)
 }
 
@@ -70,27 +47,13 @@ fn live_node_matches_replay_against_cyclone_dds() {
     );
 
     let ns = Netns::new("interop");
-    let mut node_cmd = ns.command(skytrack());
-    node_cmd
-        .arg("run")
-        .arg("--config")
-        .arg(bag.join("config.yaml"))
-        .env("RUST_LOG", "info");
-    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.path().join("run.log"));
-    let node_out = node.lines();
-
-    let mut sub_cmd = ns.python("ros_sub.py");
-    sub_cmd.args(["--expect", &FRAMES.to_string(), "--timeout", "120"]);
-    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
-    let sub_out = sub.lines();
-    wait_line(
-        &sub_out,
-        Duration::from_secs(60),
-        "the Cyclone subscriber matching skytrack's /tf and /tf_static",
-        &[&node, &sub],
-        |l| l.contains("\"ready\""),
+    let live = Live::start(
+        &ns,
+        dir.path(),
+        &bag.join("config.yaml"),
+        &[],
+        &["--expect", &FRAMES.to_string(), "--timeout", "120"],
     );
-
     let mut pub_cmd = ns.python("ros_pub.py");
     pub_cmd
         .arg(&bag)
@@ -104,32 +67,11 @@ fn live_node_matches_replay_against_cyclone_dds() {
         .map(|v| v.as_u64().expect("stamp"))
         .collect();
     assert_eq!(published.len(), FRAMES);
-
-    let line = wait_line(
-        &sub_out,
-        Duration::from_secs(120),
-        "the subscriber's report",
-        &[&node, &sub],
-        |l| l.starts_with("{\"tf\""),
-    );
-    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
-
-    node.terminate();
-    let status = node
-        .wait_timeout(Duration::from_secs(20))
-        .unwrap_or_else(|| panic!("skytrack run ignored SIGTERM\n{}", node.log_text()));
-    assert!(
-        status.success(),
-        "skytrack run exited {status}\n{}",
-        node.log_text()
-    );
-    let summary = wait_line(
-        &node_out,
-        Duration::from_secs(5),
-        "skytrack run's summary",
-        &[&node],
-        |l| l.starts_with("ran "),
-    );
+    let LiveResult {
+        report: got,
+        summary,
+        log,
+    } = live.finish();
 
     // Every frame was processed (3 Hz is far below what the node can do), none dropped.
     let tf = got["tf"].as_array().expect("tf list");
@@ -138,10 +80,9 @@ fn live_node_matches_replay_against_cyclone_dds() {
             && summary.contains(&format!("processed {FRAMES} frames"))
             && summary.contains("dropped 0")
             && summary.contains(" 0 without an exact CameraInfo"),
-        "{summary}\n{}",
-        node.log_text()
+        "{summary}\n{log}"
     );
-    assert_eq!(tf.len(), FRAMES, "one /tf per frame\n{}", node.log_text());
+    assert_eq!(tf.len(), FRAMES, "one /tf per frame\n{log}");
     let mut seen = Vec::new();
     for msg in tf {
         let (stamp, poses) = json_poses(msg);
@@ -188,41 +129,19 @@ fn live_node_matches_replay_against_cyclone_dds() {
     assert_eq!(last["values"]["frames processed"], FRAMES.to_string());
     assert_eq!(last["values"]["frames dropped (back-pressure)"], "0");
     assert_eq!(last["values"]["images received"], FRAMES.to_string());
-    drop(sub);
 }
 
 #[test]
 fn a_reliable_reader_reports_a_best_effort_camera_as_incompatible() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("bag");
-    run_ok(
-        Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--encoding",
-                "mono8",
-                "--frames",
-                "2",
-                "--out",
-            ])
-            .arg(&bag),
-        "skytrack synth",
-    );
+    let bag = thesis_bag(dir.path(), 2);
     let ns = Netns::new("qos");
-    let mut node_cmd = ns.command(skytrack());
-    node_cmd
-        .arg("run")
-        .arg("--config")
-        .arg(bag.join("config.yaml"))
-        .args(["--qos", "reliable"]);
-    let mut node = Proc::spawn(
-        node_cmd,
-        "skytrack run --qos reliable",
-        &dir.path().join("run.log"),
+    let (mut node, _node_out) = spawn_run(
+        &ns,
+        dir.path(),
+        &bag.join("config.yaml"),
+        &["--qos", "reliable"],
     );
-    let _node_out = node.lines();
     let out = ns
         .python("ros_pub.py")
         .arg(&bag)
@@ -253,51 +172,21 @@ fn a_reliable_reader_reports_a_best_effort_camera_as_incompatible() {
 #[test]
 fn images_without_a_camera_info_of_their_stamp_are_warned_about_and_still_processed() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("bag");
-    run_ok(
-        Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--encoding",
-                "mono8",
-                "--frames",
-                "2",
-                "--out",
-            ])
-            .arg(&bag),
-        "skytrack synth",
-    );
+    let bag = thesis_bag(dir.path(), 2);
     let ns = Netns::new("pairing");
-    let mut node_cmd = ns.command(skytrack());
-    node_cmd
-        .arg("run")
-        .arg("--config")
-        .arg(bag.join("config.yaml"))
-        .args(["--info-wait-ms", "50"]);
-    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.path().join("run.log"));
-    let node_out = node.lines();
+    let (mut node, node_out) = spawn_run(
+        &ns,
+        dir.path(),
+        &bag.join("config.yaml"),
+        &["--info-wait-ms", "50"],
+    );
     run_ok(
         ns.python("ros_pub.py")
             .arg(&bag)
             .args(["--rate", "2", "--info-offset-ns", "1000"]),
         "ros_pub.py with shifted CameraInfo stamps",
     );
-    node.terminate();
-    let status = node.wait_timeout(Duration::from_secs(20));
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "skytrack run: {status:?}\n{}",
-        node.log_text()
-    );
-    let summary = wait_line(
-        &node_out,
-        Duration::from_secs(5),
-        "summary",
-        &[&node],
-        |l| l.starts_with("ran "),
-    );
+    let summary = stop(&mut node, &node_out, run_summary);
     assert!(
         summary.contains("processed 2 frames") && summary.contains("2 without an exact CameraInfo"),
         "{summary}"

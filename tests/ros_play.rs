@@ -2,12 +2,14 @@
 //! Python) inside a network namespace the test creates: every message arrives, intact, in
 //! order, spread over the recorded duration divided by the rate.
 
+#[path = "ros_common.rs"]
+mod common;
 #[path = "ros_netns.rs"]
 mod netns;
 
-use std::process::Command;
 use std::time::Duration;
 
+use common::{skytrack, spawn_python, thesis_bag, wait_ready};
 use netns::{Netns, Proc, wait_line};
 use serde_json::Value;
 use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
@@ -16,28 +18,8 @@ const FRAMES: usize = 8;
 
 #[test]
 fn play_publishes_a_bag_that_cyclone_dds_receives_intact_at_the_rate() {
-    let skytrack = env!("CARGO_BIN_EXE_skytrack");
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("bag");
-    let out = Command::new(skytrack)
-        .args([
-            "synth",
-            "--scene",
-            "thesis",
-            "--encoding",
-            "mono8",
-            "--frames",
-            &FRAMES.to_string(),
-            "--out",
-        ])
-        .arg(&bag)
-        .output()
-        .expect("skytrack synth runs");
-    assert!(
-        out.status.success(),
-        "synth: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let bag = thesis_bag(dir.path(), FRAMES);
 
     // What the bag holds, decoded by skytrack-bag.
     let reader = skytrack_bag::BagReader::open(&bag).expect("bag opens");
@@ -61,19 +43,21 @@ fn play_publishes_a_bag_that_cyclone_dds_receives_intact_at_the_rate() {
     assert!(recorded > 0.1, "frames span {recorded} s");
 
     let ns = Netns::new("play");
-    let mut echo_cmd = ns.python("ros_echo.py");
-    echo_cmd.args([
-        "/camera/image_raw:sensor_msgs/msg/Image,/camera/camera_info:sensor_msgs/msg/CameraInfo",
-        "--expect",
-        &(2 * FRAMES).to_string(),
-        "--timeout",
-        "90",
-    ]);
-    let mut echo = Proc::spawn(echo_cmd, "ros_echo.py", &dir.path().join("echo.log"));
-    let echo_out = echo.lines();
+    let (echo, echo_out) = spawn_python(
+        &ns,
+        dir.path(),
+        "ros_echo.py",
+        &[
+            "/camera/image_raw:sensor_msgs/msg/Image,/camera/camera_info:sensor_msgs/msg/CameraInfo",
+            "--expect",
+            &(2 * FRAMES).to_string(),
+            "--timeout",
+            "90",
+        ],
+    );
 
     let rate = 0.5;
-    let mut play_cmd = ns.command(skytrack);
+    let mut play_cmd = ns.command(skytrack());
     play_cmd
         .arg("play")
         .arg(&bag)
@@ -82,12 +66,10 @@ fn play_publishes_a_bag_that_cyclone_dds_receives_intact_at_the_rate() {
     let mut play = Proc::spawn(play_cmd, "skytrack play", &dir.path().join("play.log"));
     let play_out = play.lines();
 
-    wait_line(
+    wait_ready(
         &echo_out,
-        Duration::from_secs(30),
         "the Cyclone readers matching skytrack play's writers",
         &[&play, &echo],
-        |l| l.contains("\"ready\""),
     );
     let line = wait_line(
         &echo_out,

@@ -16,8 +16,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use common::{Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_ok, skytrack};
-use netns::{Netns, Proc, wait_line};
+use common::{
+    Live, Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_ok, skytrack,
+};
+use netns::Netns;
 use serde_json::Value;
 
 struct Run {
@@ -58,27 +60,14 @@ fn run_with(
     camera_args: &[&str],
     watch: impl FnOnce(u32, &AtomicBool) + Send,
 ) -> Run {
-    let mut node_cmd = ns.command(skytrack());
-    node_cmd
-        .arg("run")
-        .arg("--config")
-        .arg(config)
-        .args(node_args)
-        .env("RUST_LOG", "info");
-    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.join("run.log"));
-    let node_out = node.lines();
-    let mut sub_cmd = ns.python("ros_sub.py");
-    sub_cmd.args(["--expect", "100000", "--timeout", "300", "--idle", "12"]);
-    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.join("sub.log"));
-    let sub_out = sub.lines();
-    wait_line(
-        &sub_out,
-        Duration::from_secs(60),
-        "the Cyclone subscriber matching skytrack's /tf",
-        &[&node, &sub],
-        |l| l.contains("\"ready\""),
+    let live = Live::start(
+        ns,
+        dir,
+        config,
+        node_args,
+        &["--expect", "100000", "--timeout", "300", "--idle", "12"],
     );
-    let pid = node.child.id();
+    let pid = live.node.child.id();
     let done = AtomicBool::new(false);
     let camera = std::thread::scope(|s| {
         let watcher = s.spawn(|| watch(pid, &done));
@@ -91,34 +80,12 @@ fn run_with(
         out
     });
     let camera: Value = serde_json::from_str(camera.trim()).expect("camera JSON");
-    let line = wait_line(
-        &sub_out,
-        Duration::from_secs(120),
-        "the subscriber's report",
-        &[&node, &sub],
-        |l| l.starts_with("{\"tf\""),
-    );
-    node.terminate();
-    let status = node
-        .wait_timeout(Duration::from_secs(30))
-        .unwrap_or_else(|| panic!("skytrack run ignored SIGTERM\n{}", node.log_text()));
-    assert!(
-        status.success(),
-        "skytrack run: {status}\n{}",
-        node.log_text()
-    );
-    let summary = wait_line(
-        &node_out,
-        Duration::from_secs(5),
-        "summary",
-        &[&node],
-        |l| l.starts_with("ran "),
-    );
+    let r = live.finish();
     Run {
         camera,
-        sub: serde_json::from_str(&line).expect("subscriber JSON"),
-        summary,
-        log: node.log_text(),
+        sub: r.report,
+        summary: r.summary,
+        log: r.log,
     }
 }
 

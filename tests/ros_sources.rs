@@ -10,8 +10,11 @@ mod netns;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use common::{Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, skytrack};
-use netns::{Netns, Proc, wait_line};
+use common::{
+    Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_summary, skytrack,
+    spawn_python, spawn_run, wait_ready,
+};
+use netns::{Netns, wait_line};
 use serde_json::Value;
 use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
 
@@ -54,27 +57,19 @@ fn bag_to_files(bag: &Path, dir: &Path) -> (PathBuf, PathBuf) {
 /// Runs `skytrack run ARGS` (a local source, so it ends by itself) with a Cyclone subscriber;
 /// returns the subscriber's JSON and the node's summary line.
 fn run_local(ns: &Netns, dir: &Path, config: &Path, args: &[&str]) -> (Value, String) {
-    let mut sub_cmd = ns.python("ros_sub.py");
-    sub_cmd.args(["--expect", &FRAMES.to_string(), "--timeout", "180"]);
-    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.join("sub.log"));
-    let sub_out = sub.lines();
-    let mut node_cmd = ns.command(skytrack());
-    node_cmd
-        .arg("run")
-        .arg("--config")
-        .arg(config)
-        .args(args)
-        // Long enough for the subscriber to match the node's writers before the first frame.
-        .args(["--delay", "5"])
-        .env("RUST_LOG", "info");
-    let mut node = Proc::spawn(node_cmd, "skytrack run", &dir.join("run.log"));
-    let node_out = node.lines();
-    wait_line(
+    let (sub, sub_out) = spawn_python(
+        ns,
+        dir,
+        "ros_sub.py",
+        &["--expect", &FRAMES.to_string(), "--timeout", "180"],
+    );
+    // --delay: long enough for the subscriber to match the node's writers before the first frame.
+    let args = [args, &["--delay", "5"]].concat();
+    let (mut node, node_out) = spawn_run(ns, dir, config, &args);
+    wait_ready(
         &sub_out,
-        Duration::from_secs(60),
         "the Cyclone subscriber matching skytrack's /tf",
         &[&node, &sub],
-        |l| l.contains("\"ready\""),
     );
     let status = node
         .wait_timeout(Duration::from_secs(180))
@@ -94,7 +89,7 @@ fn run_local(ns: &Netns, dir: &Path, config: &Path, args: &[&str]) -> (Value, St
         Duration::from_secs(5),
         "summary",
         &[&node],
-        |l| l.starts_with("ran "),
+        run_summary,
     );
     let line = wait_line(
         &sub_out,
