@@ -43,9 +43,10 @@ struct Slot {
 /// one message per image). A stamp goes out when both are in, or without the missing one when
 /// that input has already sent a newer stamp (it skipped this image), or when it is
 /// `join_wait` late; an input that has sent nothing yet (a detector still loading its model)
-/// is waited for up to [`STARTUP_WAIT`] instead.
+/// is waited for up to `startup_wait` instead (`NodeOptions::startup_wait`).
 pub(crate) struct Pairer {
     expect_balls: bool,
+    startup_wait: Duration,
     slots: BTreeMap<Time, Slot>,
     newest_tags: Option<Time>,
     newest_balls: Option<Time>,
@@ -56,9 +57,6 @@ pub(crate) struct Pairer {
     /// Newest stamp already given out: anything not newer is late.
     published: Option<Time>,
 }
-
-/// How long a stamp waits for an input that has not sent anything yet.
-pub(crate) const STARTUP_WAIT: Duration = Duration::from_secs(60);
 
 /// One camera's observations of one stamp, with the inputs that did not come.
 pub(crate) struct Paired {
@@ -73,9 +71,10 @@ pub(crate) struct Paired {
 const MAX_SLOTS: usize = 256;
 
 impl Pairer {
-    pub fn new(expect_balls: bool) -> Self {
+    pub fn new(expect_balls: bool, startup_wait: Duration) -> Self {
         Self {
             expect_balls,
+            startup_wait,
             slots: BTreeMap::new(),
             newest_tags: None,
             newest_balls: None,
@@ -123,6 +122,7 @@ impl Pairer {
 
     /// Whether a stamp may go out without the input whose newest stamp is `newest`.
     fn give_up(
+        &self,
         stamp: Time,
         newest: Option<Time>,
         given_up: bool,
@@ -130,7 +130,7 @@ impl Pairer {
         wait: Duration,
     ) -> bool {
         match newest {
-            None if !given_up => waited >= STARTUP_WAIT,
+            None if !given_up => waited >= self.startup_wait,
             None => waited >= wait,
             Some(n) => n > stamp || waited >= wait,
         }
@@ -144,11 +144,11 @@ impl Pairer {
         let overfull = self.slots.len() > MAX_SLOTS;
         let tags_done = slot.tags.is_some()
             || overfull
-            || Self::give_up(stamp, self.newest_tags, self.tags_given_up, waited, wait);
+            || self.give_up(stamp, self.newest_tags, self.tags_given_up, waited, wait);
         let balls_done = !self.expect_balls
             || slot.balls.is_some()
             || overfull
-            || Self::give_up(stamp, self.newest_balls, self.balls_given_up, waited, wait);
+            || self.give_up(stamp, self.newest_balls, self.balls_given_up, waited, wait);
         if !(tags_done && balls_done) {
             return None;
         }
@@ -170,22 +170,24 @@ impl Pairer {
     }
 }
 
-/// Holds the first observations until every camera has sent some (or [`STARTUP_WAIT`] passed):
+/// Holds the first observations until every camera has sent some (or `wait` passed since the first):
 /// live fusion gives up on a camera that lags in stamp time, and a camera that has sent nothing
 /// yet (its detectors still starting) would otherwise miss the first moments.
 pub(crate) struct Startup {
     seen: Vec<bool>,
     held: Vec<CameraObservations>,
     since: Option<Instant>,
+    wait: Duration,
     open: bool,
 }
 
 impl Startup {
-    pub fn new(cameras: usize) -> Self {
+    pub fn new(cameras: usize, wait: Duration) -> Self {
         Self {
             seen: vec![false; cameras],
             held: Vec::new(),
             since: None,
+            wait,
             open: cameras <= 1,
         }
     }
@@ -200,7 +202,7 @@ impl Startup {
         }
         self.since.get_or_insert_with(Instant::now);
         self.held.push(obs);
-        let waited = self.since.is_some_and(|t| t.elapsed() >= STARTUP_WAIT);
+        let waited = self.since.is_some_and(|t| t.elapsed() >= self.wait);
         if !(self.seen.iter().all(|s| *s) || waited) {
             return (Vec::new(), false);
         }
@@ -320,12 +322,12 @@ pub fn run_fusion(
     let mut events = Events::with_capacity(16);
     let mut pairers: Vec<Pairer> = cameras
         .iter()
-        .map(|c| Pairer::new(c.balls.is_some()))
+        .map(|c| Pairer::new(c.balls.is_some(), options.startup_wait))
         .collect();
     // Joins the cameras by stamp and merges them; with one camera its output is the camera's.
     let mut fusion = skytrack_fusion::Fusion::new(&configs[0].fusion, cameras.len());
     let mut fusion_log = Throttle::default();
-    let mut startup = Startup::new(cameras.len());
+    let mut startup = Startup::new(cameras.len(), options.startup_wait);
     let camera_timeout = Duration::try_from_secs_f64(configs[0].fusion.camera_timeout_s)
         .unwrap_or(Duration::from_millis(500));
     let mut s = NodeSummary::default();
@@ -510,10 +512,11 @@ mod tests {
     }
 
     const LONG: Duration = Duration::from_secs(600);
+    const STARTUP_WAIT: Duration = Duration::from_secs(60);
 
     #[test]
     fn pairs_tags_and_balls_of_one_stamp() {
-        let mut p = Pairer::new(true);
+        let mut p = Pairer::new(true, STARTUP_WAIT);
         assert!(p.put_tags(tags(1)));
         assert!(p.next(LONG).is_none(), "balls missing");
         assert!(p.put_balls(balls(1)));
@@ -527,7 +530,7 @@ mod tests {
 
     #[test]
     fn tags_alone_when_no_balls_node_runs() {
-        let mut p = Pairer::new(false);
+        let mut p = Pairer::new(false, STARTUP_WAIT);
         assert!(p.put_tags(tags(1)));
         let out = p.next(LONG).expect("tags alone are complete");
         assert!(!out.missing_balls);
@@ -535,7 +538,7 @@ mod tests {
 
     #[test]
     fn an_input_that_moved_past_a_stamp_is_not_waited_for() {
-        let mut p = Pairer::new(true);
+        let mut p = Pairer::new(true, STARTUP_WAIT);
         assert!(p.put_balls(balls(1)));
         assert!(p.put_tags(tags(2)));
         assert!(p.put_balls(balls(2)));
@@ -548,7 +551,7 @@ mod tests {
 
     #[test]
     fn a_late_input_is_given_up_after_the_wait_but_a_starting_one_is_not() {
-        let mut p = Pairer::new(true);
+        let mut p = Pairer::new(true, STARTUP_WAIT);
         assert!(p.put_tags(tags(1)));
         assert!(
             p.next(Duration::ZERO).is_none(),
@@ -565,7 +568,7 @@ mod tests {
 
     #[test]
     fn a_detector_that_never_sends_costs_one_startup_wait() {
-        let mut p = Pairer::new(true);
+        let mut p = Pairer::new(true, STARTUP_WAIT);
         assert!(p.put_tags(tags(1)));
         assert!(p.next(Duration::ZERO).is_none(), "startup wait");
         // Pretend the startup wait passed for stamp 1.
@@ -583,7 +586,7 @@ mod tests {
 
     #[test]
     fn stamps_go_out_in_order() {
-        let mut p = Pairer::new(false);
+        let mut p = Pairer::new(false, STARTUP_WAIT);
         assert!(p.put_tags(tags(3)));
         assert!(p.put_tags(tags(2)));
         assert_eq!(p.next(LONG).map(|o| o.stamp.sec), Some(2));
@@ -594,7 +597,7 @@ mod tests {
     #[test]
     fn startup_holds_until_every_camera_has_spoken() {
         let obs = |camera, sec| CameraObservations::empty(camera, Time { sec, nanosec: 0 });
-        let mut st = Startup::new(2);
+        let mut st = Startup::new(2, STARTUP_WAIT);
         assert!(st.admit(obs(0, 2)).0.is_empty());
         assert!(st.admit(obs(0, 1)).0.is_empty());
         assert_eq!(st.held(), 2);
@@ -607,6 +610,27 @@ mod tests {
             (vec![obs(1, 2)], false),
             "open from then on"
         );
-        assert_eq!(Startup::new(1).admit(obs(0, 1)).0.len(), 1);
+        assert_eq!(Startup::new(1, STARTUP_WAIT).admit(obs(0, 1)).0.len(), 1);
+    }
+
+    #[test]
+    fn the_startup_wait_is_the_configured_one() {
+        // No wait: a detector that has sent nothing is not waited for at all.
+        let mut p = Pairer::new(true, Duration::ZERO);
+        assert!(p.put_tags(tags(1)));
+        assert!(p.next(LONG).expect("not waited for").missing_balls);
+        let obs = |camera, sec| CameraObservations::empty(camera, Time { sec, nanosec: 0 });
+        let (out, opened) = Startup::new(2, Duration::ZERO).admit(obs(0, 1));
+        assert!(
+            opened && out.len() == 1,
+            "a silent camera is not waited for"
+        );
+        // A long wait holds the stamp even when the join wait has long passed.
+        let mut p = Pairer::new(true, LONG);
+        assert!(p.put_tags(tags(1)));
+        if let Some(slot) = p.slots.get_mut(&Time { sec: 1, nanosec: 0 }) {
+            slot.first_seen -= STARTUP_WAIT;
+        }
+        assert!(p.next(Duration::ZERO).is_none(), "within the startup wait");
     }
 }

@@ -21,12 +21,12 @@
 //! the observation topics are reliable and keep the last 100, so fusion loses no frame a fast
 //! detector sent. Observations carry the image's stamp. The fusion node pairs each camera's tag
 //! and ball observations by exact stamp (waiting at most `join_wait` for a late detector, not at
-//! all for one that already sent a newer stamp, and up to a minute for one that has sent nothing
-//! yet, e.g. while it loads its model), then hands them to `skytrack_fusion::Fusion`, the same
-//! join and merge the composed run uses, so with one camera the output is the camera's own.
-//! With several cameras the first observations are held until every camera has sent some, so
-//! the first moments are joined like the rest rather than published with whichever camera
-//! started first.
+//! all for one that already sent a newer stamp, and up to `startup_wait`, default a minute, for
+//! one that has sent nothing yet, e.g. while it loads its model), then hands them to
+//! `skytrack_fusion::Fusion`, the same join and merge the composed run uses, so with one camera
+//! the output is the camera's own. With several cameras the first observations are held until
+//! every camera has sent some (at most `startup_wait`), so the first moments are joined like the
+//! rest rather than published with whichever camera started first.
 //!
 //! Cameras: a config with the contract's `camera:` has one camera, named by `--camera` (default:
 //! its image topic's namespace); a `cameras:` list names its cameras and `--camera` picks one.
@@ -104,6 +104,10 @@ pub struct NodeOptions {
     /// How long fusion waits for a camera's missing observations of a stamp before it
     /// publishes that stamp without them.
     pub join_wait: Duration,
+    /// How long fusion waits for an input that has sent nothing yet (a detector loading its
+    /// model) before it publishes without it, and holds the first observations for a camera
+    /// that has not spoken yet.
+    pub startup_wait: Duration,
     pub diagnostics_period: Duration,
 }
 
@@ -114,6 +118,7 @@ impl Default for NodeOptions {
             input_qos: InputQos::default(),
             info_wait: Duration::from_millis(100),
             join_wait: Duration::from_millis(1000),
+            startup_wait: Duration::from_secs(60),
             diagnostics_period: Duration::from_secs(1),
         }
     }

@@ -75,71 +75,140 @@ pub(crate) fn all_cameras(
 /// Why a frame produced nothing; the node goes on.
 type Outcome = Result<Result<(), String>, NodesError>;
 
-/// Polls `input`, hands each ready image to `process`, publishes diagnostics, until `stop`.
-fn image_loop(
-    node: &RosNode,
-    outputs: &[&str],
-    mut input: ImageInput,
-    mut diagnostics: Diagnostics,
-    stop: &AtomicBool,
-    mut process: impl FnMut(Ready) -> Outcome,
-) -> Result<NodeSummary, NodesError> {
-    let mut poll = Poll::new().map_err(NodesError::Poll)?;
-    input.register(poll.registry(), 0)?;
-    let mut events = Events::with_capacity(8);
-    let mut totals = Totals::default();
-    let (mut skip_log, mut fail_log) = (Throttle::default(), Throttle::default());
-    let mut matched = vec![false; outputs.len()];
-    while !stop.load(Ordering::Relaxed) {
-        wait(&mut poll, &mut events)?;
-        // Said once per output, so scripts and tests know the next stage hears this one.
-        for (topic, done) in outputs.iter().zip(matched.iter_mut()) {
-            let n = if *done {
-                0
-            } else {
-                node.node.subscription_count(topic)
-            };
-            if n > 0 {
-                *done = true;
-                info!("{topic}: matched {n} subscriber(s)");
-            }
-        }
-        input.take();
-        if let Some(ready) = input.ready() {
-            let (topic, stamp) = (ready.topic.clone(), ready.frame.stamp());
-            let t0 = Instant::now();
-            let outcome = process(ready);
-            let dt = t0.elapsed();
-            totals.processing += dt;
-            totals.processing_max = totals.processing_max.max(dt);
-            match outcome {
-                Ok(Ok(())) => totals.processed += 1,
-                Ok(Err(reason)) => {
-                    totals.skipped += 1;
-                    if let Some(more) = skip_log.ready() {
-                        warn!(
-                            "skipped the image on {topic} at {} s: {reason}{}",
-                            exact(stamp),
-                            more_note(more)
-                        );
-                    }
-                }
-                Err(e) => {
-                    totals.failed += 1;
-                    if let Some(more) = fail_log.ready() {
-                        error!(
-                            "processing the image on {topic} at {} s failed: {e}{}",
-                            exact(stamp),
-                            more_note(more)
-                        );
-                    }
-                }
-            }
-        }
-        let now = merge(&totals, &input.totals);
-        diagnostics.tick(&now);
+/// Where an image stage reads: an image topic (and its `/compressed` twin, for raw camera
+/// images), the CameraInfo topic, and a fixed calibration that replaces CameraInfo when given.
+struct ImageSource<'a> {
+    image: &'a str,
+    compressed: Option<&'a str>,
+    info: &'a str,
+    calibration: Option<CameraModel>,
+}
+
+impl<'a> ImageSource<'a> {
+    /// The camera's own images, calibrated by its `calibration_file` or its CameraInfo.
+    fn raw(cam: &CameraConfig, topics: &'a CameraTopics) -> Result<Self, NodesError> {
+        Ok(Self {
+            image: &topics.image,
+            compressed: Some(&topics.compressed),
+            info: &topics.info,
+            calibration: calibration(cam)?,
+        })
     }
-    Ok(diagnostics.summary(&merge(&totals, &input.totals)))
+
+    /// The undistort node's output; its model comes with it.
+    fn rectified(topics: &'a CameraTopics) -> Self {
+        Self {
+            image: &topics.image_rect,
+            compressed: None,
+            info: &topics.info_rect,
+            calibration: None,
+        }
+    }
+}
+
+/// What every image stage node is made of: the ROS node, its paired-image input and its
+/// `/diagnostics`. The stage adds its publishers on `node` and then [`ImageNode::run`]s.
+struct ImageNode {
+    node: RosNode,
+    input: ImageInput,
+    diagnostics: Diagnostics,
+}
+
+impl ImageNode {
+    fn new(
+        env: &DdsEnv,
+        options: &NodeOptions,
+        topics: &CameraTopics,
+        stage: &str,
+        source: ImageSource,
+    ) -> Result<Self, NodesError> {
+        let mut node = RosNode::new(env, &node_name(options, topics, stage))?;
+        let input = ImageInput::new(
+            &mut node,
+            source.image,
+            source.compressed,
+            source.info,
+            &options.input_qos.profile(),
+            source.calibration,
+            options.info_wait,
+        )?;
+        let diagnostics = Diagnostics::new(&mut node, source.image, options.diagnostics_period)?;
+        Ok(Self {
+            node,
+            input,
+            diagnostics,
+        })
+    }
+
+    /// Polls the input, hands each ready image to `process`, publishes diagnostics, until `stop`.
+    fn run(
+        self,
+        outputs: &[&str],
+        stop: &AtomicBool,
+        mut process: impl FnMut(Ready) -> Outcome,
+    ) -> Result<NodeSummary, NodesError> {
+        let Self {
+            node,
+            mut input,
+            mut diagnostics,
+        } = self;
+        let mut poll = Poll::new().map_err(NodesError::Poll)?;
+        input.register(poll.registry(), 0)?;
+        let mut events = Events::with_capacity(8);
+        let mut totals = Totals::default();
+        let (mut skip_log, mut fail_log) = (Throttle::default(), Throttle::default());
+        let mut matched = vec![false; outputs.len()];
+        while !stop.load(Ordering::Relaxed) {
+            wait(&mut poll, &mut events)?;
+            // Said once per output, so scripts and tests know the next stage hears this one.
+            for (topic, done) in outputs.iter().zip(matched.iter_mut()) {
+                let n = if *done {
+                    0
+                } else {
+                    node.node.subscription_count(topic)
+                };
+                if n > 0 {
+                    *done = true;
+                    info!("{topic}: matched {n} subscriber(s)");
+                }
+            }
+            input.take();
+            if let Some(ready) = input.ready() {
+                let (topic, stamp) = (ready.topic.clone(), ready.frame.stamp());
+                let t0 = Instant::now();
+                let outcome = process(ready);
+                let dt = t0.elapsed();
+                totals.processing += dt;
+                totals.processing_max = totals.processing_max.max(dt);
+                match outcome {
+                    Ok(Ok(())) => totals.processed += 1,
+                    Ok(Err(reason)) => {
+                        totals.skipped += 1;
+                        if let Some(more) = skip_log.ready() {
+                            warn!(
+                                "skipped the image on {topic} at {} s: {reason}{}",
+                                exact(stamp),
+                                more_note(more)
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        totals.failed += 1;
+                        if let Some(more) = fail_log.ready() {
+                            error!(
+                                "processing the image on {topic} at {} s failed: {e}{}",
+                                exact(stamp),
+                                more_note(more)
+                            );
+                        }
+                    }
+                }
+            }
+            let now = merge(&totals, &input.totals);
+            diagnostics.tick(&now);
+        }
+        Ok(diagnostics.summary(&merge(&totals, &input.totals)))
+    }
 }
 
 /// The processing counters with the input's.
@@ -201,24 +270,16 @@ pub fn run_undistort(
         }
         UndistortModeConfig::Remap => cam.undistort.alpha,
     };
-    let mut node = RosNode::new(env, &node_name(options, &topics, "undistort"))?;
-    let input = ImageInput::new(
-        &mut node,
-        &topics.image,
-        Some(&topics.compressed),
-        &topics.info,
-        &options.input_qos.profile(),
-        calibration(&cam)?,
-        options.info_wait,
-    )?;
+    let source = ImageSource::raw(&cam, &topics)?;
+    let mut image_node = ImageNode::new(env, options, &topics, "undistort", source)?;
     // Same QoS as a camera driver: sensor data out, so a slow tags node never stalls this one.
     let out_qos = options.input_qos.profile();
-    let image_w: Publisher<Image> = advertise(&mut node.node, &topics.image_rect, &out_qos)?;
-    let info_w: Publisher<CameraInfo> = advertise(&mut node.node, &topics.info_rect, &out_qos)?;
-    let diagnostics = Diagnostics::new(&mut node, &topics.image, options.diagnostics_period)?;
+    let node = &mut image_node.node.node;
+    let image_w: Publisher<Image> = advertise(node, &topics.image_rect, &out_qos)?;
+    let info_w: Publisher<CameraInfo> = advertise(node, &topics.info_rect, &out_qos)?;
     info!(
         "node /{}: {} or {} with {} -> {} and {} (remap, alpha {alpha})",
-        node.name,
+        image_node.node.name,
         topics.image,
         topics.compressed,
         topics.info,
@@ -228,7 +289,7 @@ pub fn run_undistort(
     let mut undistorter: Option<Undistorter> = None;
     let mut log = Throttle::default();
     let outputs = [topics.image_rect.as_str()];
-    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+    image_node.run(&outputs, stop, |ready| {
         let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
             Ok(g) => g,
             Err(reason) => return Ok(Err(reason)),
@@ -321,43 +382,37 @@ pub fn run_tags(
     let (cam, topics) = select_camera(config, camera)?;
     let field_from_camera = cam.pose_in_field.isometry();
     let mut engine = TagEngine::new(config, field_from_camera)?;
-    let mut node = RosNode::new(env, &node_name(options, &topics, "tags"))?;
     // Remap mode: the undistort node's rectified image, whose model comes with it; points
     // mode: the raw image (the stage corrects corner points through the raw model).
-    let (image_topic, compressed, info_topic, fixed) = match cam.undistort.mode {
-        UndistortModeConfig::Remap => (&topics.image_rect, None, &topics.info_rect, None),
-        UndistortModeConfig::Points => (
-            &topics.image,
-            Some(topics.compressed.as_str()),
-            &topics.info,
-            calibration(&cam)?,
-        ),
+    let source = match cam.undistort.mode {
+        UndistortModeConfig::Remap => ImageSource::rectified(&topics),
+        UndistortModeConfig::Points => ImageSource::raw(&cam, &topics)?,
     };
-    let input = ImageInput::new(
-        &mut node,
-        image_topic,
-        compressed,
-        info_topic,
-        &options.input_qos.profile(),
-        fixed,
-        options.info_wait,
-    )?;
+    let (image_topic, info_topic) = (source.image, source.info);
+    let mut image_node = ImageNode::new(env, options, &topics, "tags", source)?;
+    let node = &mut image_node.node.node;
     let detections_w: Publisher<AprilTagDetectionArray> =
-        advertise(&mut node.node, DETECTIONS_TOPIC, &qos::default_profile())?;
-    let obs_w: Publisher<TagObservations> = advertise(
-        &mut node.node,
-        &topics.tag_observations,
-        &observations_profile(),
-    )?;
-    let diagnostics = Diagnostics::new(&mut node, image_topic, options.diagnostics_period)?;
+        advertise(node, DETECTIONS_TOPIC, &qos::default_profile())?;
+    let obs_w: Publisher<TagObservations> =
+        advertise(node, &topics.tag_observations, &observations_profile())?;
+    let tracking = &config.tags.tracking;
     info!(
-        "node /{}: {image_topic} with {info_topic} -> {DETECTIONS_TOPIC}, {}",
-        node.name, topics.tag_observations
+        "node /{}: {image_topic} with {info_topic} -> {DETECTIONS_TOPIC}, {} ({})",
+        image_node.node.name,
+        topics.tag_observations,
+        if tracking.enabled {
+            format!(
+                "tag tracking: windows every frame, a whole-frame scan every {} frames",
+                tracking.full_scan_interval
+            )
+        } else {
+            "whole-frame detection".to_owned()
+        }
     );
     let mut model: Option<CameraModel> = None;
     let mut log = Throttle::default();
     let outputs = [topics.tag_observations.as_str()];
-    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+    image_node.run(&outputs, stop, |ready| {
         let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
             Ok(g) => g,
             Err(reason) => return Ok(Err(reason)),
@@ -414,31 +469,26 @@ pub fn run_balls(
             topics.camera
         );
     }
-    let mut node = RosNode::new(env, &node_name(options, &topics, "balls"))?;
-    let input = ImageInput::new(
-        &mut node,
-        &topics.image,
-        Some(&topics.compressed),
-        &topics.info,
-        &options.input_qos.profile(),
-        calibration(&cam)?,
-        options.info_wait,
-    )?;
+    let source = ImageSource::raw(&cam, &topics)?;
+    let mut image_node = ImageNode::new(env, options, &topics, "balls", source)?;
     let obs_w: Publisher<BallObservations> = advertise(
-        &mut node.node,
+        &mut image_node.node.node,
         &topics.ball_observations,
         &observations_profile(),
     )?;
-    let diagnostics = Diagnostics::new(&mut node, &topics.image, options.diagnostics_period)?;
     info!(
         "node /{}: {} or {} with {} -> {}",
-        node.name, topics.image, topics.compressed, topics.info, topics.ball_observations
+        image_node.node.name,
+        topics.image,
+        topics.compressed,
+        topics.info,
+        topics.ball_observations
     );
     // Built once a calibration is known, and again when it changes.
     let mut stage: Option<(CameraModel, BallStage)> = None;
     let mut log = Throttle::default();
     let outputs = [topics.ball_observations.as_str()];
-    image_loop(&node, &outputs, input, diagnostics, stop, |ready| {
+    image_node.run(&outputs, stop, |ready| {
         let bgr = match ready.frame.decode(&ready.topic, Target::Bgr) {
             Ok(g) => g,
             Err(reason) => return Ok(Err(reason)),

@@ -35,9 +35,21 @@ pub struct NodeArgs {
     /// fusion: milliseconds a stamp waits for a camera's missing observations.
     #[arg(long, default_value_t = 1000)]
     join_wait_ms: u64,
+    /// fusion: seconds a stamp waits for a detector that has sent nothing yet (one still loading
+    /// its model), and the first observations wait for a camera that has not spoken yet, before
+    /// fusion publishes without it.
+    #[arg(long, default_value_t = 60.0, value_parser = parse_seconds)]
+    startup_wait_s: f64,
     /// Stop after this many seconds (default: until Ctrl-C or SIGTERM).
     #[arg(long)]
     duration: Option<f64>,
+}
+
+fn parse_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && (0.0..=1e6).contains(&s) => Ok(s),
+        _ => Err(format!("{text:?}: expected seconds, 0 to 1000000")),
+    }
 }
 
 pub fn run(args: NodeArgs) -> Result<()> {
@@ -63,6 +75,7 @@ pub fn run(args: NodeArgs) -> Result<()> {
         input_qos: args.qos,
         info_wait: Duration::from_millis(args.info_wait_ms),
         join_wait: Duration::from_millis(args.join_wait_ms),
+        startup_wait: Duration::from_secs_f64(args.startup_wait_s),
         ..NodeOptions::default()
     };
     let stop = stop_flag()?;
