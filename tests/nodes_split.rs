@@ -2,7 +2,8 @@
 //! of the same bag, all inside a network namespace the test creates: `skytrack play` sends the
 //! bag's images and CameraInfo, the undistort (remap mode), tags, balls and fusion nodes pass
 //! them along their topics, and a Cyclone DDS subscriber (an independent implementation)
-//! receives `/tf` and `/tf_static`. Same frames, same poses within 1e-6 m as replay.
+//! receives `/tf` and `/tf_static`. Same frames, same poses within 1e-6 m as replay, in both
+//! undistort modes and with tag tracking.
 
 #[path = "ros_common.rs"]
 mod common;
@@ -10,58 +11,45 @@ mod common;
 mod netns;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{assert_poses_within, bag_tf as replay_tf, json_poses, run_ok, skytrack};
+use common::{
+    assert_poses_within, bag_tf as replay_tf, json_poses, run_ok, skytrack, spawn_python,
+    wait_ready,
+};
 use netns::{Netns, Proc, wait_line};
 use serde_json::Value;
+use skytrack_config::{Config, UndistortModeConfig};
 
 const FRAMES: usize = 6;
 /// Metres, and the same number for quaternion components.
 const TOLERANCE: f64 = 1e-6;
 
 /// A synthetic thesis bag (mono8, so best-effort frames fit the default socket buffers; the
-/// thesis camera is distorted, so remap mode really remaps), its config in `mode`, and replay's
-/// output for it.
-fn bag_and_replay(dir: &Path, mode: &str) -> (PathBuf, PathBuf, PathBuf) {
-    let bag = dir.join("bag");
-    run_ok(
-        Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--encoding",
-                "mono8",
-                "--frames",
-            ])
-            .arg(FRAMES.to_string())
-            .arg("--out")
-            .arg(&bag),
-        "skytrack synth",
-    );
-    let text = std::fs::read_to_string(bag.join("config.yaml")).expect("synth writes config.yaml");
-    assert!(text.contains("mode: points"), "{text}");
-    let config = dir.join(format!("{mode}.yaml"));
-    std::fs::write(
-        &config,
-        text.replace("mode: points", &format!("mode: {mode}")),
-    )
-    .expect("write config");
+/// thesis camera is distorted, so remap mode really remaps), its config in `mode` with tag
+/// tracking on or off, and replay's output for it.
+fn bag_and_replay(dir: &Path, mode: &str, tracking: bool) -> (PathBuf, PathBuf, PathBuf) {
+    let bag = common::thesis_bag(dir, FRAMES);
+    let mut config = Config::load(&bag.join("config.yaml")).expect("synth writes config.yaml");
+    assert_eq!(config.camera.undistort.mode, UndistortModeConfig::Points);
+    assert!(!config.tags.tracking.enabled);
+    config.camera.undistort.mode = match mode {
+        "points" => UndistortModeConfig::Points,
+        "remap" => UndistortModeConfig::Remap,
+        other => panic!("no undistort mode {other:?}"),
+    };
+    if tracking {
+        // Whole-frame scans at frames 0 and 3, each seeding tracks one frame later: in six
+        // frames the tags node runs windows, periodic scans and lagged seeding as replay does.
+        config.tags.tracking.enabled = true;
+        config.tags.tracking.full_scan_interval = 3;
+        config.tags.tracking.scan_lag_frames = 1;
+    }
+    let path = dir.join(format!("{mode}_tracking_{tracking}.yaml"));
+    std::fs::write(&path, config.to_yaml()).expect("write config");
     let replayed = dir.join("replay.mcap");
-    run_ok(
-        Command::new(skytrack())
-            .arg("replay")
-            .arg("--config")
-            .arg(&config)
-            .arg("--input")
-            .arg(&bag)
-            .arg("--output")
-            .arg(&replayed),
-        "skytrack replay",
-    );
-    (bag, config, replayed)
+    common::replay_with(&path, &bag, &replayed);
+    (bag, path, replayed)
 }
 
 /// Waits until the process's log holds `needle`; panics with every log otherwise.
@@ -102,24 +90,12 @@ fn node(ns: &Netns, dir: &Path, stage: &str, config: &Path) -> Proc {
 
 /// Stops a node with SIGTERM and returns its summary line.
 fn stop(p: &mut Proc, out: &std::sync::mpsc::Receiver<String>) -> String {
-    p.terminate();
-    let status = p
-        .wait_timeout(Duration::from_secs(20))
-        .unwrap_or_else(|| panic!("{} ignored SIGTERM\n{}", p.what, p.log_text()));
-    assert!(
-        status.success(),
-        "{} exited {status}\n{}",
-        p.what,
-        p.log_text()
-    );
-    wait_line(out, Duration::from_secs(5), "the summary", &[&*p], |l| {
-        l.contains(" ran ")
-    })
+    common::stop(p, out, |l| l.contains(" ran "))
 }
 
-fn split_matches_replay(mode: &str) {
+fn split_matches_replay(mode: &str, tracking: bool) {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (bag, config, replayed) = bag_and_replay(dir.path(), mode);
+    let (bag, config, replayed) = bag_and_replay(dir.path(), mode, tracking);
     let want_tf = replay_tf(&replayed, "/tf");
     let want_static = replay_tf(&replayed, "/tf_static");
     assert!(
@@ -140,6 +116,12 @@ fn split_matches_replay(mode: &str) {
     let fusion_out = fusion.lines();
     let mut tags = node(&ns, dir.path(), "tags", &config);
     let tags_out = tags.lines();
+    let engine = if tracking {
+        "tag tracking: windows every frame, a whole-frame scan every 3 frames"
+    } else {
+        "whole-frame detection"
+    };
+    wait_log(&tags, engine, Duration::from_secs(60), &[&tags]);
     let mut balls = node(&ns, dir.path(), "balls", &config);
     let balls_out = balls.lines();
     let mut undistort = node(&ns, dir.path(), "undistort", &config);
@@ -157,17 +139,17 @@ fn split_matches_replay(mode: &str) {
         );
     }
 
-    let mut sub_cmd = ns.python("ros_sub.py");
-    sub_cmd.args(["--expect", &FRAMES.to_string(), "--timeout", "180"]);
-    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
-    let sub_out = sub.lines();
+    let (sub, sub_out) = spawn_python(
+        &ns,
+        dir.path(),
+        "ros_sub.py",
+        &["--expect", &FRAMES.to_string(), "--timeout", "180"],
+    );
     let all = [&fusion, &tags, &balls, &undistort];
-    wait_line(
+    wait_ready(
         &sub_out,
-        Duration::from_secs(60),
         "the Cyclone subscriber matching fusion's /tf and /tf_static",
         &all,
-        |l| l.contains("\"ready\""),
     );
     // Each stage hears the next before any frame is sent (the observation topics are volatile).
     let limit = Duration::from_secs(60);
@@ -235,7 +217,12 @@ fn split_matches_replay(mode: &str) {
         let want = want_tf
             .get(&stamp)
             .unwrap_or_else(|| panic!("/tf at {stamp} ns is not a frame replay reported"));
-        assert_poses_within(&format!("{mode}: /tf at {stamp}"), &poses, want, TOLERANCE);
+        assert_poses_within(
+            &format!("{mode}, tracking {tracking}: /tf at {stamp}"),
+            &poses,
+            want,
+            TOLERANCE,
+        );
         seen.push(stamp);
     }
     assert_eq!(
@@ -267,12 +254,19 @@ fn split_matches_replay(mode: &str) {
 
 #[test]
 fn split_nodes_match_replay_in_points_mode() {
-    split_matches_replay("points");
+    split_matches_replay("points", false);
 }
 
 #[test]
 fn split_nodes_match_replay_in_remap_mode() {
-    split_matches_replay("remap");
+    split_matches_replay("remap", false);
+}
+
+/// The tags node runs `TagTracker` (windows around tracks, whole-frame scans on a second
+/// thread), whose output depends on the frames alone, so it still matches replay.
+#[test]
+fn split_nodes_match_replay_with_tag_tracking() {
+    split_matches_replay("points", true);
 }
 
 /// Two cameras: a tags and a balls node per camera, one fusion merging them; the same /tf as
@@ -306,19 +300,19 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
             detectors.push((p, out, camera, stage));
         }
     }
-    let mut sub_cmd = ns.python("ros_sub.py");
-    sub_cmd.args(["--expect", &FRAMES2.to_string(), "--timeout", "180"]);
-    let mut sub = Proc::spawn(sub_cmd, "ros_sub.py", &dir.path().join("sub.log"));
-    let sub_out = sub.lines();
+    let (sub, sub_out) = spawn_python(
+        &ns,
+        dir.path(),
+        "ros_sub.py",
+        &["--expect", &FRAMES2.to_string(), "--timeout", "180"],
+    );
     {
         let mut all: Vec<&Proc> = detectors.iter().map(|(p, ..)| p).collect();
         all.push(&fusion);
-        wait_line(
+        wait_ready(
             &sub_out,
-            Duration::from_secs(60),
             "the Cyclone subscriber matching fusion's /tf",
             &all,
-            |l| l.contains("\"ready\""),
         );
         for (p, _, camera, stage) in &detectors {
             let kind = if *stage == "tags" { "tag" } else { "ball" };
