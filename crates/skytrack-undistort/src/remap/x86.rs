@@ -143,6 +143,50 @@ fn prefetch(s: &Setup, offset: u32) {
     _mm_prefetch::<_MM_HINT_T1>(s.src.as_ptr().wrapping_add(ahead).cast());
 }
 
+/// The loop both kernels share: the row in blocks of eight pixels (`BLOCK = 8 * C` bytes out),
+/// each block's entries decoded, its source prefetched and handed to `block` with its offsets.
+/// The scalar kernel takes the blocks [`entries`] refuses, the pixels after the last block, and
+/// the whole row when [`Setup::new`] refuses the source (`read`: bytes a tap load reads).
+///
+/// `inline(always)` rather than `target_feature`, which cannot be combined with it: inlined
+/// into the AVX2 kernels, it and `block` compile as their own code.
+///
+/// # Safety
+/// The CPU must have AVX2 ([`available`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn for_each_block<const C: usize, const BLOCK: usize>(
+    table: &RemapTable,
+    src: &[u8],
+    src_stride: usize,
+    read: usize,
+    xy: &[[u16; 2]],
+    code: &[u16],
+    out: &mut [u8],
+    mut block: impl FnMut(&Setup, &Entries, &[u32; 8], &mut [u8; BLOCK]),
+) {
+    const { assert!(BLOCK == 8 * C) };
+    // SAFETY (every call below): AVX2 is available, as this fn requires.
+    let Some(s) = (unsafe { Setup::new(table, src, src_stride, read) }) else {
+        table.row_scalar::<C>(src, src_stride, xy, code, out);
+        return;
+    };
+    let (blocks_out, rest_out) = out.as_chunks_mut::<BLOCK>();
+    let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
+    let (blocks_code, rest_code) = code.as_chunks::<8>();
+    for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
+        let Some(e) = (unsafe { entries::<C>(&s, xy, code) }) else {
+            table.row_scalar::<C>(s.src, s.stride, xy, code, px);
+            continue;
+        };
+        let offsets = unsafe { offsets(&e) };
+        unsafe { prefetch(&s, offsets[0]) };
+        block(&s, &e, &offsets, px);
+    }
+    // the pixels after the last whole block (`remap_rows` passes `w` entries and pixels)
+    table.row_scalar::<C>(s.src, s.stride, rest_xy, rest_code, rest_out);
+}
+
 /// One gray output row.
 #[target_feature(enable = "avx2")]
 pub(super) fn row_c1(
@@ -153,10 +197,6 @@ pub(super) fn row_c1(
     code: &[u16],
     out: &mut [u8],
 ) {
-    let Some(s) = Setup::new(table, src, src_stride, 2) else {
-        table.row_scalar::<1>(src, src_stride, xy, code, out);
-        return;
-    };
     // byte 0 of each dword to the first dword of its lane
     let narrow = _mm256_setr_epi8(
         0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, //
@@ -164,18 +204,9 @@ pub(super) fn row_c1(
     );
     let first_dwords = _mm256_setr_epi32(0, 4, 0, 0, 0, 0, 0, 0);
     let zero = _mm256_setzero_si256();
-    let (blocks_out, rest_out) = out.as_chunks_mut::<8>();
-    let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
-    let (blocks_code, rest_code) = code.as_chunks::<8>();
-    for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
-        let Some(e) = entries::<1>(&s, xy, code) else {
-            table.row_scalar::<1>(s.src, s.stride, xy, code, px);
-            continue;
-        };
+    let block = |s: &Setup, e: &Entries, offsets: &[u32; 8], px: &mut [u8; 8]| {
         // The four taps of a pixel as the bytes of one u32, two pixels to a u64. Scalar loads
         // rather than `vpgatherdd`, which is several times slower on AMD Zen.
-        let offsets = offsets(&e);
-        prefetch(&s, offsets[0]);
         let taps = |k: usize| {
             let o = offsets[k] as usize;
             // SAFETY: every offset is in 0..=limit and limit + stride + 2 <= src.len(), so
@@ -207,9 +238,9 @@ pub(super) fn row_c1(
         let bytes = _mm256_permutevar8x32_epi32(_mm256_shuffle_epi8(v, narrow), first_dwords);
         // SAFETY: `px` is a chunk of exactly 8 bytes; unaligned 8-byte store.
         unsafe { _mm_storel_epi64(px.as_mut_ptr().cast(), _mm256_castsi256_si128(bytes)) };
-    }
-    // the pixels after the last whole block (`remap_rows` passes `w` entries and pixels)
-    table.row_scalar::<1>(s.src, s.stride, rest_xy, rest_code, rest_out);
+    };
+    // SAFETY: this fn runs with AVX2.
+    unsafe { for_each_block::<1, 8>(table, src, src_stride, 2, xy, code, out, block) };
 }
 
 /// One BGR output row.
@@ -222,10 +253,6 @@ pub(super) fn row_c3(
     code: &[u16],
     out: &mut [u8],
 ) {
-    let Some(s) = Setup::new(table, src, src_stride, 8) else {
-        table.row_scalar::<3>(src, src_stride, xy, code, out);
-        return;
-    };
     // the two pixels of an 8-byte gather as (b0, b1), (g0, g1), (r0, r1), (0, 0) i16 pairs:
     // `first` for the pixel in the low qword of a lane, `second` for the high one
     let first = _mm256_setr_epi8(
@@ -241,19 +268,10 @@ pub(super) fn row_c3(
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1, //
         0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1,
     );
-    let (blocks_out, rest_out) = out.as_chunks_mut::<24>();
-    let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
-    let (blocks_code, rest_code) = code.as_chunks::<8>();
-    for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
-        let Some(e) = entries::<3>(&s, xy, code) else {
-            table.row_scalar::<3>(s.src, s.stride, xy, code, px);
-            continue;
-        };
+    let block = |s: &Setup, e: &Entries, offsets: &[u32; 8], px: &mut [u8; 24]| {
         // Two BGR pixels from each row per tap, 8-byte scalar loads (see `row_c1`), in the
         // order (0, 1, 4, 5) and (2, 3, 6, 7), so that pixel j of a lane pairs with the in-lane
         // broadcast of its weights (lane 0 holds pixels 0..4, lane 1 pixels 4..8).
-        let offsets = offsets(&e);
-        prefetch(&s, offsets[0]);
         let load = |k: usize, row: usize| {
             let o = offsets[k] as usize + row;
             // SAFETY: every offset is in 0..=limit and limit + stride + 8 <= src.len(), so
@@ -318,7 +336,7 @@ pub(super) fn row_c3(
                 .cast::<i32>()
                 .write_unaligned(_mm_extract_epi32::<2>(second_half));
         }
-    }
-    // the pixels after the last whole block (`remap_rows` passes `w` entries and pixels)
-    table.row_scalar::<3>(s.src, s.stride, rest_xy, rest_code, rest_out);
+    };
+    // SAFETY: this fn runs with AVX2.
+    unsafe { for_each_block::<3, 24>(table, src, src_stride, 8, xy, code, out, block) };
 }
