@@ -13,8 +13,12 @@ Prints one JSON line: {"rate", "achieved_hz", "sent", "received", "latency_ms": 
 "write_ms": [...]}. latency_ms: from the image write's return to skytrack's publication of that
 frame's /tf (its DDS source timestamp; same machine, same wall clock), so it is transport in +
 processing, and not this script's slow Python receive loop. write_ms: how long Cyclone's
-Python write of one image took (serialization), which bounds the rate this camera achieves.
-Stamps are rewritten per repeat so each sent frame is unique.
+write of one image took. Each image is serialized once up front and only its header stamp (the
+8 bytes after the 4-byte CDR encapsulation) is patched per write, as a camera driver writes a
+frame buffer it already holds: Python's IDL serializer takes ~18 ms for a 0.5 MB JPEG, CPU that
+a real camera driver does not spend and that would be taken from the node on a 2-core machine.
+(--python-serialize writes through the serializer instead.) Stamps are rewritten per repeat so
+each sent frame is unique.
 """
 import argparse
 import json
@@ -23,6 +27,7 @@ import time
 from pathlib import Path
 
 import ros_types as rt
+from cyclonedds._clayer import ddspy_write
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
@@ -40,6 +45,7 @@ def main():
     ap.add_argument("--image-topic", default="/camera/image_raw")
     ap.add_argument("--info-topic", default="/camera/camera_info")
     ap.add_argument("--now-stamps", action="store_true")
+    ap.add_argument("--python-serialize", action="store_true")
     a = ap.parse_args()
     frames = []
     with AnyReader([Path(a.bag)]) as reader:
@@ -59,6 +65,10 @@ def main():
                 m.data = bytes(m.data)
                 frames.append(m)
     pairs = [(img, infos[rt.stamp_ns(img.header.stamp)]) for img in frames]
+    serialized = [bytearray(img.serialize()) for img, _ in pairs]
+    for buf in serialized:
+        if buf[:2] != b"\x00\x01":
+            sys.exit(f"unexpected CDR encapsulation {bytes(buf[:4])!r}: cannot patch stamps")
 
     dp = DomainParticipant(rt.domain_id())
     qos = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(5))
@@ -85,7 +95,7 @@ def main():
     next_t = time.monotonic()
     n = 0
     for k in range(a.repeat):
-        for img, info in pairs:
+        for (img, info), buf in zip(pairs, serialized):
             # a unique stamp per sent frame: the bag's, shifted by the repeat count
             s = rt.stamp_ns(img.header.stamp) + k * 10**9 * 1000
             if a.now_stamps:
@@ -95,7 +105,13 @@ def main():
             info.header.stamp = t
             wc.write(info)
             w0 = time.time()
-            wi.write(img)
+            if a.python_serialize:
+                wi.write(img)
+            else:
+                buf[4:8] = t.sec.to_bytes(4, "little", signed=True)
+                buf[8:12] = t.nanosec.to_bytes(4, "little")
+                if ddspy_write(wi._ref, bytes(buf)) < 0:
+                    sys.exit("image write failed")
             sent[s] = time.time()
             write_ms.append((sent[s] - w0) * 1e3)
             n += 1

@@ -19,8 +19,8 @@ pub mod tracker;
 pub use detector::{BallDetector, DecodeOptions, Detection, ModelContract, Region};
 pub use placement::{Placement, place_ball, silhouette_box};
 pub use stage::{
-    BallReport, BallStage, BallStageConfig, StageTimings, default_model_path, to_tf_message,
-    to_transforms,
+    BallReport, BallStage, BallStageConfig, FullFrameTiming, StageTimings, default_model_path,
+    to_tf_message, to_transforms,
 };
 pub use tracker::{Measurement, Track, Tracker, TrackerOptions};
 

@@ -3,7 +3,7 @@
 //! waiting for its own pass. And bad input is an error.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion};
-use skytrack_balls::{BallStage, BallStageConfig, default_model_path};
+use skytrack_balls::{BallStage, BallStageConfig, FullFrameTiming, default_model_path};
 use skytrack_camera::{CameraModel, Distortion};
 use skytrack_image::Image8;
 
@@ -59,4 +59,41 @@ fn a_wrong_image_is_an_error_not_a_panic() {
     let gray = Image8::filled(320, 240, 1, 0).unwrap();
     let err = stage.process(&gray, 0).unwrap_err().to_string();
     assert!(err.contains("3-channel"), "{err}");
+}
+
+#[test]
+fn when_ready_waits_only_in_the_first_frame_and_starts_passes_at_most_every_interval() {
+    let (model, pose) = camera();
+    let mut config = BallStageConfig::new(0.07, default_model_path());
+    config.full_frame_interval = 4;
+    config.full_frame_timing = FullFrameTiming::WhenReady;
+    let mut stage = BallStage::new(config, &model, pose).unwrap();
+    let carpet = {
+        let mut data = Vec::with_capacity(320 * 240 * 3);
+        for _ in 0..320 * 240 {
+            data.extend_from_slice(&[30, 107, 26]);
+        }
+        Image8::from_vec(320, 240, 3, data).unwrap()
+    };
+    let mut used = Vec::new();
+    for f in 0..20u64 {
+        let reports = stage.process(&carpet, f * 27_777_778).unwrap();
+        assert!(reports.is_empty(), "frame {f}: {reports:?}");
+        let t = stage.timings();
+        if f > 0 {
+            assert_eq!(t.full_frame_wait_ms, 0.0, "frame {f} waited for a pass");
+        }
+        if t.full_frame_ms.is_some() {
+            used.push(f);
+        }
+        // A 320x240 pass takes a few ms: done well within the next frame.
+        std::thread::sleep(std::time::Duration::from_millis(40));
+    }
+    // Frame 0 uses its own pass; later passes start at least 4 frames after the last start
+    // once the last is used, each used in the first frame after it is done (here the next one).
+    assert_eq!(used.first(), Some(&0), "{used:?}");
+    assert!(used.len() >= 4, "{used:?}");
+    for w in used.windows(2) {
+        assert!(w[1] - w[0] >= 4, "{used:?}");
+    }
 }

@@ -3,13 +3,13 @@
 //! undistort ([`CameraChain`]), the tag stage in either mode ([`TagWorker`]), and the ball stage.
 
 use nalgebra::Isometry3;
-use skytrack_balls::{BallStage, BallStageConfig};
+use skytrack_balls::{BallStage, BallStageConfig, FullFrameTiming};
 use skytrack_camera::CameraModel;
 use skytrack_config::{CameraConfig, Config, UndistortModeConfig};
 use skytrack_image::{Image8, Target};
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::sensor_msgs::CameraInfo;
-use skytrack_tags::{GrayView, TagFrame, TagStage, TagTracker};
+use skytrack_tags::{GrayView, ScanTiming, TagFrame, TagStage, TagTracker};
 use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::info;
 
@@ -155,14 +155,50 @@ pub enum TagWorker {
     Tracking(Box<TagTracker>),
 }
 
+/// When the detectors' background whole-frame searches (the tag tracker's scans, the ball
+/// stage's whole-frame pass) are used: at fixed lags in frames, so that the output depends only
+/// on the input (replay), or as soon as they are done, at a lower OS priority, never holding a
+/// frame up (live). See [`ScanTiming`] and [`FullFrameTiming`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackgroundTiming {
+    #[default]
+    FixedLag,
+    WhenReady,
+}
+
+impl BackgroundTiming {
+    fn scan(self) -> ScanTiming {
+        match self {
+            BackgroundTiming::FixedLag => ScanTiming::FixedLag,
+            BackgroundTiming::WhenReady => ScanTiming::WhenReady,
+        }
+    }
+
+    fn full_frame(self) -> FullFrameTiming {
+        match self {
+            BackgroundTiming::FixedLag => FullFrameTiming::FixedLag,
+            BackgroundTiming::WhenReady => FullFrameTiming::WhenReady,
+        }
+    }
+}
+
 impl TagWorker {
     pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, PipelineError> {
+        Self::with_timing(config, field_from_camera, BackgroundTiming::FixedLag)
+    }
+
+    pub fn with_timing(
+        config: &Config,
+        field_from_camera: Isometry3<f64>,
+        timing: BackgroundTiming,
+    ) -> Result<Self, PipelineError> {
         let robots = config.stage_robots();
         Ok(if config.tags.tracking.enabled {
-            TagWorker::Tracking(Box::new(TagTracker::new(
+            TagWorker::Tracking(Box::new(TagTracker::with_timing(
                 config.tags.clone(),
                 &robots,
                 field_from_camera,
+                timing.scan(),
             )?))
         } else {
             TagWorker::FullFrame(Box::new(TagStage::new(
@@ -217,10 +253,22 @@ pub fn ball_stage_config(config: &Config) -> BallStageConfig {
 impl BallWorker {
     /// `None` when balls are disabled.
     pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Option<Self> {
-        config.balls.enabled.then(|| Self {
-            config: ball_stage_config(config),
-            field_from_camera,
-            stage: None,
+        Self::with_timing(config, field_from_camera, BackgroundTiming::FixedLag)
+    }
+
+    pub fn with_timing(
+        config: &Config,
+        field_from_camera: Isometry3<f64>,
+        timing: BackgroundTiming,
+    ) -> Option<Self> {
+        config.balls.enabled.then(|| {
+            let mut stage_config = ball_stage_config(config);
+            stage_config.full_frame_timing = timing.full_frame();
+            Self {
+                config: stage_config,
+                field_from_camera,
+                stage: None,
+            }
         })
     }
 

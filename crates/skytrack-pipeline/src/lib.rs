@@ -28,7 +28,7 @@ pub mod runtime;
 mod stats;
 
 pub use camera_source::CameraSource;
-pub use chain::ball_stage_config;
+pub use chain::{BackgroundTiming, ball_stage_config};
 pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
 pub use queue::EntryPolicy;
 pub use replay::{

@@ -15,6 +15,9 @@ pub enum EntryPolicy {
     DropOldest,
 }
 
+/// With `DropOldest`, at most this many non-frame items wait beside the frames.
+pub(crate) const NON_FRAME_SLACK: usize = 64;
+
 pub(crate) struct EntryQueue<T> {
     state: Mutex<State<T>>,
     changed: Condvar,
@@ -46,26 +49,43 @@ impl<T> EntryQueue<T> {
         }
     }
 
-    /// Queues `item`; with `DropOldest` a full queue gives up its oldest item that `droppable`
-    /// accepts (frames, not calibration messages) and returns how many were dropped.
+    /// Queues `item` and returns how many items were dropped for it. With `DropOldest` the
+    /// capacity bounds the items `droppable` accepts (frames): a frame pushed into a full queue
+    /// evicts the oldest frame, and the others (calibration messages, small, each needed by its
+    /// frame) are never dropped for a frame; they ride along outside the bound, up to
+    /// [`NON_FRAME_SLACK`] of them, past which the oldest item goes whatever it is.
     pub(crate) fn push(&self, item: T, droppable: impl Fn(&T) -> bool) -> Result<usize, PushError> {
         let mut s = self.state.lock().map_err(|_| PushError::Closed)?;
         let mut dropped = 0;
+        let is_frame = droppable(&item);
         loop {
             if s.closed {
                 return Err(PushError::Closed);
             }
-            if s.items.len() < self.capacity {
-                break;
-            }
             match self.policy {
                 EntryPolicy::Block => {
+                    if s.items.len() < self.capacity {
+                        break;
+                    }
                     s = self.changed.wait(s).map_err(|_| PushError::Closed)?;
                 }
                 EntryPolicy::DropOldest => {
-                    let victim = s.items.iter().position(&droppable).unwrap_or(0);
-                    s.items.remove(victim);
-                    dropped += 1;
+                    let frames = s.items.iter().filter(|i| droppable(i)).count();
+                    let others = s.items.len() - frames;
+                    let victim = if is_frame && frames >= self.capacity {
+                        s.items.iter().position(&droppable)
+                    } else if !is_frame && others >= NON_FRAME_SLACK {
+                        Some(0)
+                    } else {
+                        None
+                    };
+                    match victim {
+                        Some(i) => {
+                            s.items.remove(i);
+                            dropped += 1;
+                        }
+                        None => break,
+                    }
                 }
             }
         }
@@ -122,18 +142,44 @@ mod tests {
 
     #[test]
     fn drop_oldest_keeps_the_newest_and_spares_what_may_not_drop() {
-        let q = EntryQueue::new(3, EntryPolicy::DropOldest);
+        let q = EntryQueue::new(2, EntryPolicy::DropOldest);
         let frames = |v: &i32| *v >= 0;
         q.push(-1, frames).unwrap(); // a calibration message
         q.push(1, frames).unwrap();
         q.push(2, frames).unwrap();
         assert_eq!(q.push(3, frames), Ok(1));
         assert_eq!(q.push(4, frames), Ok(1));
-        assert_eq!(q.len(), 3);
+        assert_eq!(q.len(), 3, "two frames and the calibration message");
         q.close();
         let all: Vec<i32> = std::iter::from_fn(|| q.pop()).collect();
         assert_eq!(all, [-1, 3, 4]);
         assert_eq!(q.push(5, frames), Err(PushError::Closed));
+    }
+
+    #[test]
+    fn at_depth_one_calibration_is_never_lost_to_a_frame() {
+        // Under overload at queue depth 1: each frame's CameraInfo and the frame itself.
+        let q = EntryQueue::new(1, EntryPolicy::DropOldest);
+        let frames = |v: &i32| *v >= 0;
+        for k in 1..=5 {
+            q.push(-k, frames).unwrap();
+            q.push(k, frames).unwrap();
+        }
+        q.close();
+        let all: Vec<i32> = std::iter::from_fn(|| q.pop()).collect();
+        // Every CameraInfo kept, in order; only the newest frame.
+        assert_eq!(all, [-1, -2, -3, -4, -5, 5]);
+    }
+
+    #[test]
+    fn calibration_messages_are_bounded_too() {
+        let q = EntryQueue::new(1, EntryPolicy::DropOldest);
+        let frames = |v: &i32| *v >= 0;
+        for k in 1..=(NON_FRAME_SLACK as i32 + 10) {
+            q.push(-k, frames).unwrap();
+        }
+        assert_eq!(q.len(), NON_FRAME_SLACK);
+        assert_eq!(q.pop(), Some(-11), "the oldest went first");
     }
 
     #[test]

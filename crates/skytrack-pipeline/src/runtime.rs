@@ -60,7 +60,7 @@ use skytrack_tags::TagFrame;
 use tracing::warn;
 
 use crate::PipelineError;
-use crate::chain::{BallWorker, CameraChain, Prepared, TagWorker};
+use crate::chain::{BackgroundTiming, BallWorker, CameraChain, Prepared, TagWorker};
 use crate::processor::{FrameInput, Skipped};
 use crate::queue::{EntryPolicy, EntryQueue};
 use crate::stats::{StageStats, StatsSnapshot};
@@ -285,13 +285,19 @@ impl<S: Sink + 'static> Runtime<S> {
             })
             .collect();
         let balls_enabled = config.balls.enabled;
+        // Live (frames may be dropped anyway): background scans use the idle CPU and never hold
+        // a frame up; replay: at fixed lags, so its output depends on the input alone.
+        let timing = match options.policy {
+            EntryPolicy::DropOldest => BackgroundTiming::WhenReady,
+            EntryPolicy::Block => BackgroundTiming::FixedLag,
+        };
         // Build everything before starting a thread, so a bad config fails cleanly.
         let mut built = Vec::new();
         for (c, spec) in list.iter().zip(&cameras) {
             built.push((
                 CameraChain::new(c.config, balls_enabled)?,
-                TagWorker::new(config, spec.field_from_camera)?,
-                BallWorker::new(config, spec.field_from_camera),
+                TagWorker::with_timing(config, spec.field_from_camera, timing)?,
+                BallWorker::with_timing(config, spec.field_from_camera, timing),
             ));
         }
         let entries: Vec<Arc<EntryQueue<Entry>>> = cameras
@@ -372,7 +378,7 @@ impl<S: Sink + 'static> Runtime<S> {
         let specs = cameras.clone();
         let fusion_shared = shared.clone();
         let fusion_thread = std::thread::Builder::new()
-            .name("skytrack-fusion".into())
+            .name("fusion".into())
             .spawn(move || {
                 let result = catch_unwind(AssertUnwindSafe(|| {
                     fusion_loop(
@@ -594,6 +600,14 @@ fn panic_message(panic: &Box<dyn std::any::Any + Send>) -> String {
         .unwrap_or_else(|| "panic".into())
 }
 
+/// `camera/decode` -> `decode-camera`; `fusion` stays.
+fn thread_name(stage: &str) -> String {
+    match stage.rsplit_once('/') {
+        Some((camera, step)) => format!("{step}-{camera}"),
+        None => stage.to_owned(),
+    }
+}
+
 fn spawn(
     stage: String,
     shared: &Arc<Shared>,
@@ -602,7 +616,9 @@ fn spawn(
     let shared = shared.clone();
     let name = stage.clone();
     let handle = std::thread::Builder::new()
-        .name(format!("skytrack-{}", stage.replace('/', "-")))
+        // The stage first ("tags-camera"): Linux keeps only 15 bytes of a thread's name, and
+        // per-thread CPU (top -H, /proc/PID/task) should tell the stages apart.
+        .name(thread_name(&stage))
         .spawn(move || match catch_unwind(AssertUnwindSafe(body)) {
             Ok(Ok(())) => {}
             Ok(Err(e)) => shared.fail(PipelineError::Stage {

@@ -12,7 +12,12 @@
 //! listener sees); "p50/p99" is write to the /tf's DDS source timestamp (the node's share).
 //! `--tracking` runs with `tags.tracking.enabled: true`; `--queue-depth` is passed to
 //! `skytrack run` (the depth of the runtime's queues). The node's per-stage p50/p99 line is
-//! printed under each rate's row.
+//! printed under each rate's row, and then the node's CPU time per processed frame by thread
+//! (from /proc: `decode-<camera>`, `tags-<camera>`, `balls-<camera>`, the background `tag-scan`
+//! and `balls-full`, DDS), which says where the time goes however the cores were shared.
+//! The camera writes frames it serialized once (see tests/python/ros_latency.py), as a driver
+//! writes its frame buffer: Python's serializer would otherwise take ~18 ms of CPU per JPEG
+//! from the node on a 2-core machine.
 
 #[path = "../../../tests/ros_netns.rs"]
 mod netns;
@@ -141,6 +146,9 @@ fn main() {
             String::from_utf8_lossy(&out.stderr),
             node.log_text()
         );
+        // Per-thread CPU before the node exits: where the time goes, independent of how the
+        // two cores were shared with the camera peer.
+        let cpu = thread_cpu(node.child.id());
         node.terminate();
         node.wait_timeout(Duration::from_secs(20));
         let summary = wait_line(
@@ -201,5 +209,58 @@ fn main() {
             summary
         );
         println!("{:>8} {stages}", "");
+        let processed: f64 = summary
+            .split("processed ")
+            .nth(1)
+            .and_then(|s| s.split(' ').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(f64::NAN);
+        let total: f64 = cpu.iter().map(|(_, ms)| ms).sum();
+        let per_frame: Vec<String> = cpu
+            .iter()
+            .filter(|(_, ms)| *ms / processed >= 0.05)
+            .map(|(name, ms)| format!("{name} {:.1}", ms / processed))
+            .collect();
+        println!(
+            "{:>8} node CPU ms per processed frame: total {:.1} = {}",
+            "",
+            total / processed,
+            per_frame.join(", ")
+        );
     }
+}
+
+/// CPU time (user + system, ms) of each thread of process `pid`, summed by thread name,
+/// largest first. Threads that already ended are not counted.
+fn thread_cpu(pid: u32) -> Vec<(String, f64)> {
+    let tick_ms = 1e3 / 100.0; // USER_HZ is 100 on Linux
+    let mut by_name: std::collections::BTreeMap<String, f64> = Default::default();
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return Vec::new();
+    };
+    for task in tasks.flatten() {
+        let path = task.path();
+        let (Ok(comm), Ok(stat)) = (
+            std::fs::read_to_string(path.join("comm")),
+            std::fs::read_to_string(path.join("stat")),
+        ) else {
+            continue;
+        };
+        // Fields after the ")" that closes the name: state is field 3, utime 14, stime 15.
+        let Some(rest) = stat.rsplit_once(')').map(|(_, r)| r) else {
+            continue;
+        };
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        let ticks: f64 = [11, 12]
+            .iter()
+            .filter_map(|&i| fields.get(i).and_then(|f| f.parse::<f64>().ok()))
+            .sum();
+        // Thread pools name their threads "name-N": group them.
+        let name = comm.trim().trim_end_matches(|c: char| c.is_ascii_digit());
+        let name = name.trim_end_matches(['-', '_', ' ']).to_owned();
+        *by_name.entry(name).or_default() += ticks * tick_ms;
+    }
+    let mut v: Vec<(String, f64)> = by_name.into_iter().collect();
+    v.sort_by(|a, b| b.1.total_cmp(&a.1));
+    v
 }

@@ -31,4 +31,4 @@ pub use stage::{
     Choice, ChoiceReason, CostTerms, DuplicateReport, RobotObservation, Solution, TagFrame,
     TagObservation, TagStage,
 };
-pub use tracker::{TagTracker, TrackerFrame, TrackerStats};
+pub use tracker::{ScanTiming, TagTracker, TrackerFrame, TrackerStats};

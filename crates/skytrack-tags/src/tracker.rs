@@ -15,6 +15,13 @@
 //! (and so every output) depends only on the input frames: replaying a bag twice gives the same
 //! bytes on an idle and on a loaded machine. A lost track asks for a scan at once (when none is in
 //! flight); only one scan is in flight at a time.
+//!
+//! A live node wants the opposite trade ([`ScanTiming::WhenReady`]): a scan's result is taken in
+//! the first frame after it is done and no frame waits for one (but the first, which has nothing
+//! else to go on, so a live run starts exactly like a replay of the same frames), and the
+//! scanner thread runs at a lower OS priority (nice +10), so on a busy machine the per-frame work
+//! of every stage comes first and scans fill the idle time: how often the whole frame is scanned
+//! then depends on the CPU left over, never how long a frame takes.
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -28,6 +35,18 @@ use crate::{
     Detection, GrayView, RobotConfig, TagCamera, TagDetector, TagError, TagFrame, TagStage,
     TagsConfig,
 };
+
+/// When a background scan's result is used (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ScanTiming {
+    /// Exactly `tracking.scan_lag_frames` after the scanned frame, waiting for it if needed:
+    /// the output depends only on the frames (replay).
+    #[default]
+    FixedLag,
+    /// In the first frame after it is done, never waiting after the first frame, with the
+    /// scanner at a lower OS priority (live).
+    WhenReady,
+}
 
 /// One processed frame of the tracker.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +96,7 @@ pub struct TagTracker {
     requests: Option<SyncSender<ScanRequest>>,
     results: Receiver<ScanResult>,
     worker: Option<JoinHandle<()>>,
+    timing: ScanTiming,
     /// Frame index of the scan in flight.
     in_flight: Option<u64>,
     last_request: Option<u64>,
@@ -96,6 +116,17 @@ impl TagTracker {
         robots: &[RobotConfig],
         field_from_camera: Isometry3<f64>,
     ) -> Result<Self, TagError> {
+        Self::with_timing(config, robots, field_from_camera, ScanTiming::FixedLag)
+    }
+
+    /// [`TagTracker::new`] with the given [`ScanTiming`].
+    pub fn with_timing(
+        config: TagsConfig,
+        robots: &[RobotConfig],
+        field_from_camera: Isometry3<f64>,
+        timing: ScanTiming,
+    ) -> Result<Self, TagError> {
+        let background = timing == ScanTiming::WhenReady;
         let scanner = TagDetector::new(config.detector_config())?;
         let mut window_config = config;
         window_config.nthreads = 1;
@@ -104,8 +135,13 @@ impl TagTracker {
         let (requests, request_rx) = std::sync::mpsc::sync_channel::<ScanRequest>(1);
         let (result_tx, results) = std::sync::mpsc::sync_channel::<ScanResult>(1);
         let worker = std::thread::Builder::new()
-            .name("skytrack-tag-scan".into())
-            .spawn(move || scan_loop(scanner, &request_rx, &result_tx))
+            .name("tag-scan".into())
+            .spawn(move || {
+                if background {
+                    lower_this_threads_priority();
+                }
+                scan_loop(scanner, &request_rx, &result_tx)
+            })
             .map_err(|e| TagError::Scanner {
                 reason: format!("cannot start the scanner thread: {e}"),
             })?;
@@ -114,6 +150,7 @@ impl TagTracker {
             requests: Some(requests),
             results,
             worker: Some(worker),
+            timing,
             in_flight: None,
             last_request: None,
             frame: 0,
@@ -154,19 +191,22 @@ impl TagTracker {
             scan_requested: false,
         };
         let first = !self.bootstrapped;
+        let fixed = self.timing == ScanTiming::FixedLag;
         if first {
             // Nothing to predict from yet: this frame waits for a whole-frame scan of itself.
             if self.in_flight.is_none() {
                 self.request(image)?;
                 out.scan_requested = true;
             }
-            self.harvest(&mut out)?;
+            self.harvest(&mut out, true)?;
             self.bootstrapped = true;
+        } else if !fixed {
+            self.harvest(&mut out, false)?;
         } else if self
             .in_flight
             .is_some_and(|k| self.frame >= k + u64::from(self.lag()))
         {
-            self.harvest(&mut out)?;
+            self.harvest(&mut out, true)?;
         }
         let interval = u64::from(self.stage.config().tracking.full_scan_interval);
         let due = self
@@ -177,8 +217,8 @@ impl TagTracker {
             && (due || self.stage.lost_track() || self.stage.tracked_ids().next().is_none())
         {
             out.scan_requested = self.request(image)?;
-            if self.lag() == 0 {
-                self.harvest(&mut out)?;
+            if fixed && self.lag() == 0 {
+                self.harvest(&mut out, true)?;
             }
         }
         out.tags = self.stage.process_search(&view, camera, Search::Windows)?;
@@ -213,14 +253,16 @@ impl TagTracker {
         Ok(true)
     }
 
-    /// Takes the scan in flight (waiting for it) and seeds its new tags.
-    fn harvest(&mut self, out: &mut TrackerFrame) -> Result<(), TagError> {
+    /// Takes the scan in flight (waiting for it when `wait`, else only if it is done) and seeds
+    /// its new tags.
+    fn harvest(&mut self, out: &mut TrackerFrame, wait: bool) -> Result<(), TagError> {
         if self.in_flight.is_none() {
             return Ok(());
         }
         loop {
             let result = match self.results.try_recv() {
                 Ok(r) => r,
+                Err(TryRecvError::Empty) if !wait => return Ok(()),
                 Err(TryRecvError::Empty) => {
                     let t0 = Instant::now();
                     let r = self.results.recv().map_err(|_| scanner_gone())?;
@@ -270,6 +312,26 @@ impl Drop for TagTracker {
             && worker.join().is_err()
         {
             warn!("the tag scanner thread panicked");
+        }
+    }
+}
+
+/// nice +10 for the calling thread only (on Linux the nice value is per thread): the scanner
+/// then yields to the per-frame threads of every stage when the cores are busy. Failing to lower
+/// one's own priority changes only speed, so it is logged, not returned.
+fn lower_this_threads_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: plain system calls on the calling thread's id, no memory is passed.
+        let rc = unsafe {
+            let tid = libc::gettid();
+            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10)
+        };
+        if rc != 0 {
+            warn!(
+                "cannot lower the tag scanner's priority: {}",
+                std::io::Error::last_os_error()
+            );
         }
     }
 }
@@ -389,6 +451,63 @@ mod tests {
             let want = if k >= 6 { vec![3, 4] } else { vec![3] };
             assert_eq!(ids, want, "frame {k}");
         }
+    }
+
+    /// The nice values of this process's threads named `name` (tests run in parallel, so
+    /// there may be several).
+    fn thread_nices(name: &str) -> Vec<i64> {
+        let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+            return Vec::new();
+        };
+        tasks
+            .flatten()
+            .filter(|t| {
+                std::fs::read_to_string(t.path().join("comm")).is_ok_and(|c| c.trim() == name)
+            })
+            .filter_map(|t| std::fs::read_to_string(t.path().join("stat")).ok())
+            .filter_map(|stat| {
+                // Field 19 (nice) is the 17th after the ")" that closes the name.
+                let rest = stat.rsplit_once(')')?.1.to_owned();
+                rest.split_whitespace().nth(16)?.parse().ok()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn when_ready_never_waits_and_runs_the_scanner_at_lower_priority() {
+        let mut config = TagsConfig {
+            family: TagFamily::Tag36h11,
+            size: 0.2,
+            ..Default::default()
+        };
+        config.tracking.enabled = true;
+        config.tracking.full_scan_interval = 4;
+        config.tracking.scan_lag_frames = 2;
+        let mut tracker =
+            TagTracker::with_timing(config, &[], Isometry3::identity(), ScanTiming::WhenReady)
+                .unwrap();
+        let cam = camera();
+        let mut frames = vec![tracker.process(&image(0), &cam).unwrap()];
+        // The first frame waits for its own scan, as with a fixed lag.
+        assert_eq!(frames[0].seeded, vec![3]);
+        assert_eq!(frames[0].seeded_from_frame, Some(0));
+        let waits = (tracker.stats().scan_waits, tracker.stats().scan_wait_time);
+        for k in 1..12 {
+            // Frames 30 ms apart: scans finish between frames, and are taken when done.
+            frames.push(tracker.process(&image(k), &cam).unwrap());
+            std::thread::sleep(Duration::from_millis(30));
+        }
+        assert_eq!(
+            (tracker.stats().scan_waits, tracker.stats().scan_wait_time),
+            waits,
+            "no frame after the first waits"
+        );
+        // Tag 4 (from frame 2 on) is found by a later scan and tracked by the end.
+        let ids: Vec<u32> = frames[11].tags.observations.iter().map(|o| o.id).collect();
+        assert_eq!(ids, vec![3, 4]);
+        // Only a WhenReady tracker lowers its scanner's priority, and this one is alive.
+        #[cfg(target_os = "linux")]
+        assert!(thread_nices("tag-scan").contains(&10));
     }
 
     #[test]
