@@ -106,6 +106,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let mut stage = BallStage::new(config, &model, field_from_camera)?;
     let (mut n_visible, mut n_found) = (0, 0);
+    // 3D errors of the visible balls found, mm.
+    let mut errors: Vec<f64> = Vec::new();
     let t0 = images.first().map(|i| i.0).unwrap_or(0);
     for (index, (stamp, im)) in images.iter().enumerate() {
         let bgr =
@@ -156,6 +158,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if vis >= 0.5 {
                 n_visible += 1;
                 n_found += found as u32;
+                if let Some(d) = nearest.filter(|_| found) {
+                    errors.push(d * 1e3);
+                }
             }
             line += &format!(
                 "  {name} vis {vis:.2} {}",
@@ -168,10 +173,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         line += &format!(" | {} reports, {} crops", reports.len(), timings.crops);
         println!("{line}");
     }
+    errors.sort_by(f64::total_cmp);
+    let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let p95 = errors
+        .get((errors.len() as f64 * 0.95).ceil() as usize)
+        .or(errors.last())
+        .copied()
+        .unwrap_or(f64::NAN);
     println!(
-        "recall {:.3} ({n_found}/{n_visible}) over {} frames",
+        "recall {:.3} ({n_found}/{n_visible}) over {} frames; error of the found mean {mean:.1} mm, p95 {p95:.1} mm, max {:.1} mm",
         n_found as f64 / n_visible.max(1) as f64,
-        images.len()
+        images.len(),
+        errors.last().copied().unwrap_or(f64::NAN)
     );
     Ok(())
 }
