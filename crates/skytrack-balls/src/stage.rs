@@ -46,6 +46,9 @@ pub struct BallStageConfig {
     pub full_frame_lag: u32,
     /// The whole frame is shrunk by this integer factor for the search.
     pub full_frame_shrink: u32,
+    /// When a whole-frame pass's proposals are used: a fixed `full_frame_lag` (replay) or as
+    /// soon as the pass is done (live).
+    pub full_frame_timing: FullFrameTiming,
     /// Side of the full-resolution crops searched around tracked and proposed balls, px.
     pub crop_size: u32,
     pub score_threshold: f32,
@@ -85,6 +88,7 @@ impl BallStageConfig {
             full_frame_interval: 8,
             full_frame_lag: 8,
             full_frame_shrink: 2,
+            full_frame_timing: FullFrameTiming::FixedLag,
             crop_size: 128,
             score_threshold: 0.35,
             track_score_threshold: 0.2,
@@ -106,6 +110,31 @@ impl BallStageConfig {
     fn lag(&self) -> u64 {
         (self.full_frame_lag as u64).min(self.interval())
     }
+
+    /// Frames kept for following proposals: the lag with a fixed lag; with
+    /// [`FullFrameTiming::WhenReady`] those since the pass in flight started, at most two
+    /// intervals (a pass later than that is followed from the oldest kept frame).
+    fn max_kept(&self) -> usize {
+        match self.full_frame_timing {
+            FullFrameTiming::FixedLag => self.lag() as usize,
+            FullFrameTiming::WhenReady => 2 * self.interval() as usize,
+        }
+    }
+}
+
+/// When the whole-frame pass's proposals are used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FullFrameTiming {
+    /// Exactly `full_frame_lag` frames after the pass's frame, waiting for it if needed (the
+    /// first frame waits for its own pass): the output depends only on the frames (replay).
+    #[default]
+    FixedLag,
+    /// In the first frame after the pass is done, never waiting after the first frame (which has
+    /// nothing else to go on, so a live run starts exactly like a replay); the worker thread runs
+    /// at a lower OS priority (nice +10), so on a busy machine the per-frame
+    /// crops of this and every other stage come first and the passes fill the idle time; a new
+    /// pass starts when the last one is used and `full_frame_interval` frames have passed (live).
+    WhenReady,
 }
 
 /// The bundled model: `models/ball.onnx` found next to the executable or above it, or in the
@@ -185,12 +214,16 @@ impl FullFrameWorker {
         mut detector: BallDetector,
         shrink: u32,
         options: DecodeOptions,
+        background: bool,
     ) -> Result<Self, BallError> {
         let (jobs, job_rx) = mpsc::channel::<FullFrameJob>();
         let (result_tx, results) = mpsc::channel();
         let handle = std::thread::Builder::new()
-            .name("skytrack-balls-full".into())
+            .name("balls-full".into())
             .spawn(move || {
+                if background {
+                    lower_this_threads_priority();
+                }
                 for job in job_rx {
                     let t = Instant::now();
                     let region = Region::whole(&job.image, shrink);
@@ -226,6 +259,17 @@ impl FullFrameWorker {
             .ok_or_else(|| BallError::Runtime("the whole-frame thread has stopped".into()))
     }
 
+    /// The pass in flight if it is done.
+    fn poll(&self) -> Result<Option<FullFrameResult>, BallError> {
+        match self.results.try_recv() {
+            Ok(r) => Ok(Some(r)),
+            Err(mpsc::TryRecvError::Empty) => Ok(None),
+            Err(mpsc::TryRecvError::Disconnected) => Err(BallError::Runtime(
+                "the whole-frame thread has stopped".into(),
+            )),
+        }
+    }
+
     /// Blocks until the pass started at `frame` is done.
     fn wait(&self, frame: u64) -> Result<FullFrameResult, BallError> {
         let result = self
@@ -239,6 +283,25 @@ impl FullFrameWorker {
             )));
         }
         Ok(result)
+    }
+}
+
+/// nice +10 for the calling thread only (on Linux the nice value is per thread). Failing to lower
+/// one's own priority changes only speed, so it is logged, not returned.
+fn lower_this_threads_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: plain system calls on the calling thread's id, no memory is passed.
+        let rc = unsafe {
+            let tid = libc::gettid();
+            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10)
+        };
+        if rc != 0 {
+            tracing::warn!(
+                "cannot lower the whole-frame thread's priority: {}",
+                std::io::Error::last_os_error()
+            );
+        }
     }
 }
 
@@ -273,6 +336,8 @@ pub struct BallStage {
     frame: u64,
     /// The whole-frame pass in flight: (started at, due at).
     pending: Option<(u64, u64)>,
+    /// The frame the last whole-frame pass started at (WhenReady).
+    last_submitted: Option<u64>,
     /// The last `lag` frames, oldest first.
     kept: VecDeque<KeptFrame>,
     /// Proposals below `score_threshold` followed into the current frame (see
@@ -304,6 +369,7 @@ impl BallStage {
             BallDetector::load(&config.model, config.threads)?,
             config.full_frame_shrink.max(1),
             Self::full_frame_options(&config),
+            config.full_frame_timing == FullFrameTiming::WhenReady,
         )?;
         Ok(Self {
             tracker: Tracker::new(config.tracker.clone()),
@@ -314,6 +380,7 @@ impl BallStage {
             field_from_camera,
             frame: 0,
             pending: None,
+            last_submitted: None,
             kept: VecDeque::new(),
             weak: Vec::new(),
             timings: StageTimings::default(),
@@ -367,6 +434,17 @@ impl BallStage {
         let t = Instant::now();
         let result = self.worker.wait(started)?;
         timings.full_frame_wait_ms += t.elapsed().as_secs_f64() * 1e3;
+        self.use_full_frame(result, centres, timings)
+    }
+
+    /// Follows the new balls a finished whole-frame pass proposes into the current frame.
+    fn use_full_frame(
+        &mut self,
+        result: FullFrameResult,
+        centres: &mut Vec<Point2<f64>>,
+        timings: &mut StageTimings,
+    ) -> Result<(), BallError> {
+        let started = result.frame;
         timings.full_frame_ms = Some(result.ms);
         let detections = result.detections?;
         let margin = self.config.crop_size as f64 / 4.0;
@@ -481,13 +559,35 @@ impl BallStage {
             .iter()
             .filter_map(|t| self.project_field(&Vector3::new(t.state[0], t.state[1], r)))
             .collect();
-        if let Some((started, due)) = self.pending
+        if self.config.full_frame_timing == FullFrameTiming::WhenReady {
+            if self.pending.is_some()
+                && let Some(result) = self.worker.poll()?
+            {
+                self.pending = None;
+                self.use_full_frame(result, &mut centres, &mut timings)?;
+            }
+            let due = self
+                .last_submitted
+                .is_none_or(|f| frame - f >= self.config.interval());
+            if due && self.pending.is_none() {
+                self.worker.submit(frame, image)?;
+                self.last_submitted = Some(frame);
+                if frame == 0 {
+                    self.consume_full_frame(frame, &mut centres, &mut timings)?;
+                } else {
+                    self.pending = Some((frame, frame));
+                }
+            }
+        } else if let Some((started, due)) = self.pending
             && due == frame
         {
             self.pending = None;
             self.consume_full_frame(started, &mut centres, &mut timings)?;
         }
-        if frame.is_multiple_of(self.config.interval()) && self.pending.is_none() {
+        if self.config.full_frame_timing == FullFrameTiming::FixedLag
+            && frame.is_multiple_of(self.config.interval())
+            && self.pending.is_none()
+        {
             self.worker.submit(frame, image)?;
             // The first frame has nothing else to go on.
             let lag = if frame == 0 { 0 } else { self.config.lag() };
@@ -589,8 +689,8 @@ impl BallStage {
             .update(stamp_ns, &measurements, self.config.max_balls);
         // Kept for following balls a later whole-frame pass proposes (all placed boxes, tracked
         // or not: a proposal near one of them is a ball the crops already see).
-        let lag = self.config.lag() as usize;
-        if lag > 0 {
+        let max_kept = self.config.max_kept();
+        if max_kept > 0 {
             self.kept.push_back(KeptFrame {
                 frame,
                 image: image.clone(),
@@ -599,7 +699,19 @@ impl BallStage {
                     .map(|(d, _)| Point2::new(d.cx, d.cy))
                     .collect(),
             });
-            while self.kept.len() > lag {
+            // With WhenReady, frames from before the pass in flight are never followed again.
+            let before_pass = |k: &KeptFrame, pending: Option<(u64, u64)>| match pending {
+                Some((started, _)) => k.frame < started,
+                None => true,
+            };
+            let live = self.config.full_frame_timing == FullFrameTiming::WhenReady;
+            while self.kept.len() > max_kept
+                || (live
+                    && self
+                        .kept
+                        .front()
+                        .is_some_and(|k| before_pass(k, self.pending)))
+            {
                 self.kept.pop_front();
             }
         }
