@@ -5,8 +5,11 @@
 //! stage (as the pipeline runs them), and the HSV colour-threshold baseline on the same frames
 //! (tests/python/balls_bench.py, run from here so the numbers print side by side):
 //!
-//! `cargo run --release -p skytrack-balls --example bench_balls -- HELDOUT_DIR OUT_DIR [FRAMES]`
+//! `cargo run --release -p skytrack-balls --example bench_balls -- HELDOUT_DIR OUT_DIR [FRAMES]
+//! [--model PATH]`
 //!
+//! `--model` benches a candidate model (with its `.json` beside it) instead of the bundled one,
+//! so that it can be judged before it is shipped.
 //! FRAMES (optional) sets every scene's length; by default thesis 15, match 30, balls_rest 20,
 //! balls_discs 25. Rendered frames are kept in OUT_DIR/frames (PNG, and each frame's ball
 //! visibility as JSON) and reused by a later run with the same OUT_DIR and lengths, since
@@ -81,17 +84,28 @@ fn frame(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let [_, heldout, out, rest @ ..] = args.as_slice() else {
-        return Err("usage: bench_balls HELDOUT_DIR OUT_DIR [FRAMES]".into());
+    let model_at = args.iter().position(|a| a == "--model");
+    let model = match model_at {
+        Some(i) => PathBuf::from(args.get(i + 1).ok_or("--model needs a path")?),
+        None => default_model_path(),
+    };
+    let positional: Vec<&String> = args
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| model_at.is_none_or(|m| *i != m && *i != m + 1))
+        .map(|(_, a)| a)
+        .collect();
+    let [_, heldout, out, rest @ ..] = positional.as_slice() else {
+        return Err("usage: bench_balls HELDOUT_DIR OUT_DIR [FRAMES] [--model PATH]".into());
     };
     let frames_all: Option<u32> = rest.first().map(|s| s.parse()).transpose()?;
     let out = PathBuf::from(out);
     let frames_dir = out.join("frames");
     std::fs::create_dir_all(&frames_dir)?;
-    let model = default_model_path();
 
     // 1. Held-out tiles: raw detections (threshold 0.05) for the AP computed in Python.
     let mut detector = BallDetector::load(&model, 1)?;
+    println!("model {}", model.display());
     let labels = std::fs::read_to_string(PathBuf::from(heldout).join("labels.jsonl"))?;
     let mut dets_json = String::from("[");
     let loose = DecodeOptions {
