@@ -100,7 +100,7 @@ fn main() {
         1e3 / replay_fps
     );
     println!(
-        "{:>8} {:>9} {:>10} {:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>11} {:>11}  node summary",
+        "{:>8} {:>9} {:>10} {:>5} {:>5} {:>8} {:>8} {:>8} {:>8} {:>11} {:>11} {:>10} {:>10}  node summary",
         "rate Hz",
         "achieved",
         "write ms",
@@ -111,7 +111,9 @@ fn main() {
         "p99 ms",
         "max ms",
         "stamp p50",
-        "stamp p99"
+        "stamp p99",
+        "steady p50",
+        "steady p99"
     );
     let ns = Netns::new("bench");
     for rate in rates {
@@ -173,6 +175,11 @@ fn main() {
             .iter()
             .filter_map(|x| x.as_f64())
             .collect();
+        // In send order: the frames after the first second are the steady state (the first
+        // frame waits for its own whole-frame scans, and the frames behind it queue).
+        let skip = rate.round() as usize;
+        let mut steady: Vec<f64> = lat.iter().skip(skip).copied().collect();
+        steady.sort_by(f64::total_cmp);
         lat.sort_by(f64::total_cmp);
         let dropped = summary
             .split("dropped ")
@@ -194,7 +201,7 @@ fn main() {
             .collect();
         stamp.sort_by(f64::total_cmp);
         println!(
-            "{:>8} {:>9.1} {:>10.1} {:>5} {:>5} {:>8} {:>8.1} {:>8.1} {:>8.1} {:>11.1} {:>11.1}  {}",
+            "{:>8} {:>9.1} {:>10.1} {:>5} {:>5} {:>8} {:>8.1} {:>8.1} {:>8.1} {:>11.1} {:>11.1} {:>10.1} {:>10.1}  {}",
             rate,
             v["achieved_hz"].as_f64().unwrap_or(f64::NAN),
             percentile(&write, 0.5),
@@ -206,6 +213,8 @@ fn main() {
             lat.last().copied().unwrap_or(f64::NAN),
             percentile(&stamp, 0.5),
             percentile(&stamp, 0.99),
+            percentile(&steady, 0.5),
+            percentile(&steady, 0.99),
             summary
         );
         println!("{:>8} {stages}", "");
