@@ -26,7 +26,7 @@ pub struct Totals {
     pub processed: u64,
     pub skipped: u64,
     pub failed: u64,
-    /// Frames replaced in the mailbox before processing (oldest dropped).
+    /// Frames the runtime's entry dropped before processing (the oldest waiting, never the newest).
     pub dropped: u64,
     /// Images without a CameraInfo of the same stamp.
     pub unpaired: u64,

@@ -22,7 +22,6 @@
 pub mod diagnostics;
 pub mod env;
 pub mod live;
-pub mod mailbox;
 pub mod play;
 pub mod qos;
 
