@@ -17,8 +17,7 @@ use common::{
     assert_poses_within, bag_tf as replay_tf, json_poses, run_ok, skytrack, spawn_python,
     wait_ready,
 };
-use netns::{Netns, Proc, wait_line};
-use serde_json::Value;
+use netns::{Netns, Proc};
 use skytrack_config::{Config, UndistortModeConfig};
 
 const FRAMES: usize = 6;
@@ -73,14 +72,21 @@ fn wait_log(p: &Proc, needle: &str, limit: Duration, logs: &[&Proc]) {
 }
 
 fn node(ns: &Netns, dir: &Path, stage: &str, config: &Path) -> Proc {
+    // A loaded CI machine may take seconds for a frame; nothing may go out incomplete.
+    let args: &[&str] = if stage == "fusion" {
+        &["--join-wait-ms", "30000"]
+    } else {
+        &[]
+    };
+    node_with(ns, dir, stage, config, args)
+}
+
+fn node_with(ns: &Netns, dir: &Path, stage: &str, config: &Path, args: &[&str]) -> Proc {
     let mut cmd = ns.command(skytrack());
     cmd.args(["node", stage, "--config"])
         .arg(config)
+        .args(args)
         .env("RUST_LOG", "info");
-    if stage == "fusion" {
-        // A loaded CI machine may take seconds for a frame; nothing may go out incomplete.
-        cmd.args(["--join-wait-ms", "30000"]);
-    }
     Proc::spawn(
         cmd,
         &format!("skytrack node {stage}"),
@@ -177,14 +183,7 @@ fn split_matches_replay(mode: &str, tracking: bool) {
         .args(["--topics", "/camera/image_raw,/camera/camera_info"]);
     run_ok(&mut play, "skytrack play");
 
-    let line = wait_line(
-        &sub_out,
-        Duration::from_secs(180),
-        "the subscriber's report",
-        &all,
-        |l| l.starts_with("{\"tf\""),
-    );
-    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
+    let got = common::wait_report(&sub_out, Duration::from_secs(180), &all);
 
     for (p, out) in [
         (&mut tags, &tags_out),
@@ -231,16 +230,7 @@ fn split_matches_replay(mode: &str, tracking: bool) {
         "the frames with poses, in order"
     );
 
-    let statics = got["tf_static"].as_array().expect("tf_static list");
-    assert!(
-        !statics.is_empty(),
-        "/tf_static not received (transient local)"
-    );
-    let (_, got_static) = json_poses(&statics[0]);
-    let want_static = want_static
-        .values()
-        .next()
-        .expect("replay wrote /tf_static");
+    let (got_static, want_static) = common::tf_static_pair(&got, &want_static);
     assert_poses_within("/tf_static", &got_static, want_static, TOLERANCE);
     assert!(
         !got["diagnostics"]
@@ -332,18 +322,11 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
             "/camera_left/image_raw,/camera_left/camera_info,/camera_right/image_raw,/camera_right/camera_info",
         );
     run_ok(&mut play, "skytrack play");
-    let line = {
+    let got = {
         let mut all: Vec<&Proc> = detectors.iter().map(|(p, ..)| p).collect();
         all.push(&fusion);
-        wait_line(
-            &sub_out,
-            Duration::from_secs(180),
-            "the subscriber's report",
-            &all,
-            |l| l.starts_with("{\"tf\""),
-        )
+        common::wait_report(&sub_out, Duration::from_secs(180), &all)
     };
-    let got: Value = serde_json::from_str(&line).expect("subscriber JSON");
     for (p, out, ..) in detectors.iter_mut() {
         let summary = stop(p, out);
         assert!(summary.contains("dropped 0"), "{summary}");
@@ -375,4 +358,94 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
         );
     }
     drop(sub);
+}
+
+/// `--startup-wait-s`: with no balls node at all, fusion waits that long (not the default
+/// minute) for ball observations, then publishes the robots without them; the subscriber gives up
+/// well before a minute, so a fusion that ignored the option would fail here.
+#[test]
+fn fusion_publishes_without_a_silent_detector_after_the_startup_wait() {
+    const FRAMES3: usize = 3;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bag = common::thesis_bag(dir.path(), FRAMES3);
+    let config = bag.join("config.yaml");
+    let replayed = dir.path().join("replay.mcap");
+    common::replay(&bag, &replayed);
+    let want_tf = replay_tf(&replayed, "/tf");
+
+    let ns = Netns::new("startup");
+    let mut fusion = node_with(
+        &ns,
+        dir.path(),
+        "fusion",
+        &config,
+        &["--startup-wait-s", "2"],
+    );
+    let fusion_out = fusion.lines();
+    let mut tags = node(&ns, dir.path(), "tags", &config);
+    let tags_out = tags.lines();
+    let (sub, sub_out) = spawn_python(
+        &ns,
+        dir.path(),
+        "ros_sub.py",
+        &["--expect", &FRAMES3.to_string(), "--timeout", "45"],
+    );
+    wait_ready(
+        &sub_out,
+        "the Cyclone subscriber matching fusion's /tf",
+        &[&fusion, &tags],
+    );
+    wait_log(
+        &tags,
+        "/skytrack/camera/tag_observations: matched",
+        Duration::from_secs(60),
+        &[&fusion, &tags],
+    );
+    let mut play = ns.command(skytrack());
+    play.arg("play")
+        .arg(&bag)
+        .args(["--rate", "0.05", "--delay", "2"])
+        .args(["--topics", "/camera/image_raw,/camera/camera_info"]);
+    run_ok(&mut play, "skytrack play");
+    let got = common::wait_report(&sub_out, Duration::from_secs(60), &[&fusion, &tags, &sub]);
+    let summary = stop(&mut tags, &tags_out);
+    assert!(
+        summary.contains(&format!("processed {FRAMES3}")),
+        "{summary}"
+    );
+    let summary = stop(&mut fusion, &fusion_out);
+    // Every stamp went out without balls: the first after the startup wait, the rest after the
+    // join wait (1 s by default; a detector given up on at startup gets no second startup wait).
+    assert!(
+        summary.contains(&format!("processed {FRAMES3}"))
+            && summary.contains(&format!("dropped {FRAMES3}")),
+        "{summary}\n{}",
+        fusion.log_text()
+    );
+    assert!(
+        fusion
+            .log_text()
+            .contains("published without /skytrack/camera/ball_observations"),
+        "{}",
+        fusion.log_text()
+    );
+    let tf = common::received_tf(&got);
+    assert_eq!(
+        tf.iter().map(|(s, _)| *s).collect::<Vec<_>>(),
+        want_tf.keys().copied().collect::<Vec<_>>(),
+        "one /tf per frame, well within the subscriber's 45 s\n{}",
+        fusion.log_text()
+    );
+    for (stamp, poses) in &tf {
+        assert!(
+            !poses.keys().any(|(_, c)| c.starts_with("ball_")),
+            "no balls node, yet balls at {stamp}: {poses:?}"
+        );
+        assert_poses_within(
+            &format!("robots at {stamp}"),
+            poses,
+            &common::robots(&want_tf[stamp]),
+            TOLERANCE,
+        );
+    }
 }

@@ -108,6 +108,38 @@ pub fn run_summary(line: &str) -> bool {
     line.starts_with("ran ")
 }
 
+/// ros_sub.py's report (`{"tf": ...}`, once it has what it expected or timed out), parsed.
+pub fn wait_report(out: &Receiver<String>, limit: Duration, logs: &[&Proc]) -> Value {
+    let line = wait_line(out, limit, "the subscriber's report", logs, |l| {
+        l.starts_with("{\"tf\"")
+    });
+    serde_json::from_str(&line).unwrap_or_else(|e| panic!("subscriber JSON: {e}: {line}"))
+}
+
+/// The /tf messages of ros_sub.py's report that carry poses, in the order received.
+pub fn received_tf(report: &Value) -> Vec<(u64, Poses)> {
+    report["tf"]
+        .as_array()
+        .expect("tf list")
+        .iter()
+        .map(json_poses)
+        .filter_map(|(s, p)| s.map(|s| (s, p)))
+        .collect()
+}
+
+/// The first /tf_static message of ros_sub.py's report (transient local: it must be there) and
+/// replay's.
+pub fn tf_static_pair<'a>(report: &Value, replay: &'a BTreeMap<u64, Poses>) -> (Poses, &'a Poses) {
+    let statics = report["tf_static"].as_array().expect("tf_static list");
+    assert!(
+        !statics.is_empty(),
+        "/tf_static not received (transient local)"
+    );
+    let (_, got) = json_poses(&statics[0]);
+    let want = replay.values().next().expect("replay wrote /tf_static");
+    (got, want)
+}
+
 /// `skytrack run` with ros_sub.py receiving its `/tf`, `/tf_static` and `/diagnostics`, started
 /// the way every live test starts them: the node first, then the subscriber, until it has matched
 /// the node's writers (so no output is sent before someone hears it).
@@ -151,15 +183,11 @@ impl Live {
     /// Waits for the subscriber's report (after the camera has sent everything), then stops the
     /// node; panics with both logs if either fails.
     pub fn finish(mut self) -> LiveResult {
-        let line = wait_line(
+        let report = wait_report(
             &self.sub_out,
             Duration::from_secs(120),
-            "the subscriber's report",
             &[&self.node, &self.sub],
-            |l| l.starts_with("{\"tf\""),
         );
-        let report =
-            serde_json::from_str(&line).unwrap_or_else(|e| panic!("subscriber JSON: {e}: {line}"));
         let summary = stop(&mut self.node, &self.node_out, run_summary);
         LiveResult {
             report,
@@ -204,6 +232,15 @@ pub fn replay_with(config: &Path, bag: &Path, out: &Path) {
 
 pub type Pose = ([f64; 3], [f64; 4]);
 pub type Poses = BTreeMap<(String, String), Pose>;
+
+/// The robots' poses only: tags are solved per frame, but ball tracks carry state across frames,
+/// so after skipped frames (or without a balls node) they rightly differ from replay's.
+pub fn robots(p: &Poses) -> Poses {
+    p.iter()
+        .filter(|((_, child), _)| child.starts_with("robot_"))
+        .map(|(k, v)| (k.clone(), *v))
+        .collect()
+}
 
 /// stamp -> (frame_id, child) -> pose, from a bag's TFMessage topic.
 pub fn bag_tf(path: &Path, topic: &str) -> BTreeMap<u64, Poses> {

@@ -15,7 +15,7 @@ use std::time::Duration;
 
 use common::{
     Live, LiveResult, assert_same_poses, bag_tf as replay_tf, json_poses, replay, run_ok,
-    run_summary, spawn_run, stop, thesis_bag,
+    run_summary, spawn_run, stop, tf_static_pair, thesis_bag,
 };
 use netns::Netns;
 use serde_json::Value;
@@ -109,16 +109,7 @@ fn live_node_matches_replay_against_cyclone_dds() {
     assert!(published.iter().all(|s| want_tf.contains_key(s)));
 
     // /tf_static: the camera's pose, as replay writes it (the stamp is the node's start time).
-    let statics = got["tf_static"].as_array().expect("tf_static list");
-    assert!(
-        !statics.is_empty(),
-        "/tf_static not received (transient local)"
-    );
-    let (_, got_static) = json_poses(&statics[0]);
-    let want_static = want_static
-        .values()
-        .next()
-        .expect("replay wrote /tf_static");
+    let (got_static, want_static) = tf_static_pair(&got, &want_static);
     assert_same_poses("/tf_static", &got_static, want_static);
 
     // /diagnostics: counters as the summary says.

@@ -17,7 +17,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use common::{
-    Live, Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_ok, skytrack,
+    Live, Poses, assert_same_poses, bag_tf, last_diagnostic, received_tf, robots, run_ok, skytrack,
+    tf_static_pair,
 };
 use netns::Netns;
 use serde_json::Value;
@@ -91,24 +92,9 @@ fn run_with(
 
 fn no_watch(_: u32, _: &AtomicBool) {}
 
-/// The robots' poses only: tags are solved per frame, but ball tracks carry state across frames,
-/// so after skipped frames they rightly differ from replay's.
-fn robots(p: &Poses) -> Poses {
-    p.iter()
-        .filter(|((_, child), _)| child.starts_with("robot_"))
-        .map(|(k, v)| (k.clone(), *v))
-        .collect()
-}
-
 /// /tf stamp -> poses, as received.
 fn received(sub: &Value) -> BTreeMap<u64, Poses> {
-    sub["tf"]
-        .as_array()
-        .expect("tf list")
-        .iter()
-        .map(json_poses)
-        .filter_map(|(s, p)| s.map(|s| (s, p)))
-        .collect()
+    received_tf(sub).into_iter().collect()
 }
 
 fn published(camera: &Value) -> Vec<(u64, usize)> {
@@ -459,18 +445,9 @@ fn two_cameras_each_on_their_own_topics_fuse_as_replay_does() {
     let processed = summary_count(&r.summary, "processed");
     assert_eq!(processed, both as u64, "{}\n{}", r.summary, r.log);
     // /tf_static: field -> both cameras, as replay has it.
-    let statics = r.sub["tf_static"].as_array().expect("tf_static list");
-    assert!(!statics.is_empty(), "/tf_static not received");
-    let (_, got_static) = json_poses(&statics[0]);
+    let (got_static, want_static) = tf_static_pair(&r.sub, &want_static);
     assert_eq!(got_static.len(), 2, "{got_static:?}");
-    assert_same_poses(
-        "/tf_static",
-        &got_static,
-        want_static
-            .values()
-            .next()
-            .expect("replay wrote /tf_static"),
-    );
+    assert_same_poses("/tf_static", &got_static, want_static);
     // One /tf per moment, the robots merged over both cameras exactly as replay merges them.
     let tf = received(&r.sub);
     assert_eq!(

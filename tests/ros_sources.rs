@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use common::{
-    Poses, assert_same_poses, bag_tf, json_poses, last_diagnostic, run_summary, skytrack,
-    spawn_python, spawn_run, wait_ready,
+    Poses, assert_same_poses, bag_tf, last_diagnostic, received_tf, run_summary, skytrack,
+    spawn_python, spawn_run, wait_ready, wait_report,
 };
 use netns::{Netns, wait_line};
 use serde_json::Value;
@@ -91,28 +91,8 @@ fn run_local(ns: &Netns, dir: &Path, config: &Path, args: &[&str]) -> (Value, St
         &[&node],
         run_summary,
     );
-    let line = wait_line(
-        &sub_out,
-        Duration::from_secs(60),
-        "the subscriber's report",
-        &[&node, &sub],
-        |l| l.starts_with("{\"tf\""),
-    );
-    (
-        serde_json::from_str(&line).expect("subscriber JSON"),
-        summary,
-    )
-}
-
-/// The received /tf messages with poses, in order.
-fn received(got: &Value) -> Vec<(u64, Poses)> {
-    got["tf"]
-        .as_array()
-        .expect("tf list")
-        .iter()
-        .map(json_poses)
-        .filter_map(|(s, p)| s.map(|s| (s, p)))
-        .collect()
+    let report = wait_report(&sub_out, Duration::from_secs(60), &[&node, &sub]);
+    (report, summary)
 }
 
 fn assert_every_frame_processed(summary: &str, got: &Value, log: &str) {
@@ -160,7 +140,7 @@ fn image_files_with_a_calibration_give_replays_poses() {
     );
     assert_every_frame_processed(&summary, &got, "");
     // Stamps from --rate 20: 50 ms apart; poses as replay's frame by frame.
-    let tf = received(&got);
+    let tf = received_tf(&got);
     let want_nonempty: Vec<&Poses> = want.iter().filter(|p| !p.is_empty()).collect();
     assert_eq!(tf.len(), want_nonempty.len(), "{got}");
     for (i, ((stamp, poses), want)) in tf.iter().zip(&want_nonempty).enumerate() {
@@ -188,7 +168,7 @@ fn a_bag_gives_replays_poses_with_its_own_stamps() {
         &["--bag", &bag.display().to_string(), "--fast"],
     );
     assert_every_frame_processed(&summary, &got, "");
-    let tf = received(&got);
+    let tf = received_tf(&got);
     let nonempty = want.values().filter(|p| !p.is_empty()).count();
     assert_eq!(tf.len(), nonempty, "{got}");
     for (stamp, poses) in &tf {
