@@ -94,6 +94,16 @@ fn node_with(ns: &Netns, dir: &Path, stage: &str, config: &Path, args: &[&str]) 
     )
 }
 
+/// `skytrack play` of `topics` at 1 frame a second (the 20 Hz scenes at rate 0.05): far below
+/// what each stage does, so no stage drops one.
+fn play_slowly(ns: &Netns, bag: &Path, topics: &str) {
+    let mut play = ns.command(skytrack());
+    play.arg("play")
+        .arg(bag)
+        .args(["--rate", "0.05", "--delay", "2", "--topics", topics]);
+    run_ok(&mut play, "skytrack play");
+}
+
 /// Stops a node with SIGTERM and returns its summary line.
 fn stop(p: &mut Proc, out: &std::sync::mpsc::Receiver<String>) -> String {
     common::stop(p, out, |l| l.contains(" ran "))
@@ -175,13 +185,7 @@ fn split_matches_replay(mode: &str, tracking: bool) {
         wait_log(&undistort, "/camera/image_rect: matched", limit, &all);
     }
 
-    // 1 frame a second: far below what each stage does, so no stage drops one.
-    let mut play = ns.command(skytrack());
-    play.arg("play")
-        .arg(&bag)
-        .args(["--rate", "0.05", "--delay", "2"])
-        .args(["--topics", "/camera/image_raw,/camera/camera_info"]);
-    run_ok(&mut play, "skytrack play");
+    play_slowly(&ns, &bag, "/camera/image_raw,/camera/camera_info");
 
     let got = common::wait_report(&sub_out, Duration::from_secs(180), &all);
 
@@ -314,14 +318,11 @@ fn split_nodes_fuse_two_cameras_as_replay_does() {
             );
         }
     }
-    let mut play = ns.command(skytrack());
-    play.arg("play")
-        .arg(&bag)
-        .args(["--rate", "0.05", "--delay", "2", "--topics"])
-        .arg(
-            "/camera_left/image_raw,/camera_left/camera_info,/camera_right/image_raw,/camera_right/camera_info",
-        );
-    run_ok(&mut play, "skytrack play");
+    play_slowly(
+        &ns,
+        &bag,
+        "/camera_left/image_raw,/camera_left/camera_info,/camera_right/image_raw,/camera_right/camera_info",
+    );
     let got = {
         let mut all: Vec<&Proc> = detectors.iter().map(|(p, ..)| p).collect();
         all.push(&fusion);
@@ -401,12 +402,7 @@ fn fusion_publishes_without_a_silent_detector_after_the_startup_wait() {
         Duration::from_secs(60),
         &[&fusion, &tags],
     );
-    let mut play = ns.command(skytrack());
-    play.arg("play")
-        .arg(&bag)
-        .args(["--rate", "0.05", "--delay", "2"])
-        .args(["--topics", "/camera/image_raw,/camera/camera_info"]);
-    run_ok(&mut play, "skytrack play");
+    play_slowly(&ns, &bag, "/camera/image_raw,/camera/camera_info");
     let got = common::wait_report(&sub_out, Duration::from_secs(60), &[&fusion, &tags, &sub]);
     let summary = stop(&mut tags, &tags_out);
     assert!(
