@@ -7,7 +7,7 @@ use std::time::Instant;
 use nalgebra::Isometry3;
 use ros2_client::Publisher;
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
-use skytrack_balls::BallStage;
+use skytrack_balls::{BallStage, FullFrameTiming};
 use skytrack_camera::CameraModel;
 use skytrack_config::{CameraConfig, Config, UndistortModeConfig};
 use skytrack_image::Target;
@@ -18,7 +18,7 @@ use skytrack_msgs::std_msgs::Header;
 use skytrack_ros::diagnostics::Totals;
 use skytrack_ros::live::advertise;
 use skytrack_ros::{DETECTIONS_TOPIC, DdsEnv, qos};
-use skytrack_tags::{GrayView, TagFrame, TagStage, TagTracker};
+use skytrack_tags::{GrayView, ScanTiming, TagFrame, TagStage, TagTracker};
 use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::{error, info, warn};
 
@@ -338,10 +338,13 @@ impl TagEngine {
     fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, NodesError> {
         let robots = config.stage_robots();
         Ok(if config.tags.tracking.enabled {
-            TagEngine::Tracker(Box::new(TagTracker::new(
+            // A node is live, like `skytrack run`: scans are used when done, never waited for
+            // after the first frame (see skytrack_pipeline::BackgroundTiming).
+            TagEngine::Tracker(Box::new(TagTracker::with_timing(
                 config.tags.clone(),
                 &robots,
                 field_from_camera,
+                ScanTiming::WhenReady,
             )?))
         } else {
             TagEngine::Stage(Box::new(TagStage::new(
@@ -462,7 +465,9 @@ pub fn run_balls(
 ) -> Result<NodeSummary, NodesError> {
     let (cam, topics) = select_camera(config, camera)?;
     let field_from_camera = cam.pose_in_field.isometry();
-    let stage_config = skytrack_pipeline::ball_stage_config(config);
+    let mut stage_config = skytrack_pipeline::ball_stage_config(config);
+    // Live, like `skytrack run`: the whole-frame pass is used when done.
+    stage_config.full_frame_timing = FullFrameTiming::WhenReady;
     if !config.balls.enabled {
         warn!(
             "camera {}: balls.enabled is false in the config; the balls node runs anyway, since it was started",
