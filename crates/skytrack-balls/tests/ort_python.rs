@@ -10,18 +10,23 @@ use skytrack_balls::BallDetector;
 fn rust_and_python_onnxruntime_agree() {
     let model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/ball.onnx");
     let (w, h) = (96u32, 64u32);
-    // A smooth pattern (a ball-like bright disc on green) plus noise, so the head is not flat.
+    // A lit orange sphere on green plus noise, so the head is not flat (a flat disc would not
+    // do: the model is trained to give flat discs of a ball's colour a low score).
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     let plane = (w * h) as usize;
     let mut input = vec![0f32; 3 * plane];
     for y in 0..h {
         for x in 0..w {
             let (dx, dy) = (x as f32 - 40.0, y as f32 - 30.0);
-            let disc = if dx * dx + dy * dy < 100.0 { 1.0 } else { 0.0 };
+            let r2 = (dx * dx + dy * dy) / 100.0;
+            let disc = if r2 < 1.0 { 1.0 } else { 0.0 };
+            // Lambertian shading, lit from the camera: darker toward the rim.
+            let shade = (1.0 - r2).max(0.0).sqrt() * 0.8 + 0.2;
             let base = [0.12, 0.42, 0.1];
             let ball = [0.05, 0.35, 0.95];
             for c in 0..3 {
-                let v = base[c] * (1.0 - disc) + ball[c] * disc + rng.random_range(-0.05..0.05);
+                let v =
+                    base[c] * (1.0 - disc) + ball[c] * shade * disc + rng.random_range(-0.05..0.05);
                 input[c * plane + (y * w + x) as usize] = v;
             }
         }

@@ -1,7 +1,9 @@
 //! Two of the goals on short renders: balls at rest are placed within 10 mm on average,
 //! and no ball is reported on a flat disc or sticker of a ball's colour lying beside real balls.
 
-use skytrack_balls::{BallReport, BallStage, BallStageConfig, default_model_path};
+use skytrack_balls::{
+    BallDetector, BallReport, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,
+};
 use skytrack_synth::{DecoyKind, Scene};
 
 /// Per frame: the image, its stamp and the truth balls (position, visible fraction).
@@ -122,12 +124,39 @@ fn no_ball_is_reported_on_a_flat_disc() {
         false_reports.is_empty(),
         "reports away from every ball (on discs?): {false_reports:?}"
     );
-    // The scene does test something: without the flat-disc check the detector alone reports
-    // some of the discs.
-    let unchecked = BallStageConfig {
-        flat_max_contrast: 0.0,
-        ..config
+    // The scene does test something: the network, looking at full resolution straight at the
+    // discs, draws boxes on some of them (low scores since run 5 of the model card; earlier
+    // models reported discs unless the flat-disc check caught them, which
+    // `stage::tests::shading_tells_a_lit_sphere_from_a_flat_disc` covers on its own).
+    let cam = &scene.cameras[0];
+    let mut detector = BallDetector::load(&config.model, 1).unwrap();
+    let loose = DecodeOptions {
+        score_threshold: 0.02,
+        ..DecodeOptions::default()
     };
-    let (_, _, _, without) = score(&run(&scene, &rendered, unchecked));
-    assert!(!without.is_empty(), "no disc fooled the detector alone");
+    let image = &rendered[0].0;
+    let mut boxed = Vec::new();
+    for disc in &discs {
+        let p = disc.field_from_decoy.translation.vector;
+        let in_camera = cam.field_from_camera.inverse() * nalgebra::Point3::from(p);
+        let Some(px) = cam.model.project(&in_camera.coords) else {
+            continue;
+        };
+        let region = Region::around(image, px.x, px.y, config.crop_size);
+        let best = detector
+            .detect(image, region, &loose)
+            .unwrap()
+            .into_iter()
+            .filter(|d| (d.cx - px.x).hypot(d.cy - px.y) <= d.width.max(d.height) / 2.0)
+            .map(|d| d.score)
+            .reduce(f32::max);
+        if let Some(score) = best {
+            boxed.push(score);
+        }
+    }
+    eprintln!("boxes on discs at full resolution from score 0.02: {boxed:?}");
+    assert!(
+        !boxed.is_empty(),
+        "the network draws no box on any disc: the scene does not test disc rejection"
+    );
 }
