@@ -31,16 +31,15 @@ fn bag_and_replay(dir: &Path, mode: &str, tracking: bool) -> (PathBuf, PathBuf, 
     let bag = common::thesis_bag(dir, FRAMES);
     let mut config = Config::load(&bag.join("config.yaml")).expect("synth writes config.yaml");
     assert_eq!(config.camera.undistort.mode, UndistortModeConfig::Points);
-    assert!(!config.tags.tracking.enabled);
     config.camera.undistort.mode = match mode {
         "points" => UndistortModeConfig::Points,
         "remap" => UndistortModeConfig::Remap,
         other => panic!("no undistort mode {other:?}"),
     };
+    config.tags.tracking.enabled = tracking;
     if tracking {
         // Whole-frame scans at frames 0 and 3, each seeding tracks one frame later: in six
         // frames the tags node runs windows, periodic scans and lagged seeding as replay does.
-        config.tags.tracking.enabled = true;
         config.tags.tracking.full_scan_interval = 3;
         config.tags.tracking.scan_lag_frames = 1;
     }

@@ -131,7 +131,7 @@ pub enum FullFrameTiming {
     FixedLag,
     /// In the first frame after the pass is done, never waiting after the first frame (which has
     /// nothing else to go on, so a live run starts exactly like a replay); the worker thread runs
-    /// at a lower OS priority (nice +10), so on a busy machine the per-frame
+    /// at a lower OS priority (nice +10) after that first pass, so on a busy machine the per-frame
     /// crops of this and every other stage come first and the passes fill the idle time; a new
     /// pass starts when the last one is used and `full_frame_interval` frames have passed (live).
     WhenReady,
@@ -221,10 +221,12 @@ impl FullFrameWorker {
         let handle = std::thread::Builder::new()
             .name("balls-full".into())
             .spawn(move || {
-                if background {
-                    lower_this_threads_priority();
-                }
-                for job in job_rx {
+                for (k, job) in job_rx.into_iter().enumerate() {
+                    // The first pass is waited for (frame 0): it runs at normal priority, or a
+                    // busy machine would stall the first frame for seconds.
+                    if background && k == 1 {
+                        lower_this_threads_priority();
+                    }
                     let t = Instant::now();
                     let region = Region::whole(&job.image, shrink);
                     let detections = detector.detect(&job.image, region, &options);

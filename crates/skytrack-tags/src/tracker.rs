@@ -20,7 +20,8 @@
 //! the first frame after it is done and no frame waits for one (but the first, which has nothing
 //! else to go on, so a live run starts exactly like a replay of the same frames), and the
 //! scanner thread runs at a lower OS priority (nice +10), so on a busy machine the per-frame work
-//! of every stage comes first and scans fill the idle time: how often the whole frame is scanned
+//! of every stage comes first and scans fill the idle time (after the first scan, which the
+//! first frame waits for and so runs at normal priority): how often the whole frame is scanned
 //! then depends on the CPU left over, never how long a frame takes.
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
@@ -136,12 +137,7 @@ impl TagTracker {
         let (result_tx, results) = std::sync::mpsc::sync_channel::<ScanResult>(1);
         let worker = std::thread::Builder::new()
             .name("tag-scan".into())
-            .spawn(move || {
-                if background {
-                    lower_this_threads_priority();
-                }
-                scan_loop(scanner, &request_rx, &result_tx)
-            })
+            .spawn(move || scan_loop(scanner, &request_rx, &result_tx, background))
             .map_err(|e| TagError::Scanner {
                 reason: format!("cannot start the scanner thread: {e}"),
             })?;
@@ -342,12 +338,20 @@ fn scanner_gone() -> TagError {
     }
 }
 
+/// `background`: after the first scan (which the first frame waits for, so it runs at normal
+/// priority) the thread lowers its priority.
 fn scan_loop(
     mut detector: TagDetector,
     requests: &Receiver<ScanRequest>,
     results: &SyncSender<ScanResult>,
+    background: bool,
 ) {
+    let mut scans = 0u64;
     while let Ok(req) = requests.recv() {
+        if background && scans == 1 {
+            lower_this_threads_priority();
+        }
+        scans += 1;
         let t0 = Instant::now();
         let detections = GrayView::from_image8(&req.image).and_then(|view| detector.detect(&view));
         let result = ScanResult {
