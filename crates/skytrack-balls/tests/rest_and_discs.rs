@@ -125,7 +125,7 @@ fn no_ball_is_reported_on_a_flat_disc() {
         "reports away from every ball (on discs?): {false_reports:?}"
     );
     // The scene does test something: the network, looking at full resolution straight at the
-    // discs, draws boxes on some of them (low scores since run 5 of the model card; earlier
+    // discs, draws boxes on some of them (low scores since run 6 of the model card; earlier
     // models reported discs unless the flat-disc check caught them, which
     // `stage::tests::shading_tells_a_lit_sphere_from_a_flat_disc` covers on its own).
     let cam = &scene.cameras[0];
