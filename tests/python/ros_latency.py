@@ -3,7 +3,10 @@
 CameraInfo at a fixed rate and a /tf subscriber in the same process, so that one clock measures
 each frame's latency from image write to the /tf of that stamp.
 
-usage: ros_latency.py BAG --rate HZ [--repeat K] [--now-stamps]
+usage: ros_latency.py BAG --rate HZ [--repeat K] [--now-stamps] [--wrap] [--python-serialize]
+
+K times the bag's frame count are sent, the bag played forward, then backward, and so on, so the
+scene moves continuously (--wrap: from the start again each time, so everything jumps back).
 
 The bag's images may be raw (sensor_msgs/Image) or compressed (<image_topic>/compressed).
 --now-stamps: each frame is stamped with the wall clock at its write, and "stamp_ms" gives the
@@ -46,6 +49,7 @@ def main():
     ap.add_argument("--info-topic", default="/camera/camera_info")
     ap.add_argument("--now-stamps", action="store_true")
     ap.add_argument("--python-serialize", action="store_true")
+    ap.add_argument("--wrap", action="store_true")
     a = ap.parse_args()
     frames = []
     with AnyReader([Path(a.bag)]) as reader:
@@ -94,38 +98,47 @@ def main():
     period = 1.0 / a.rate
     next_t = time.monotonic()
     n = 0
-    for k in range(a.repeat):
-        for (img, info), buf in zip(pairs, serialized):
-            # a unique stamp per sent frame: the bag's, shifted by the repeat count
-            s = rt.stamp_ns(img.header.stamp) + k * 10**9 * 1000
-            if a.now_stamps:
-                s = time.time_ns()
-            t = rt.Time(s // 10**9, s % 10**9)
-            img.header.stamp = t
-            info.header.stamp = t
-            wc.write(info)
-            w0 = time.time()
-            if a.python_serialize:
-                wi.write(img)
-            else:
-                buf[4:8] = t.sec.to_bytes(4, "little", signed=True)
-                buf[8:12] = t.nanosec.to_bytes(4, "little")
-                if ddspy_write(wi._ref, bytes(buf)) < 0:
-                    sys.exit("image write failed")
-            sent[s] = time.time()
-            write_ms.append((sent[s] - w0) * 1e3)
-            n += 1
-            next_t += period
-            while True:
-                for m in rt.valid(tf.take(N=100)):
-                    if m.transforms:
-                        st = rt.stamp_ns(m.transforms[0].header.stamp)
-                        recv.setdefault(st, m.sample_info.source_timestamp / 1e9)
-                        arrived.setdefault(st, time.time_ns())
-                left = next_t - time.monotonic()
-                if left <= 0:
-                    break
-                time.sleep(min(left, 0.002))
+    base = [rt.stamp_ns(img.header.stamp) for img, _ in pairs]
+    n_frames = len(pairs)
+    # Forward, then backward, then forward...: the scene moves on continuously (only the motion
+    # reverses), as a camera's stream does; with --wrap the bag restarts, and every restart makes
+    # each robot and ball jump back to where it started, which no camera shows.
+    cycle = list(range(n_frames))
+    if not a.wrap and n_frames > 2:
+        cycle += list(range(n_frames - 2, 0, -1))
+    order = [cycle[j % len(cycle)] for j in range(a.repeat * n_frames)]
+    for j, i in enumerate(order):
+        (img, info), buf = pairs[i], serialized[i]
+        # a unique stamp per sent frame: the bag's, shifted by the send count
+        s = base[i] + j * 10**9 * 1000
+        if a.now_stamps:
+            s = time.time_ns()
+        t = rt.Time(s // 10**9, s % 10**9)
+        img.header.stamp = t
+        info.header.stamp = t
+        wc.write(info)
+        w0 = time.time()
+        if a.python_serialize:
+            wi.write(img)
+        else:
+            buf[4:8] = t.sec.to_bytes(4, "little", signed=True)
+            buf[8:12] = t.nanosec.to_bytes(4, "little")
+            if ddspy_write(wi._ref, bytes(buf)) < 0:
+                sys.exit("image write failed")
+        sent[s] = time.time()
+        write_ms.append((sent[s] - w0) * 1e3)
+        n += 1
+        next_t += period
+        while True:
+            for m in rt.valid(tf.take(N=100)):
+                if m.transforms:
+                    st = rt.stamp_ns(m.transforms[0].header.stamp)
+                    recv.setdefault(st, m.sample_info.source_timestamp / 1e9)
+                    arrived.setdefault(st, time.time_ns())
+            left = next_t - time.monotonic()
+            if left <= 0:
+                break
+            time.sleep(min(left, 0.002))
     achieved = n / (time.monotonic() - started)
     end = time.monotonic() + 5
     while time.monotonic() < end and len(recv) < len(sent):
