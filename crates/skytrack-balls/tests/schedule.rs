@@ -18,6 +18,15 @@ fn camera() -> (CameraModel, Isometry3<f64>) {
     (model, pose)
 }
 
+/// Green carpet, no ball.
+fn carpet() -> Image8 {
+    let mut data = Vec::with_capacity(320 * 240 * 3);
+    for _ in 0..320 * 240 {
+        data.extend_from_slice(&[30, 107, 26]);
+    }
+    Image8::from_vec(320, 240, 3, data).unwrap()
+}
+
 #[test]
 fn whole_frame_results_arrive_a_fixed_lag_later() {
     let (model, pose) = camera();
@@ -25,13 +34,7 @@ fn whole_frame_results_arrive_a_fixed_lag_later() {
     config.full_frame_interval = 4;
     config.full_frame_lag = 3;
     let mut stage = BallStage::new(config, &model, pose).unwrap();
-    let carpet = {
-        let mut data = Vec::with_capacity(320 * 240 * 3);
-        for _ in 0..320 * 240 {
-            data.extend_from_slice(&[30, 107, 26]);
-        }
-        Image8::from_vec(320, 240, 3, data).unwrap()
-    };
+    let carpet = carpet();
     let mut used = Vec::new();
     for f in 0..14u64 {
         if f % 2 == 1 {
@@ -68,13 +71,7 @@ fn when_ready_waits_only_in_the_first_frame_and_starts_passes_at_most_every_inte
     config.full_frame_interval = 4;
     config.full_frame_timing = FullFrameTiming::WhenReady;
     let mut stage = BallStage::new(config, &model, pose).unwrap();
-    let carpet = {
-        let mut data = Vec::with_capacity(320 * 240 * 3);
-        for _ in 0..320 * 240 {
-            data.extend_from_slice(&[30, 107, 26]);
-        }
-        Image8::from_vec(320, 240, 3, data).unwrap()
-    };
+    let carpet = carpet();
     let mut used = Vec::new();
     for f in 0..20u64 {
         let reports = stage.process(&carpet, f * 27_777_778).unwrap();

@@ -412,7 +412,8 @@ mod tests {
         .unwrap()
     }
 
-    fn run(lag: u32, slow_scanner: bool) -> Vec<TrackerFrame> {
+    /// Tracking with a scan every 4 frames, used `lag` frames later.
+    fn tracking_config(lag: u32) -> TagsConfig {
         let mut config = TagsConfig {
             family: TagFamily::Tag36h11,
             size: 0.2,
@@ -421,7 +422,12 @@ mod tests {
         config.tracking.enabled = true;
         config.tracking.full_scan_interval = 4;
         config.tracking.scan_lag_frames = lag;
-        let mut tracker = TagTracker::new(config, &[], Isometry3::identity()).unwrap();
+        config
+    }
+
+    fn run(lag: u32, slow_scanner: bool) -> Vec<TrackerFrame> {
+        let mut tracker =
+            TagTracker::new(tracking_config(lag), &[], Isometry3::identity()).unwrap();
         let cam = camera();
         (0..10)
             .map(|k| {
@@ -479,17 +485,13 @@ mod tests {
 
     #[test]
     fn when_ready_never_waits_and_runs_the_scanner_at_lower_priority() {
-        let mut config = TagsConfig {
-            family: TagFamily::Tag36h11,
-            size: 0.2,
-            ..Default::default()
-        };
-        config.tracking.enabled = true;
-        config.tracking.full_scan_interval = 4;
-        config.tracking.scan_lag_frames = 2;
-        let mut tracker =
-            TagTracker::with_timing(config, &[], Isometry3::identity(), ScanTiming::WhenReady)
-                .unwrap();
+        let mut tracker = TagTracker::with_timing(
+            tracking_config(2),
+            &[],
+            Isometry3::identity(),
+            ScanTiming::WhenReady,
+        )
+        .unwrap();
         let cam = camera();
         let mut frames = vec![tracker.process(&image(0), &cam).unwrap()];
         // The first frame waits for its own scan, as with a fixed lag.
