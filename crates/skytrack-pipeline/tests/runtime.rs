@@ -236,7 +236,9 @@ fn drop_oldest_drops_old_frames_never_the_newest_and_stays_bounded() {
     );
     assert_eq!(done.last(), Some(&(n - 1)), "the newest frame is processed");
     assert!(done.windows(2).all(|w| w[0] < w[1]), "in order: {done:?}");
-    assert!(max_depth <= 2);
+    // At most two frames (queue depth 2) and the one CameraInfo, which is never dropped for a
+    // frame and waits beside them until the decode thread takes it.
+    assert!(max_depth <= 3, "{max_depth}");
     let e2e = stats.stage("end_to_end").unwrap();
     assert_eq!(e2e.frames, done.len() as u64);
     assert!(e2e.latency_total.p50_ms > 0.0);
