@@ -124,10 +124,10 @@ fn no_ball_is_reported_on_a_flat_disc() {
         false_reports.is_empty(),
         "reports away from every ball (on discs?): {false_reports:?}"
     );
-    // The scene does test something: the network, looking at full resolution straight at the
-    // discs, draws boxes on some of them (low scores since run 6 of the model card; earlier
-    // models reported discs unless the flat-disc check caught them, which
-    // `stage::tests::shading_tells_a_lit_sphere_from_a_flat_disc` covers on its own).
+    // The scene does test something: the discs are in view, each a patch of its own colour on
+    // the carpet (since run 7 of the model card the network scores them below 0.02 even looking
+    // straight at them at full resolution, so "no report" no longer needs the flat-disc check,
+    // which `stage::tests::shading_tells_a_lit_sphere_from_a_flat_disc` covers on its own).
     let cam = &scene.cameras[0];
     let mut detector = BallDetector::load(&config.model, 1).unwrap();
     let loose = DecodeOptions {
@@ -135,28 +135,53 @@ fn no_ball_is_reported_on_a_flat_disc() {
         ..DecodeOptions::default()
     };
     let image = &rendered[0].0;
+    let project = |p: nalgebra::Point3<f64>| {
+        let in_camera = cam.field_from_camera.inverse() * p;
+        cam.model.project(&in_camera.coords)
+    };
+    let (w, h) = (image.width() as f64, image.height() as f64);
+    let inside = |x: f64, y: f64| x >= 0.0 && y >= 0.0 && x < w && y < h;
+    let mut in_view = 0;
     let mut boxed = Vec::new();
     for disc in &discs {
-        let p = disc.field_from_decoy.translation.vector;
-        let in_camera = cam.field_from_camera.inverse() * nalgebra::Point3::from(p);
-        let Some(px) = cam.model.project(&in_camera.coords) else {
+        let DecoyKind::Disc { radius, .. } = disc.kind else {
             continue;
         };
+        let centre = nalgebra::Point3::from(disc.field_from_decoy.translation.vector);
+        let (Some(px), Some(rim)) = (
+            project(centre),
+            project(centre + nalgebra::Vector3::new(radius, 0.0, 0.0)),
+        ) else {
+            continue;
+        };
+        let r_px = (rim - px).norm();
+        let (ox, oy) = (px.x + 2.5 * r_px, px.y);
+        if !(inside(px.x, px.y) && inside(ox, oy)) {
+            continue;
+        }
+        let a = image.pixel(px.x as u32, px.y as u32);
+        let b = image.pixel(ox as u32, oy as u32);
+        let differs: u32 = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y) as u32).sum();
+        if differs > 30 {
+            in_view += 1;
+        }
         let region = Region::around(image, px.x, px.y, config.crop_size);
-        let best = detector
+        if let Some(score) = detector
             .detect(image, region, &loose)
             .unwrap()
             .into_iter()
             .filter(|d| (d.cx - px.x).hypot(d.cy - px.y) <= d.width.max(d.height) / 2.0)
             .map(|d| d.score)
-            .reduce(f32::max);
-        if let Some(score) = best {
+            .reduce(f32::max)
+        {
             boxed.push(score);
         }
     }
-    eprintln!("boxes on discs at full resolution from score 0.02: {boxed:?}");
+    eprintln!(
+        "{in_view} discs in view, boxes on them at full resolution from score 0.02: {boxed:?}"
+    );
     assert!(
-        !boxed.is_empty(),
-        "the network draws no box on any disc: the scene does not test disc rejection"
+        in_view >= 6,
+        "only {in_view} discs stand out from the carpet in frame 0: the scene does not test disc rejection"
     );
 }
