@@ -191,7 +191,7 @@ def main():
     for thr in (0.4, 0.5, 0.6, 0.8):
         ap, rec, prec = average_precision(dets, boxes, thr)
         curves[thr] = (rec, prec)
-        print(f"  AP@{thr}: {ap:.3f}")
+        print(f"  AP@{thr}: {ap:.4f}")
     heldout_breakdown(dets, boxes)
     import matplotlib
     matplotlib.use("Agg")
