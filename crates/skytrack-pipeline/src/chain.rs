@@ -148,8 +148,9 @@ fn decode(topic: &str, input: FrameInput<'_>, target: Target) -> Result<Image8, 
 }
 
 /// The tag stage: whole-frame detection every frame, or tracking mode
-/// (`tags.tracking.enabled`: [`TagTracker`], windows plus a background scan at a fixed lag, so
-/// its output does not depend on load either).
+/// (`tags.tracking.enabled`: [`TagTracker`], windows plus a background scan used as
+/// [`BackgroundTiming`] says: at a fixed lag in replay, so its output does not depend on load
+/// either, or when done in a live run).
 pub enum TagWorker {
     FullFrame(Box<TagStage>),
     Tracking(Box<TagTracker>),
