@@ -215,6 +215,23 @@ impl StatsSnapshot {
         self.stages.iter().find(|s| s.name == name)
     }
 
+    /// Where the time went, per stage that saw a frame: `name p50/p99` (ms per frame over the
+    /// whole run), comma-separated, as `skytrack replay` and `skytrack run` print it after
+    /// "stage ms p50/p99: ".
+    pub fn latency_summary(&self) -> String {
+        self.stages
+            .iter()
+            .filter(|s| s.frames > 0)
+            .map(|s| {
+                format!(
+                    "{} {:.1}/{:.1}",
+                    s.name, s.latency_total.p50_ms, s.latency_total.p99_ms
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// Frames dropped at any entry.
     pub fn drops(&self) -> u64 {
         self.stages.iter().map(|s| s.drops).sum()

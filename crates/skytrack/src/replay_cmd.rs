@@ -63,20 +63,7 @@ pub fn run(args: ReplayArgs) -> Result<()> {
             summary.tracked.join(", ")
         }
     );
-    // Where the time went, per stage of the runtime (ms per frame, p50/p99 over the run).
-    let stages: Vec<String> = summary
-        .stats
-        .stages
-        .iter()
-        .filter(|s| s.frames > 0)
-        .map(|s| {
-            format!(
-                "{} {:.1}/{:.1}",
-                s.name, s.latency_total.p50_ms, s.latency_total.p99_ms
-            )
-        })
-        .collect();
-    println!("stage ms p50/p99: {}", stages.join(", "));
+    println!("stage ms p50/p99: {}", summary.stats.latency_summary());
     if let Some(rate) = summary.steady_rate() {
         println!(
             "steady state: {} outputs in {:.2} s after the first ({rate:.1} per second)",
