@@ -112,12 +112,13 @@ impl BallStageConfig {
     }
 
     /// Frames kept for following proposals: the lag with a fixed lag; with
-    /// [`FullFrameTiming::WhenReady`] those since the pass in flight started, at most two
-    /// intervals (a pass later than that is followed from the oldest kept frame).
+    /// [`FullFrameTiming::WhenReady`] those since the pass in flight started, at most one
+    /// interval, so a live run holds no more frames than a replay (a pass later than that is
+    /// followed from the oldest kept frame).
     fn max_kept(&self) -> usize {
         match self.full_frame_timing {
             FullFrameTiming::FixedLag => self.lag() as usize,
-            FullFrameTiming::WhenReady => 2 * self.interval() as usize,
+            FullFrameTiming::WhenReady => self.interval() as usize,
         }
     }
 }
