@@ -27,6 +27,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ball_metrics import IOU_THRESHOLDS, average_precision, decode_head
+
 STRIDE = 4
 # Input sides must be multiples of this (the stride-16 level and its upsampling).
 MULTIPLE = 16
@@ -98,10 +100,6 @@ def load_set(folder):
         images.append(im)
         boxes.append(np.array(r["boxes"], dtype=np.float32).reshape(-1, 6))
     return np.stack(images), boxes
-
-
-def seen(b):
-    return b[:, 4] * b[:, 5]
 
 
 def augment(im, b, rng, crop):
@@ -211,85 +209,14 @@ def loss_fn(y, heat, weight, reg, regmask):
     return focal + off + 2.0 * size, (focal.item(), off.item(), size.item())
 
 
-def decode(out, threshold=0.05, max_det=20):
-    """`out`: exported head (N=1) as numpy [5, gh, gw] -> list of (score, x0, y0, x1, y1)."""
-    score = out[0]
-    pad = np.pad(score, 1, constant_values=-1)
-    peak = np.ones_like(score, dtype=bool)
-    gh, gw = score.shape
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                peak &= score >= pad[1 + dy : 1 + dy + gh, 1 + dx : 1 + dx + gw]
-    ys, xs = np.nonzero(peak & (score >= threshold))
-    dets = []
-    for y, x in zip(ys, xs):
-        cx = (x + out[1, y, x]) * STRIDE
-        cy = (y + out[2, y, x]) * STRIDE
-        w, h = out[3, y, x], out[4, y, x]
-        dets.append((float(score[y, x]), cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
-    dets.sort(key=lambda d: -d[0])
-    return dets[:max_det]
-
-
-def iou(a, b):
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
-def average_precision(all_dets, all_boxes, thr, min_seen=0.5):
-    """VOC/COCO-style AP (101-point interpolation). Balls seen less than `min_seen` are
-    'don't care': a detection on one is neither a true nor a false positive."""
-    records = []
-    n_gt = 0
-    for dets, b in zip(all_dets, all_boxes):
-        care = seen(b) >= min_seen
-        n_gt += int(care.sum())
-        used = np.zeros(len(b), bool)
-        for d in dets:
-            best, bi = 0.0, -1
-            for j, g in enumerate(b):
-                if used[j]:
-                    continue
-                o = iou(d[1:], g[:4])
-                if o > best:
-                    best, bi = o, j
-            if best >= thr and bi >= 0:
-                used[bi] = True
-                if care[bi]:
-                    records.append((d[0], 1))
-            else:
-                # A miss at this IoU that still overlaps an ignored ball is not counted.
-                if any((not care[j]) and iou(d[1:], g[:4]) >= thr for j, g in enumerate(b)):
-                    continue
-                records.append((d[0], 0))
-    if n_gt == 0:
-        return float("nan"), [], []
-    records.sort(key=lambda r: -r[0])
-    tp = np.cumsum([r[1] for r in records])
-    fp = np.cumsum([1 - r[1] for r in records])
-    recall = tp / n_gt
-    precision = tp / np.maximum(tp + fp, 1)
-    for i in range(len(precision) - 2, -1, -1):
-        precision[i] = max(precision[i], precision[i + 1])
-    ap = 0.0
-    for r in np.linspace(0, 1, 101):
-        k = np.searchsorted(recall, r, side="left")
-        ap += precision[k] if k < len(precision) else 0.0
-    return ap / 101, recall, precision
-
-
 def evaluate(model, images, boxes):
     model.eval()
     dets = []
     with torch.no_grad():
         for i in range(len(images)):
             x = torch.from_numpy(images[i]).permute(2, 0, 1).float().unsqueeze(0) / 255.0
-            dets.append(decode(model(x)[0].numpy()))
-    return {f"AP@{t}": average_precision(dets, boxes, t)[0] for t in (0.4, 0.5, 0.6, 0.8)}
+            dets.append(decode_head(model(x)[0].numpy(), STRIDE))
+    return {f"AP@{t}": average_precision(dets, boxes, t)[0] for t in IOU_THRESHOLDS}
 
 
 def main():

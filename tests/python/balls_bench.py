@@ -11,45 +11,8 @@ import time
 import cv2
 import numpy as np
 
-
-def iou(a, b):
-    ix = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
-def average_precision(all_dets, all_boxes, thr, min_seen=0.5):
-    """101-point interpolated AP; balls seen less than `min_seen` are don't-care."""
-    records, n_gt = [], 0
-    for dets, b in zip(all_dets, all_boxes):
-        care = [g[4] * g[5] >= min_seen for g in b]
-        n_gt += sum(care)
-        used = [False] * len(b)
-        for d in dets:
-            best, bi = 0.0, -1
-            for j, g in enumerate(b):
-                if not used[j]:
-                    o = iou(d[1:], g[:4])
-                    if o > best:
-                        best, bi = o, j
-            if best >= thr:
-                used[bi] = True
-                if care[bi]:
-                    records.append((d[0], 1))
-            elif not any((not care[j]) and iou(d[1:], g[:4]) >= thr for j, g in enumerate(b)):
-                records.append((d[0], 0))
-    records.sort(key=lambda r: -r[0])
-    tp = np.cumsum([r[1] for r in records])
-    fp = np.cumsum([1 - r[1] for r in records])
-    recall = tp / max(n_gt, 1)
-    precision = tp / np.maximum(tp + fp, 1)
-    env = precision.copy()
-    for i in range(len(env) - 2, -1, -1):
-        env[i] = max(env[i], env[i + 1])
-    ap = sum(env[np.searchsorted(recall, r, side="left")] if np.searchsorted(recall, r, side="left") < len(env) else 0.0 for r in np.linspace(0, 1, 101)) / 101
-    return ap, recall, precision
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "models", "training"))
+from ball_metrics import average_precision, iou  # noqa: E402  (the one AP, shared with training)
 
 
 def quat_to_matrix(q):
