@@ -149,7 +149,8 @@ def main():
     labels = [json.loads(l) for l in open(os.path.join(heldout, "labels.jsonl"))]
     boxes = [l["boxes"] for l in labels]
     dets = json.load(open(os.path.join(out, "heldout_dets.json")))
-    print(f"Detection, {len(labels)} held-out tiles (seed 1000, 160x160; training tiles: other seeds, 128x128):")
+    counted = sum(1 for b in boxes for g in b if g[4] * g[5] >= 0.5)
+    print(f"Detection, {len(labels)} held-out tiles in {heldout} ({counted} balls at least half seen):")
     curves = {}
     for thr in (0.4, 0.5, 0.6, 0.8):
         ap, rec, prec = average_precision(dets, boxes, thr)
