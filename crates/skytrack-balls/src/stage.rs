@@ -78,6 +78,12 @@ pub struct BallStageConfig {
     /// ONNX Runtime threads of each session (the caller's and the worker's).
     pub threads: usize,
     pub tracker: TrackerOptions,
+    /// Frames a dropped track's last place is still searched by a full-resolution crop (a ball
+    /// hidden under a robot for more than `tracker.max_missed` frames is then found again the
+    /// frame it re-emerges, not at the next whole-frame pass, up to interval + lag frames
+    /// later). Nothing is reported from the memory itself; a box found there must reach
+    /// `score_threshold` like any new ball. 0 turns it off.
+    pub lost_search_frames: u32,
 }
 
 impl BallStageConfig {
@@ -100,6 +106,7 @@ impl BallStageConfig {
             size_tolerance: 1.35,
             threads: 1,
             tracker: TrackerOptions::default(),
+            lost_search_frames: 72,
         }
     }
 
@@ -322,6 +329,14 @@ impl Drop for FullFrameWorker {
 
 /// A frame kept for following newly proposed balls: image, stamp and the centres of the balls
 /// found in it.
+/// Where a dropped track's ball was last thought to be (see
+/// [`BallStageConfig::lost_search_frames`]).
+struct LostBall {
+    position: Vector2<f64>,
+    /// The first frame it is no longer searched in.
+    until: u64,
+}
+
 struct KeptFrame {
     frame: u64,
     image: Image8,
@@ -346,6 +361,7 @@ pub struct BallStage {
     /// Proposals below `score_threshold` followed into the current frame (see
     /// [`BallStageConfig::proposal_score_threshold`]), searched by this frame's crops.
     weak: Vec<Point2<f64>>,
+    lost: Vec<LostBall>,
     timings: StageTimings,
 }
 
@@ -386,6 +402,7 @@ impl BallStage {
             last_submitted: None,
             kept: VecDeque::new(),
             weak: Vec::new(),
+            lost: Vec::new(),
             timings: StageTimings::default(),
         })
     }
@@ -603,7 +620,15 @@ impl BallStage {
         let t = Instant::now();
         // Weak proposals get crops, not the tracks' lower threshold.
         let weak = std::mem::take(&mut self.weak);
-        let searched: Vec<Point2<f64>> = centres.iter().chain(&weak).copied().collect();
+        // Lost balls get crops too, on the same terms as weak proposals.
+        self.lost.retain(|l| frame < l.until);
+        let lost: Vec<Point2<f64>> = self
+            .lost
+            .iter()
+            .filter_map(|l| self.project_field(&Vector3::new(l.position.x, l.position.y, r)))
+            .collect();
+        let searched: Vec<Point2<f64>> =
+            centres.iter().chain(&weak).chain(&lost).copied().collect();
         let (detections, crops) = self.search_crops(image, &searched, &options)?;
         timings.crops = crops;
         let detections = nms(detections, 0.3, self.config.max_balls * 2);
@@ -687,9 +712,16 @@ impl BallStage {
                 score: d.score,
             })
             .collect();
+        let before: Vec<(u32, Vector2<f64>)> = self
+            .tracker
+            .tracks()
+            .iter()
+            .map(|t| (t.number, t.position()))
+            .collect();
         let numbers = self
             .tracker
             .update(stamp_ns, &measurements, self.config.max_balls);
+        self.remember_dropped(frame, &before);
         // Kept for following balls a later whole-frame pass proposes (all placed boxes, tracked
         // or not: a proposal near one of them is a ball the crops already see).
         let max_kept = self.config.max_kept();
@@ -735,6 +767,34 @@ impl BallStage {
         timings.total_ms = start.elapsed().as_secs_f64() * 1e3;
         self.timings = timings;
         Ok(reports)
+    }
+
+    /// Remembers the tracks `update` dropped (in `before` and not tracked now), and forgets the
+    /// lost balls a track is near again (found, or never lost).
+    fn remember_dropped(&mut self, frame: u64, before: &[(u32, Vector2<f64>)]) {
+        if self.config.lost_search_frames == 0 {
+            self.lost.clear();
+            return;
+        }
+        let tracks = self.tracker.tracks();
+        for (number, position) in before {
+            if !tracks.iter().any(|t| t.number == *number) {
+                self.lost.push(LostBall {
+                    position: *position,
+                    until: frame + 1 + u64::from(self.config.lost_search_frames),
+                });
+            }
+        }
+        // Within a ball's travel of two frames at 4 m/s or a few radii: the same ball.
+        let same = (6.0 * self.config.radius).max(0.25);
+        self.lost.retain(|l| {
+            !tracks
+                .iter()
+                .any(|t| (t.position() - l.position).norm() <= same)
+        });
+        // The newest ones, at most as many as balls are reported.
+        let excess = self.lost.len().saturating_sub(self.config.max_balls);
+        self.lost.drain(..excess);
     }
 
     /// Full-resolution crops around `centres`. A box cut by its crop's edge (not the image's) is
