@@ -327,8 +327,6 @@ impl Drop for FullFrameWorker {
     }
 }
 
-/// A frame kept for following newly proposed balls: image, stamp and the centres of the balls
-/// found in it.
 /// Where a dropped track's ball was last thought to be (see
 /// [`BallStageConfig::lost_search_frames`]).
 struct LostBall {
@@ -337,6 +335,8 @@ struct LostBall {
     until: u64,
 }
 
+/// A frame kept for following newly proposed balls: image, stamp and the centres of the balls
+/// found in it.
 struct KeptFrame {
     frame: u64,
     image: Image8,
