@@ -712,16 +712,10 @@ impl BallStage {
                 score: d.score,
             })
             .collect();
-        let before: Vec<(u32, Vector2<f64>)> = self
-            .tracker
-            .tracks()
-            .iter()
-            .map(|t| (t.number, t.position()))
-            .collect();
         let numbers = self
             .tracker
             .update(stamp_ns, &measurements, self.config.max_balls);
-        self.remember_dropped(frame, &before);
+        self.remember_dropped(frame);
         // Kept for following balls a later whole-frame pass proposes (all placed boxes, tracked
         // or not: a proposal near one of them is a ball the crops already see).
         let max_kept = self.config.max_kept();
@@ -769,22 +763,20 @@ impl BallStage {
         Ok(reports)
     }
 
-    /// Remembers the tracks `update` dropped (in `before` and not tracked now), and forgets the
-    /// lost balls a track is near again (found, or never lost).
-    fn remember_dropped(&mut self, frame: u64, before: &[(u32, Vector2<f64>)]) {
+    /// Remembers the tracks the tracker's last update dropped, and forgets the lost balls a
+    /// track is near again (found, or never lost).
+    fn remember_dropped(&mut self, frame: u64) {
         if self.config.lost_search_frames == 0 {
             self.lost.clear();
             return;
         }
+        let until = frame + 1 + u64::from(self.config.lost_search_frames);
+        self.lost
+            .extend(self.tracker.dropped().iter().map(|t| LostBall {
+                position: t.position(),
+                until,
+            }));
         let tracks = self.tracker.tracks();
-        for (number, position) in before {
-            if !tracks.iter().any(|t| t.number == *number) {
-                self.lost.push(LostBall {
-                    position: *position,
-                    until: frame + 1 + u64::from(self.config.lost_search_frames),
-                });
-            }
-        }
         // Within a ball's travel of two frames at 4 m/s or a few radii: the same ball.
         let same = (6.0 * self.config.radius).max(0.25);
         self.lost.retain(|l| {

@@ -102,6 +102,8 @@ pub struct Measurement {
 pub struct Tracker {
     pub options: TrackerOptions,
     tracks: Vec<Track>,
+    /// The tracks the last `update` dropped for misses.
+    dropped: Vec<Track>,
     next_number: u32,
 }
 
@@ -110,12 +112,19 @@ impl Tracker {
         Self {
             options,
             tracks: Vec::new(),
+            dropped: Vec::new(),
             next_number: 0,
         }
     }
 
     pub fn tracks(&self) -> &[Track] {
         &self.tracks
+    }
+
+    /// The tracks the last [`Tracker::update`] dropped after `max_missed` misses, as they were
+    /// then (predicted to that update's stamp).
+    pub fn dropped(&self) -> &[Track] {
+        &self.dropped
     }
 
     /// Moves every track to `stamp_ns`.
@@ -166,7 +175,11 @@ impl Tracker {
             }
         }
         let max_missed = self.options.max_missed;
-        self.tracks.retain(|t| t.missed <= max_missed);
+        let (kept, dropped) = std::mem::take(&mut self.tracks)
+            .into_iter()
+            .partition(|t| t.missed <= max_missed);
+        self.tracks = kept;
+        self.dropped = dropped;
         let mut order: Vec<usize> = (0..measurements.len())
             .filter(|&i| assigned[i].is_none())
             .collect();
@@ -232,8 +245,12 @@ mod tests {
         }
         assert!((tracker.tracks()[1].velocity().x - 4.0).abs() < 0.1);
         // Nothing more is seen: tracks vanish after max_missed frames, no ghosts.
+        let numbers: Vec<u32> = tracker.tracks().iter().map(|t| t.number).collect();
         for f in 40..(40 + 7) {
             tracker.update(f * dt, &[], 4);
+            // Dropped in the update that ends them, and reported as dropped only then.
+            let dropped: Vec<u32> = tracker.dropped().iter().map(|t| t.number).collect();
+            assert_eq!(dropped, if f == 46 { numbers.clone() } else { vec![] });
         }
         assert!(tracker.tracks().is_empty());
         // A ball that reappears gets a new number.

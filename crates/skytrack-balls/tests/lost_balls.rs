@@ -46,12 +46,12 @@ fn hide(image: &Image8, b: [f64; 4]) -> Image8 {
 /// Frames (index) in which a ball is reported within 10 cm of `p`.
 fn reported_near(
     config: BallStageConfig,
+    camera: &skytrack_camera::CameraModel,
+    field_from_camera: nalgebra::Isometry3<f64>,
     frames: &[Image8],
     p: nalgebra::Vector3<f64>,
 ) -> Vec<u32> {
-    let scene = skytrack_synth::build_scene("balls_rest", 23, Some(1)).unwrap();
-    let cam = &scene.cameras[0];
-    let mut stage = BallStage::new(config, &cam.model, cam.field_from_camera).unwrap();
+    let mut stage = BallStage::new(config, camera, field_from_camera).unwrap();
     let mut seen = Vec::new();
     for (f, image) in frames.iter().enumerate() {
         let stamp = 1_000_000_000 + f as u64 * 27_777_778;
@@ -113,7 +113,13 @@ fn a_ball_hidden_for_ten_frames_is_found_again_when_it_re_emerges() {
         "the ball must be hidden for longer than the tracker keeps a track"
     );
 
-    let with_memory = reported_near(config.clone(), &frames, p);
+    let with_memory = reported_near(
+        config.clone(),
+        &cam.model,
+        cam.field_from_camera,
+        &frames,
+        p,
+    );
     eprintln!("with the memory: reported in frames {with_memory:?}");
     let expected: Vec<u32> = (0..FRAMES).filter(|f| !HIDDEN.contains(f)).collect();
     assert_eq!(
@@ -123,7 +129,7 @@ fn a_ball_hidden_for_ten_frames_is_found_again_when_it_re_emerges() {
 
     let mut off = config;
     off.lost_search_frames = 0;
-    let without = reported_near(off, &frames, p);
+    let without = reported_near(off, &cam.model, cam.field_from_camera, &frames, p);
     eprintln!("without: reported in frames {without:?}");
     assert_eq!(
         without,
