@@ -170,6 +170,12 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
             .arg(&bag),
         "skytrack synth",
     );
+    // Long enough for the node's memory to reach its plateau well before the last quarter:
+    // glibc's per-thread arenas keep freed frame buffers, so RSS rises for the first ~8 s of
+    // the overload here (to ~330 MB) and then stays within 2 MB however long it goes on
+    // (measured with 600 frames); with 200 frames the last quarter still fell in that rise
+    // on a slower machine (CI: +47 MB) though nothing leaked.
+    const FRAMES: u64 = 600;
     let ns = Netns::new("overload");
     let rss = Arc::new(std::sync::Mutex::new(Vec::new()));
     let samples = Arc::clone(&rss);
@@ -178,7 +184,7 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
         dir.path(),
         &bag,
         &[],
-        &["--frames", "200", "--overload", "3"],
+        &["--frames", &FRAMES.to_string(), "--overload", "3"],
         move |pid, done| {
             while !done.load(Ordering::SeqCst) {
                 if let Some(kib) = rss_kib(pid) {
@@ -189,13 +195,13 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
         },
     );
     let sent = published(&r.camera);
-    assert_eq!(sent.len(), 200);
+    assert_eq!(sent.len() as u64, FRAMES);
     let rate = r.camera["rate"].as_f64().expect("rate");
     let dropped = summary_count(&r.summary, "dropped");
     let processed = summary_count(&r.summary, "processed");
     assert_eq!(
         summary_count(&r.summary, "received"),
-        200,
+        FRAMES,
         "{}\n{}",
         r.summary,
         r.log
@@ -207,7 +213,7 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
     );
     assert_eq!(
         processed + dropped,
-        200,
+        FRAMES,
         "every frame processed or dropped: {}",
         r.summary
     );
@@ -232,9 +238,9 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
         tf.keys()
     );
     assert_eq!(tf.len() as u64, processed, "one /tf per processed frame");
-    // Memory stays bounded: after the warm-up (allocator arenas, DDS caches, the ball model;
-    // about 10 s here) RSS is flat while the backlog keeps coming; a queue that grew with it
-    // would add ~0.5 MB per dropped frame.
+    // Memory stays bounded: after the warm-up (allocator arenas, DDS caches, the ball model)
+    // RSS is flat while the backlog keeps coming; a queue that grew with it would add ~0.5 MB
+    // per dropped frame, ~70 MB over the last quarter.
     let rss = rss.lock().expect("samples").clone();
     assert!(rss.len() >= 40, "RSS sampled: {rss:?}");
     let n = rss.len();
