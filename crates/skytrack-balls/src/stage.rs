@@ -748,10 +748,18 @@ impl BallStage {
             .into_iter()
             .zip(numbers)
             .filter_map(|((d, p), n)| {
-                n.map(|number| BallReport {
+                let number = n?;
+                // The track's smoothed place: a ball at rest is the mean of its recent frames.
+                let (mut position_in_field, mut covariance) = (p.position_in_field, p.covariance);
+                if let Some((xy, xy_cov)) = self.tracker.track(number).and_then(|t| t.smoothed()) {
+                    position_in_field.x = xy.x;
+                    position_in_field.y = xy.y;
+                    covariance.fixed_view_mut::<2, 2>(0, 0).copy_from(&xy_cov);
+                }
+                Some(BallReport {
                     number,
-                    position_in_field: p.position_in_field,
-                    covariance: p.covariance,
+                    position_in_field,
+                    covariance,
                     confidence: d.score,
                     detection: d,
                 })

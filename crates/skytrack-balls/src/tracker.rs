@@ -1,7 +1,18 @@
 //! Ball tracks: a constant-velocity Kalman filter per ball on the field plane, a Mahalanobis
-//! gate, a few tolerated misses, and numbers that stay with a ball while it is tracked.
+//! gate, a few tolerated misses, and numbers that stay with a ball while it is tracked. Each
+//! track also keeps its last measurements for a smoothed position ([`Track::smoothed`]): a
+//! ball at rest is then placed by the mean of many frames, not by one frame's scatter.
+
+use std::collections::VecDeque;
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2, Vector4};
+
+/// Squared Mahalanobis distance (2 dof, p = 0.001) past which a measurement breaks with the
+/// track's recent ones (a kick, a bounce) and the window starts again from it.
+const WINDOW_GATE_CHI2: f64 = 13.8;
+/// Squared significance (2 dof, p = 0.01) from which the window's fitted velocity is taken as
+/// real: the ball moves and is not averaged.
+const MOVING_CHI2: f64 = 9.21;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
@@ -13,6 +24,8 @@ pub struct TrackerOptions {
     pub gate_min_m: f64,
     /// White acceleration noise, m/s^2.
     pub accel_sigma: f64,
+    /// Measurements kept per track for [`Track::smoothed`]; 1 reports each frame's own.
+    pub smoothing_window: usize,
 }
 
 impl Default for TrackerOptions {
@@ -22,6 +35,7 @@ impl Default for TrackerOptions {
             gate_chi2: 16.0,
             gate_min_m: 0.25,
             accel_sigma: 8.0,
+            smoothing_window: 36,
         }
     }
 }
@@ -35,6 +49,59 @@ pub struct Track {
     pub stamp_ns: u64,
     pub hits: u32,
     pub missed: u32,
+    /// The measurements since the last break (stamp, position, covariance), newest last.
+    recent: VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
+}
+
+/// A window's place for its ball and that place's covariance: the weighted mean while a line
+/// fitted in time shows no significant velocity, else the newest measurement.
+fn fit_window(
+    recent: &VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
+) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+    let &(t_last, z_last, r_last) = recent.back()?;
+    // Two frames say nothing yet of whether the ball moves: the newest stands alone.
+    if recent.len() < 3 {
+        return Some((z_last, r_last));
+    }
+    // Scalar weights (the inverse of each measurement's mean variance) keep the fit per axis.
+    let weight = |r: &Matrix2<f64>| 1.0 / (0.5 * r.trace()).max(1e-12);
+    let time = |t: u64| (t as f64 - t_last as f64) * 1e-9;
+    let (mut w_sum, mut t_mean, mut z_mean) = (0.0, 0.0, Vector2::zeros());
+    let mut r_mean = Matrix2::zeros();
+    for (t, z, r) in recent {
+        let w = weight(r);
+        w_sum += w;
+        t_mean += w * time(*t);
+        z_mean += w * z;
+        r_mean += w * r;
+    }
+    t_mean /= w_sum;
+    z_mean /= w_sum;
+    // Covariance of the weighted mean, shaped like the measurements' own.
+    r_mean /= w_sum;
+    let mean_cov = r_mean * (1.0 / (w_sum * (0.5 * r_mean.trace()).max(1e-12)));
+    let (mut s_tt, mut s_tz) = (0.0, Vector2::zeros());
+    for (t, z, r) in recent {
+        let (w, dt) = (weight(r), time(*t) - t_mean);
+        s_tt += w * dt * dt;
+        s_tz += w * dt * (z - z_mean);
+    }
+    if s_tt <= 0.0 {
+        return Some((z_mean, mean_cov));
+    }
+    let velocity = s_tz / s_tt;
+    // Velocity covariance relative to the mean's: (1 / s_tt) against (1 / w_sum).
+    let velocity_cov = mean_cov * (w_sum / s_tt);
+    let moving = velocity_cov
+        .try_inverse()
+        .is_some_and(|inv| (velocity.transpose() * inv * velocity)[0] > MOVING_CHI2);
+    // A moving ball is placed by its newest frame alone: a line through a window of a ball
+    // that slows down (rolling friction, ~0.4 m/s^2) would lag it by centimetres.
+    Some(if moving {
+        (z_last, r_last)
+    } else {
+        (z_mean, mean_cov)
+    })
 }
 
 impl Track {
@@ -75,6 +142,35 @@ impl Track {
         let s_inv = s.try_inverse()?;
         let y = z - self.position();
         Some(((y.transpose() * s_inv * y)[0], s_inv))
+    }
+
+    /// The track's position from its recent measurements (their mean while the ball stays put,
+    /// the newest alone while it moves) and its covariance.
+    pub fn smoothed(&self) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+        fit_window(&self.recent)
+    }
+
+    fn remember(&mut self, z: &Vector2<f64>, r: &Matrix2<f64>, window: usize) {
+        // Against the window's own fit once it has one, before that against the filter's
+        // prediction (which knows the ball's speed from earlier frames).
+        let consistent = match self.smoothed() {
+            Some((predicted, cov)) if self.recent.len() >= 3 => {
+                let y = z - predicted;
+                (r + cov)
+                    .try_inverse()
+                    .is_some_and(|inv| (y.transpose() * inv * y)[0] <= WINDOW_GATE_CHI2)
+            }
+            _ => self
+                .distance(z, r)
+                .is_some_and(|(d2, _)| d2 <= WINDOW_GATE_CHI2),
+        };
+        if !consistent {
+            self.recent.clear();
+        }
+        self.recent.push_back((self.stamp_ns, *z, *r));
+        while self.recent.len() > window.max(1) {
+            self.recent.pop_front();
+        }
     }
 
     fn update(&mut self, z: &Vector2<f64>, r: &Matrix2<f64>) {
@@ -119,6 +215,10 @@ impl Tracker {
 
     pub fn tracks(&self) -> &[Track] {
         &self.tracks
+    }
+
+    pub fn track(&self, number: u32) -> Option<&Track> {
+        self.tracks.iter().find(|t| t.number == number)
     }
 
     /// The tracks the last [`Tracker::update`] dropped after `max_missed` misses, as they were
@@ -166,8 +266,11 @@ impl Tracker {
             }
             track_used[ti] = true;
             let m = &measurements[mi];
-            self.tracks[ti].update(&m.position, &m.covariance);
-            assigned[mi] = Some(self.tracks[ti].number);
+            let window = self.options.smoothing_window;
+            let track = &mut self.tracks[ti];
+            track.remember(&m.position, &m.covariance, window);
+            track.update(&m.position, &m.covariance);
+            assigned[mi] = Some(track.number);
         }
         for (t, used) in self.tracks.iter_mut().zip(&track_used) {
             if !used {
@@ -205,6 +308,7 @@ impl Tracker {
                 stamp_ns,
                 hits: 1,
                 missed: 0,
+                recent: VecDeque::from([(stamp_ns, m.position, m.covariance)]),
             });
             assigned[mi] = Some(number);
         }
@@ -255,6 +359,88 @@ mod tests {
         assert!(tracker.tracks().is_empty());
         // A ball that reappears gets a new number.
         assert_eq!(tracker.update(50 * dt, &[meas(0.0, 0.0)], 4), vec![Some(2)]);
+    }
+
+    /// Gaussian noise from a fixed xorshift sequence (Box-Muller).
+    struct Noise(u64);
+    impl Noise {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn gauss(&mut self, sigma: f64) -> f64 {
+            let (u, v) = (self.uniform().max(1e-300), self.uniform());
+            sigma * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// Mean distance of the smoothed and of the raw positions from the truth in frames
+    /// `from..to` of `frames`, for a ball at `truth(t)` measured with 1.5 mm noise.
+    fn smoothing_errors(
+        frames: u64,
+        from: u64,
+        to: u64,
+        truth: impl Fn(f64) -> Vector2<f64>,
+    ) -> (f64, f64) {
+        let mut tracker = Tracker::new(TrackerOptions::default());
+        let mut noise = Noise(0x9e37_79b9_7f4a_7c15);
+        let dt = 1_000_000_000 / 36;
+        let (mut smoothed, mut raw, mut n) = (0.0, 0.0, 0.0);
+        for f in 0..frames {
+            let t = f * dt;
+            let p = truth(t as f64 * 1e-9);
+            let mut m = meas(p.x + noise.gauss(1.5e-3), p.y + noise.gauss(1.5e-3));
+            m.covariance = Matrix2::identity() * 1.5e-3 * 1.5e-3;
+            let ids = tracker.update(t, &[m], 4);
+            let track = tracker.track(ids[0].expect("tracked")).expect("track");
+            let (xy, _) = track.smoothed().expect("smoothed");
+            if (from..to).contains(&f) {
+                smoothed += (xy - p).norm();
+                raw += (m.position - p).norm();
+                n += 1.0;
+            }
+        }
+        (smoothed / n, raw / n)
+    }
+
+    #[test]
+    fn a_ball_at_rest_is_placed_by_the_mean_of_its_frames() {
+        let (smoothed, raw) = smoothing_errors(200, 36, 200, |_| Vector2::new(0.5, -1.0));
+        // 36 frames: the mean's error is a sixth of one frame's (within the noise of 164 draws).
+        assert!(raw > 1.5e-3 && smoothed < raw / 4.0, "{smoothed} vs {raw}");
+    }
+
+    #[test]
+    fn a_rolling_ball_is_not_held_back_by_its_window() {
+        // 0.5 m/s: 14 mm a frame, a mean of 36 frames would lag by a quarter of a metre.
+        let (smoothed, raw) = smoothing_errors(200, 36, 200, |t| Vector2::new(-1.0 + 0.5 * t, 0.2));
+        assert!(smoothed <= raw * 1.02, "{smoothed} vs {raw}");
+        // Slowing at 1 m/s^2 from 1 m/s to a stop at t = 1 s (frame 36): no lag while it rolls,
+        // the mean once it has been still a while.
+        let slowing = |t: f64| Vector2::new(t.min(1.0) - 0.5 * t.min(1.0).powi(2), 0.0);
+        let (smoothed, raw) = smoothing_errors(200, 0, 30, slowing);
+        assert!(smoothed <= raw * 1.02, "{smoothed} vs {raw}");
+        let (smoothed, raw) = smoothing_errors(200, 90, 200, slowing);
+        assert!(smoothed < raw / 3.0, "{smoothed} vs {raw}");
+    }
+
+    #[test]
+    fn a_kick_breaks_the_window_at_once() {
+        let mut tracker = Tracker::new(TrackerOptions::default());
+        let dt = 1_000_000_000 / 36;
+        for f in 0..40u64 {
+            // At rest for 30 frames, then kicked to 4 m/s along x.
+            let x = if f < 30 {
+                0.0
+            } else {
+                4.0 * (f - 29) as f64 / 36.0
+            };
+            let ids = tracker.update(f * dt, &[meas(x, 0.0)], 4);
+            let (xy, _) = tracker.track(ids[0].unwrap()).unwrap().smoothed().unwrap();
+            assert!((xy.x - x).abs() < 1e-3, "frame {f}: {} for {x}", xy.x);
+        }
     }
 
     #[test]
