@@ -7,7 +7,10 @@
 //! current directory, then `ORT_DYLIB_PATH` (see [`runtime`]). Pre- and post-processing
 //! (area shrinking, padding, peak picking, NMS) are a few loops over the image and the head,
 //! written here rather than pulling an image-processing crate for them. The Kalman filter is
-//! four states on `nalgebra`; no tracking crate fits the gate and numbering rules we need.
+//! four states on `nalgebra`; no tracking crate fits the gate and numbering rules we need. The
+//! outline refinement ([`refine`]) is hand-written too: it leans on what a ceiling view of a
+//! green field knows (the carpet's hue, the sphere's expected silhouette through this camera),
+//! which a generic edge or ellipse detector does not.
 
 pub mod detector;
 pub mod placement;
@@ -17,7 +20,7 @@ pub mod stage;
 pub mod tracker;
 
 pub use detector::{BallDetector, DecodeOptions, Detection, ModelContract, Region};
-pub use placement::{Placement, place_ball, silhouette_box};
+pub use placement::{Placement, place_ball, silhouette_box, silhouette_shape};
 pub use stage::{
     BallReport, BallStage, BallStageConfig, FullFrameTiming, StageTimings, default_model_path,
     to_tf_message, to_transforms,

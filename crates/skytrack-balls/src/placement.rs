@@ -3,7 +3,7 @@
 //! (distortion included) is centred where the detector's box is, because a sphere's silhouette
 //! is not centred on the projection of its centre away from the optical axis.
 
-use nalgebra::{Isometry3, Matrix3, Point2, Vector3};
+use nalgebra::{Isometry3, Matrix2, Matrix3, Point2, Vector2, Vector3};
 use skytrack_camera::CameraModel;
 
 /// Box `[x0, y0, x1, y1]` of a sphere's silhouette: the circle where rays from the camera
@@ -14,6 +14,24 @@ pub fn silhouette_box(
     centre_in_camera: &Vector3<f64>,
     radius: f64,
 ) -> Option<[f64; 4]> {
+    let outline = silhouette_outline(model, centre_in_camera, radius)?;
+    Some(
+        outline
+            .iter()
+            .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| {
+                [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)]
+            }),
+    )
+}
+
+/// The grazing circle of a sphere (where rays from the camera touch it) projected through the
+/// camera model at 64 points: its silhouette's outline. `None` when the sphere encloses the
+/// camera or any point falls outside the model's domain.
+fn silhouette_outline(
+    model: &CameraModel,
+    centre_in_camera: &Vector3<f64>,
+    radius: f64,
+) -> Option<Vec<Point2<f64>>> {
     let d = centre_in_camera.norm();
     if d.is_nan() || d <= radius {
         return None;
@@ -27,18 +45,40 @@ pub fn silhouette_box(
         .try_normalize(1e-9)
         .or_else(|| axis.cross(&Vector3::y()).try_normalize(1e-9))?;
     let v = axis.cross(&u);
-    let mut b = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
     const N: usize = 64;
-    for s in 0..N {
-        let a = s as f64 / N as f64 * std::f64::consts::TAU;
-        let p = circle_centre + (u * a.cos() + v * a.sin()) * rho;
-        let px = model.project(&p)?;
-        b[0] = b[0].min(px.x);
-        b[1] = b[1].min(px.y);
-        b[2] = b[2].max(px.x);
-        b[3] = b[3].max(px.y);
+    (0..N)
+        .map(|s| {
+            let a = s as f64 / N as f64 * std::f64::consts::TAU;
+            model.project(&(circle_centre + (u * a.cos() + v * a.sin()) * rho))
+        })
+        .collect()
+}
+
+/// The shape of a sphere's silhouette: the symmetric matrix that maps the unit circle onto it
+/// (its semi-axes and their directions), from the outline's second moments (points evenly
+/// spread round an ellipse m + A (cos, sin) have covariance A A^T / 2). Off the optical axis
+/// the silhouette is stretched outwards, a few per cent near this lens's corners.
+pub fn silhouette_shape(
+    model: &CameraModel,
+    centre_in_camera: &Vector3<f64>,
+    radius: f64,
+) -> Option<Matrix2<f64>> {
+    let outline = silhouette_outline(model, centre_in_camera, radius)?;
+    let n = outline.len() as f64;
+    let mean = outline
+        .iter()
+        .fold(Vector2::zeros(), |acc, p| acc + p.coords)
+        / n;
+    let covariance = outline.iter().fold(Matrix2::zeros(), |acc, p| {
+        let d = p.coords - mean;
+        acc + d * d.transpose()
+    }) / n;
+    let eigen = (covariance * 2.0).symmetric_eigen();
+    if eigen.eigenvalues.iter().any(|l| l.is_nan() || *l <= 0.0) {
+        return None;
     }
-    Some(b)
+    let root = Matrix2::from_diagonal(&eigen.eigenvalues.map(f64::sqrt));
+    Some(eigen.eigenvectors * root * eigen.eigenvectors.transpose())
 }
 
 /// A ball placed on the field.
@@ -49,6 +89,8 @@ pub struct Placement {
     pub covariance: Matrix3<f64>,
     /// Mean side of the box a ball of the configured radius would have there, px.
     pub expected_size_px: f64,
+    /// The silhouette such a ball has there ([`silhouette_shape`]), px.
+    pub silhouette_shape: Matrix2<f64>,
 }
 
 /// The point where the ray through `pixel` meets the plane z = `height` in `field`.
@@ -81,6 +123,7 @@ pub fn place_ball(
     pixel_sigma: f64,
 ) -> Option<Placement> {
     let camera_from_field = field_from_camera.inverse();
+    let in_camera = |p: &Vector3<f64>| (camera_from_field * nalgebra::Point3::from(*p)).coords;
     let mut pixel = *centre;
     let mut position = ray_to_plane(model, field_from_camera, &pixel, radius)?;
     let mut b = silhouette_box(
@@ -116,6 +159,7 @@ pub fn place_ball(
         position_in_field: position,
         covariance,
         expected_size_px: ((b[2] - b[0]) + (b[3] - b[1])) / 2.0,
+        silhouette_shape: silhouette_shape(model, &in_camera(&position), radius)?,
     })
 }
 
@@ -166,6 +210,10 @@ mod tests {
             }
             assert!(p.covariance[(0, 0)] > 0.0 && p.covariance[(0, 0)] < 1e-4);
             assert!(p.expected_size_px > 30.0 && p.expected_size_px < 60.0);
+            // The shape spans the box: its extent along x and y is the box's half sides.
+            let half = |row: usize| p.silhouette_shape.row(row).norm();
+            assert!((2.0 * half(0) - (b[2] - b[0])).abs() < 0.05, "{truth:?}");
+            assert!((2.0 * half(1) - (b[3] - b[1])).abs() < 0.05, "{truth:?}");
         }
     }
 }

@@ -4,17 +4,23 @@
 //! radius (not the strongest colour change: a ball's own shadow, a white line beside it or its
 //! patches change colour more than its outline does, and the shadow keeps the carpet's hue),
 //! placed to a fraction of a pixel where the colour is half-way between the ball's and the
-//! carpet's; an ellipse fitted to those edge points (least squares, outliers dropped) gives the
-//! centre. The result is used only when the fit is tight and agrees with the expected size, so
+//! carpet's; a circle fitted to those edge points in the frame where the ball's expected
+//! silhouette (an ellipse off the optical axis) is round (least squares, outliers dropped) gives
+//! the centre. The result is used only when the fit is tight and agrees with the expected size, so
 //! occluded or blurred outlines keep the detector's centre.
 
-use nalgebra::{Matrix2, Matrix3, Matrix5, Point2, Vector2, Vector3, Vector5};
+use nalgebra::{Matrix2, Matrix3, Point2, Vector3};
 use skytrack_image::Image8;
 
 const RAYS: usize = 48;
 /// The carpet's [`green_hue`] is above this, lit or in shadow (about 0.4); a ball's, a robot's
 /// and a line's are below.
 const CARPET_HUE: f64 = 0.2;
+/// How far (a fraction of the radius, plus a pixel) the rim may lie from the expected radius
+/// round the detector's centre.
+const RIM_BAND: f64 = 0.15;
+/// How far (in chromaticity, colour over brightness) a ray's inside may be from the ball's.
+const BALL_CHROMA_TOLERANCE: f64 = 0.08;
 /// Samples per pixel along a ray.
 const STEP: f64 = 0.5;
 
@@ -65,55 +71,23 @@ fn fit_circle(points: &[Point2<f64>]) -> Option<(Point2<f64>, f64)> {
     (r2 > 0.0).then(|| (Point2::new(cx, cy), r2.sqrt()))
 }
 
-/// An ellipse fitted to points: its centre and each point's distance from it (the conic's
-/// value over its gradient, good to first order).
-struct EllipseFit {
+/// Refined silhouette centre for a ball seen around `centre` whose silhouette there has the
+/// shape `shape` (the matrix mapping the unit circle onto it, px: [`crate::silhouette_shape`]);
+/// `None` when the outline does not give a trustworthy fit.
+pub fn refine_centre(
+    image: &Image8,
     centre: Point2<f64>,
-    distances: Vec<f64>,
-}
-
-/// Least-squares conic a x^2 + b xy + c y^2 + d x + e y + f = 0 with a + c = 1 through points
-/// near `origin`, kept when it is an ellipse. An ellipse, not a circle: off the optical axis a
-/// sphere's silhouette is stretched outwards (5 % near the image corners here), enough that a
-/// circle misses its outline by half a pixel and fails the fit test.
-fn fit_ellipse(points: &[Point2<f64>], origin: Point2<f64>) -> Option<EllipseFit> {
-    let mut normal = Matrix5::zeros();
-    let mut rhs = Vector5::zeros();
-    for p in points {
-        let (x, y) = (p.x - origin.x, p.y - origin.y);
-        let row = Vector5::new(x * x - y * y, x * y, x, y, 1.0);
-        normal += row * row.transpose();
-        rhs += row * -(y * y);
-    }
-    let s = normal.lu().solve(&rhs)?;
-    let (a, b, c, d, e, f) = (s[0], s[1], 1.0 - s[0], s[2], s[3], s[4]);
-    if b * b - 4.0 * a * c >= 0.0 {
-        return None;
-    }
-    let centre = Matrix2::new(2.0 * a, b, b, 2.0 * c)
-        .lu()
-        .solve(&Vector2::new(-d, -e))?;
-    let distances = points
-        .iter()
-        .map(|p| {
-            let (x, y) = (p.x - origin.x, p.y - origin.y);
-            let value = a * x * x + b * x * y + c * y * y + d * x + e * y + f;
-            let grad = Vector2::new(2.0 * a * x + b * y + d, b * x + 2.0 * c * y + e);
-            value / grad.norm().max(1e-12)
-        })
-        .collect();
-    Some(EllipseFit {
-        centre: origin + centre,
-        distances,
-    })
-}
-
-/// Refined silhouette centre for a ball seen around `centre` with an expected silhouette radius
-/// `radius` px; `None` when the outline does not give a trustworthy circle.
-pub fn refine_centre(image: &Image8, centre: Point2<f64>, radius: f64) -> Option<Point2<f64>> {
+    shape: &Matrix2<f64>,
+) -> Option<Point2<f64>> {
+    // Fitted as a circle where the expected silhouette is one: x = centre + unstretch * (p -
+    // centre). Three numbers (centre, size), not an ellipse's five, so a few wrong edge points
+    // (a line the ball touches) stand out instead of bending the fit.
+    let radius = shape.determinant().abs().sqrt();
     if !(4.0..=200.0).contains(&radius) || !centre.x.is_finite() || !centre.y.is_finite() {
         return None;
     }
+    let stretch = shape / radius;
+    let unstretch = stretch.try_inverse()?;
     // Per ray: its direction, its colours and where (and how steeply) the hue rises most.
     let mut rays = Vec::with_capacity(RAYS);
     let (t0, t1) = (0.6 * radius, 1.4 * radius);
@@ -131,8 +105,11 @@ pub fn refine_centre(image: &Image8, centre: Point2<f64>, radius: f64) -> Option
         }
         // Where the carpet's hue rises most steeply outwards (samples one pixel apart,
         // centred): a shadow darkens the carpet but keeps its hue, so the ball's rim, not the
-        // shadow's, is found.
+        // shadow's, is found. Only as far from the expected rim as the detector's centre may
+        // be off: beyond, the far side of a line the ball lies on would pass for its rim.
+        let near_rim = |i: usize| (t0 + i as f64 * STEP - radius).abs() <= RIM_BAND * radius + 1.0;
         let Some((edge, rise)) = (1..colours.len().saturating_sub(1))
+            .filter(|&i| near_rim(i))
             .map(|i| (i, green_hue(colours[i + 1]) - green_hue(colours[i - 1])))
             .max_by(|a, b| a.1.total_cmp(&b.1))
         else {
@@ -146,28 +123,50 @@ pub fn refine_centre(image: &Image8, centre: Point2<f64>, radius: f64) -> Option
     rises.sort_by(f64::total_cmp);
     let median = rises.get(rises.len() / 2).copied().unwrap_or(0.0);
     let min_rise = (0.5 * median).max(0.04);
-    let mut edges = Vec::with_capacity(RAYS);
-    let mut rays_used = Vec::with_capacity(RAYS);
+    // Per ray that passes: its direction, colours, edge and the colours either side of it.
+    let mut sides = Vec::with_capacity(RAYS);
     for (ray, (dx, dy), colours, k, rise) in rays {
         if rise < min_rise || k < 5 || k + 6 > colours.len() {
             continue;
         }
-        // The sub-pixel place: where the colour is half-way from the ball's (1.5-2 px inside)
-        // to the carpet's (2-2.5 px outside), along the line between the two in RGB. Linear
-        // in the colour, so a pixel mixing the two sides says how much of each it sees, and
-        // the half-way point is the edge whatever the two colours and however blurred.
         let mean = |range: std::ops::Range<usize>| {
             let n = range.len() as f64;
             range.fold([0.0; 3], |acc, i| {
                 [0, 1, 2].map(|c| acc[c] + colours[i][c] / n)
             })
         };
+        // The ball's colour 1.5-2 px inside the edge, the carpet's 2-2.5 px outside.
         let (inside, outside) = (mean(k - 5..k - 3), mean(k + 4..k + 6));
         // Ball against carpet (lit or shadowed) only: not the edge of a robot hiding part of
         // the ball, nor a line or a disc it lies on.
         if green_hue(outside) < CARPET_HUE || green_hue(inside) >= CARPET_HUE {
             continue;
         }
+        sides.push((ray, (dx, dy), colours, k, inside, outside));
+    }
+    // Rays whose inside is not the ball's colour (the ball's median chromaticity): where a
+    // coloured ball lies on a white line, the line's far side is no rim of the ball.
+    let chroma = |c: [f64; 3]| {
+        let sum = c[0] + c[1] + c[2] + 30.0;
+        c.map(|v| v / sum)
+    };
+    let ball_chroma: [f64; 3] = [0, 1, 2].map(|i| {
+        let mut v: Vec<f64> = sides.iter().map(|s| chroma(s.4)[i]).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(0.0)
+    });
+    let mut edges = Vec::with_capacity(RAYS);
+    let mut rays_used = Vec::with_capacity(RAYS);
+    for (ray, (dx, dy), colours, k, inside, outside) in sides {
+        let c = chroma(inside);
+        let off: f64 = (0..3).map(|i| (c[i] - ball_chroma[i]).powi(2)).sum();
+        if off > BALL_CHROMA_TOLERANCE * BALL_CHROMA_TOLERANCE {
+            continue;
+        }
+        // The sub-pixel place: where the colour is half-way from the ball's to the carpet's,
+        // along the line between the two in RGB. Linear in the colour, so a pixel mixing the
+        // two sides says how much of each it sees, and the half-way point is the edge whatever
+        // the two colours and however blurred.
         let across = [0, 1, 2].map(|c| outside[c] - inside[c]);
         let contrast = across.iter().map(|v| v * v).sum::<f64>();
         if contrast < 30.0 * 30.0 {
@@ -189,19 +188,13 @@ pub fn refine_centre(image: &Image8, centre: Point2<f64>, radius: f64) -> Option
         rays_used.push(ray);
         edges.push(Point2::new(centre.x + dx * t, centre.y + dy * t));
     }
-    if edges.len() >= RAYS * 2 / 3 {
-        fit_outline(edges, centre, radius, RAYS * 2 / 3, |e| {
-            fit_ellipse(e, centre).map(|f| (f.centre, f.distances))
-        })
-    } else if edges.len() >= RAYS / 2 && widest_gap(&rays_used) <= RAYS * 2 / 5 {
-        // Part of the rim hidden (a robot's foot, the image edge), the rest all round the
-        // ball: too little for an ellipse's five numbers, enough for a circle's three.
-        fit_outline(edges, centre, radius, RAYS / 2, |e| {
-            fit_circle(e).map(|(c, r)| (c, e.iter().map(|p| (p - c).norm() - r).collect()))
-        })
-    } else {
-        None
-    }
+    let round: Vec<(usize, Point2<f64>)> = rays_used
+        .into_iter()
+        .zip(&edges)
+        .map(|(ray, p)| (ray, centre + unstretch * (p - centre)))
+        .collect();
+    let c = fit_outline(round, centre, radius)?;
+    Some(centre + stretch * (c - centre))
 }
 
 /// The largest run of rays (of [`RAYS`] round the ball) without an edge between used ones.
@@ -214,30 +207,38 @@ fn widest_gap(used: &[usize]) -> usize {
     if used.is_empty() { RAYS } else { gap }
 }
 
-/// Fits `fit` twice, dropping edge points more than a pixel off between fits, and keeps the
-/// centre when at least `min_points` remain, the fit is tight and its size is the expected one.
+/// Fits a circle twice to edge points (each with its ray), dropping points more than a pixel
+/// off between fits, and keeps the centre when what remains is enough of the rim all round the
+/// ball (part of it may be hidden by a robot's foot or the image edge), the fit is tight and its
+/// size is the expected one.
 fn fit_outline(
-    mut edges: Vec<Point2<f64>>,
+    mut edges: Vec<(usize, Point2<f64>)>,
     centre: Point2<f64>,
     radius: f64,
-    min_points: usize,
-    fit: impl Fn(&[Point2<f64>]) -> Option<(Point2<f64>, Vec<f64>)>,
 ) -> Option<Point2<f64>> {
+    let points = |e: &[(usize, Point2<f64>)]| e.iter().map(|(_, p)| *p).collect::<Vec<_>>();
+    let enough = |e: &[(usize, Point2<f64>)]| {
+        let rays: Vec<usize> = e.iter().map(|(k, _)| *k).collect();
+        e.len() >= RAYS / 2 && widest_gap(&rays) <= RAYS * 2 / 5
+    };
     for _ in 0..2 {
-        if edges.len() < min_points {
+        if !enough(&edges) {
             return None;
         }
-        let (_, distances) = fit(&edges)?;
-        let mut off = distances.iter();
-        edges.retain(|_| off.next().is_some_and(|d| d.abs() <= 1.0));
+        let (c, r) = fit_circle(&points(&edges))?;
+        edges.retain(|(_, p)| ((p - c).norm() - r).abs() <= 1.0);
     }
-    if edges.len() < min_points {
+    if !enough(&edges) {
         return None;
     }
-    let (c, distances) = fit(&edges)?;
-    let n = edges.len() as f64;
-    let rms = (distances.iter().map(|d| d * d).sum::<f64>() / n).sqrt();
-    let r = edges.iter().map(|p| (p - c).norm()).sum::<f64>() / n;
+    let edges = points(&edges);
+    let (c, r) = fit_circle(&edges)?;
+    let rms = (edges
+        .iter()
+        .map(|p| ((p - c).norm() - r).powi(2))
+        .sum::<f64>()
+        / edges.len() as f64)
+        .sqrt();
     let ok = rms <= 0.5 && (r / radius - 1.0).abs() <= 0.15 && (c - centre).norm() <= 0.3 * radius;
     ok.then_some(c)
 }
@@ -259,7 +260,7 @@ mod tests {
                             x as f64 + (sx as f64 - 1.5) / 4.0,
                             y as f64 + (sy as f64 - 1.5) / 4.0,
                         );
-                        if (px - cx).hypot(py - cy) < r && !(occluded && px > cx + 5.0) {
+                        if (px - cx).hypot(py - cy) < r && !(occluded && px > cx + 2.0) {
                             inside += 1.0 / 16.0;
                         }
                     }
@@ -272,9 +273,10 @@ mod tests {
     }
 
     /// A disc of colour `ball` (with a black patch when `patch`) of [`image`]'s size and place,
-    /// its shadow (the carpet at `shadow` of its brightness) falling left of it, and a white
-    /// line 4 px past its outline below-right, as in the `match` and `balls_discs` scenes.
-    fn image_with_shadow_and_line(ball: [f64; 3], patch: bool, shadow: f64) -> Image8 {
+    /// its shadow (the carpet at `shadow` of its brightness) falling left of it, and an 8 px
+    /// white line `gap` px past its outline below-right, as in the `match` and `balls_discs`
+    /// scenes.
+    fn image_with_shadow_and_line(ball: [f64; 3], patch: bool, shadow: f64, gap: f64) -> Image8 {
         let (cx, cy, r) = (40.37, 35.81, 14.3);
         let carpet = [30.0, 107.0, 26.0];
         let mut data = Vec::new();
@@ -295,7 +297,8 @@ mod tests {
                             }
                         } else if (px - cx + 4.0).hypot(py - cy - 3.0) < r + 1.0 {
                             carpet.map(|v| v * shadow)
-                        } else if ((px + py - cx - cy) / std::f64::consts::SQRT_2 - r - 8.0).abs()
+                        } else if ((px + py - cx - cy) / std::f64::consts::SQRT_2 - r - gap - 4.0)
+                            .abs()
                             < 4.0
                         {
                             [235.0, 235.0, 235.0]
@@ -317,13 +320,17 @@ mod tests {
     fn a_shadow_and_a_white_line_beside_the_ball_leave_its_outline_found() {
         // Orange in a deep shadow; white with a black patch in a light one; yellow, as green
         // as the carpet but of another hue.
-        for (ball, patch, shadow) in [
-            ([20.0, 90.0, 240.0], false, 0.35),
-            ([230.0; 3], true, 0.6),
-            ([30.0, 200.0, 220.0], false, 0.5),
+        // Last, orange touching the line and lying across it: there rays find the line's far
+        // side, white inside, which is no rim of an orange ball.
+        for (ball, patch, shadow, gap) in [
+            ([20.0, 90.0, 240.0], false, 0.35, 4.0),
+            ([230.0; 3], true, 0.6, 4.0),
+            ([30.0, 200.0, 220.0], false, 0.5, 4.0),
+            ([20.0, 90.0, 240.0], false, 0.35, 0.0),
+            ([20.0, 90.0, 240.0], false, 0.35, -6.0),
         ] {
-            let img = image_with_shadow_and_line(ball, patch, shadow);
-            let c = refine_centre(&img, Point2::new(41.5, 34.5), 14.0).unwrap();
+            let img = image_with_shadow_and_line(ball, patch, shadow, gap);
+            let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0)).unwrap();
             assert!(
                 (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
                 "{ball:?}: {c}"
@@ -334,15 +341,20 @@ mod tests {
     #[test]
     fn finds_the_outline_centre_to_a_tenth_of_a_pixel() {
         let img = image(false);
-        let c = refine_centre(&img, Point2::new(41.5, 34.5), 14.0).unwrap();
+        let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0)).unwrap();
         assert!(
             (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
             "{c}"
         );
     }
 
+    /// The shape of a round silhouette of radius `r` px.
+    fn round(r: f64) -> Matrix2<f64> {
+        Matrix2::identity() * r
+    }
+
     #[test]
-    fn a_stretched_silhouette_is_fitted_as_an_ellipse() {
+    fn a_stretched_silhouette_is_fitted_in_its_expected_shape() {
         // Semi-axes 15.7 and 14.3 px, the long one at 35 degrees (a ball far off the optical
         // axis of a wide lens): a circle misses this outline by 0.7 px at its ends.
         let (cx, cy, a, b, angle) = (40.37_f64, 35.81_f64, 15.7, 14.3, 0.61_f64);
@@ -368,7 +380,9 @@ mod tests {
             }
         }
         let img = Image8::from_vec(80, 72, 3, data).unwrap();
-        let c = refine_centre(&img, Point2::new(41.5, 34.5), 15.0).unwrap();
+        let rotation = nalgebra::Rotation2::new(angle).into_inner();
+        let shape = rotation * Matrix2::new(a, 0.0, 0.0, b) * rotation.transpose();
+        let c = refine_centre(&img, Point2::new(41.5, 34.5), &shape).unwrap();
         assert!(
             (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
             "{c}"
@@ -406,7 +420,7 @@ mod tests {
             }
         }
         let img = Image8::from_vec(80, 72, 3, data).unwrap();
-        let c = refine_centre(&img, Point2::new(39.5, 36.5), 14.0).unwrap();
+        let c = refine_centre(&img, Point2::new(39.5, 36.5), &round(14.0)).unwrap();
         assert!(
             (c.x - 40.37).abs() < 0.15 && (c.y - 35.81).abs() < 0.15,
             "{c}"
@@ -415,8 +429,12 @@ mod tests {
 
     #[test]
     fn a_cut_outline_keeps_the_detector_centre() {
-        // A third of the disc hidden by a straight edge: no circle fits, no refinement.
+        // The disc cut by a straight edge 2 px right of its centre: 164 degrees of its rim gone,
+        // too little left all round to place a circle; no refinement.
         let img = image(true);
-        assert_eq!(refine_centre(&img, Point2::new(40.0, 36.0), 14.0), None);
+        assert_eq!(
+            refine_centre(&img, Point2::new(40.0, 36.0), &round(14.0)),
+            None
+        );
     }
 }

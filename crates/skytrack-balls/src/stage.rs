@@ -681,7 +681,7 @@ impl BallStage {
             let refined = self
                 .config
                 .refine_centre
-                .then(|| refine_centre(image, Point2::new(d.cx, d.cy), p.expected_size_px / 2.0))
+                .then(|| refine_centre(image, Point2::new(d.cx, d.cy), &p.silhouette_shape))
                 .flatten()
                 .and_then(|c| {
                     let q = place_ball(&self.camera, &self.field_from_camera, &c, r, 0.15)?;
@@ -695,13 +695,14 @@ impl BallStage {
                         ..d
                     },
                     q,
+                    true,
                 )),
-                None => placed.push((d, p)),
+                None => placed.push((d, p, false)),
             }
         }
         let measurements: Vec<Measurement> = placed
             .iter()
-            .map(|(d, p)| Measurement {
+            .map(|(d, p, refined)| Measurement {
                 position: Vector2::new(p.position_in_field.x, p.position_in_field.y),
                 covariance: Matrix2::new(
                     p.covariance[(0, 0)],
@@ -710,6 +711,7 @@ impl BallStage {
                     p.covariance[(1, 1)],
                 ),
                 score: d.score,
+                outline: *refined,
             })
             .collect();
         let numbers = self
@@ -725,7 +727,7 @@ impl BallStage {
                 image: image.clone(),
                 found: placed
                     .iter()
-                    .map(|(d, _)| Point2::new(d.cx, d.cy))
+                    .map(|(d, _, _)| Point2::new(d.cx, d.cy))
                     .collect(),
             });
             // With WhenReady, frames from before the pass in flight are never followed again.
@@ -747,7 +749,7 @@ impl BallStage {
         let mut reports: Vec<BallReport> = placed
             .into_iter()
             .zip(numbers)
-            .filter_map(|((d, p), n)| {
+            .filter_map(|((d, p, _), n)| {
                 let number = n?;
                 // The track's smoothed place: a ball at rest is the mean of its recent frames.
                 let (mut position_in_field, mut covariance) = (p.position_in_field, p.covariance);

@@ -49,20 +49,23 @@ pub struct Track {
     pub stamp_ns: u64,
     pub hits: u32,
     pub missed: u32,
-    /// The measurements since the last break (stamp, position, covariance), newest last.
+    /// The outline measurements since the last break (stamp, position, covariance), newest
+    /// last.
     recent: VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
+    /// The last measurement of any kind.
+    latest: Option<(Vector2<f64>, Matrix2<f64>)>,
 }
 
-/// A window's place for its ball and that place's covariance: the weighted mean while a line
-/// fitted in time shows no significant velocity, else the newest measurement.
-fn fit_window(
+/// The weighted mean of a window's measurements and its covariance, while a line fitted in
+/// time shows no significant velocity; `None` for fewer than three or a moving ball.
+fn still_mean(
     recent: &VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
 ) -> Option<(Vector2<f64>, Matrix2<f64>)> {
-    let &(t_last, z_last, r_last) = recent.back()?;
-    // Two frames say nothing yet of whether the ball moves: the newest stands alone.
+    // Two frames say nothing yet of whether the ball moves.
     if recent.len() < 3 {
-        return Some((z_last, r_last));
+        return None;
     }
+    let &(t_last, ..) = recent.back()?;
     // Scalar weights (the inverse of each measurement's mean variance) keep the fit per axis.
     let weight = |r: &Matrix2<f64>| 1.0 / (0.5 * r.trace()).max(1e-12);
     let time = |t: u64| (t as f64 - t_last as f64) * 1e-9;
@@ -97,11 +100,7 @@ fn fit_window(
         .is_some_and(|inv| (velocity.transpose() * inv * velocity)[0] > MOVING_CHI2);
     // A moving ball is placed by its newest frame alone: a line through a window of a ball
     // that slows down (rolling friction, ~0.4 m/s^2) would lag it by centimetres.
-    Some(if moving {
-        (z_last, r_last)
-    } else {
-        (z_mean, mean_cov)
-    })
+    (!moving).then_some((z_mean, mean_cov))
 }
 
 impl Track {
@@ -144,23 +143,37 @@ impl Track {
         Some(((y.transpose() * s_inv * y)[0], s_inv))
     }
 
-    /// The track's position from its recent measurements (their mean while the ball stays put,
-    /// the newest alone while it moves) and its covariance.
+    /// The track's position and its covariance: the mean of its recent outline measurements
+    /// while the ball stays put, else the newest measurement alone.
     pub fn smoothed(&self) -> Option<(Vector2<f64>, Matrix2<f64>)> {
-        fit_window(&self.recent)
+        still_mean(&self.recent).or(self.latest)
     }
 
-    fn remember(&mut self, z: &Vector2<f64>, r: &Matrix2<f64>, window: usize) {
-        // Against the window's own fit once it has one, before that against the filter's
-        // prediction (which knows the ball's speed from earlier frames).
-        let consistent = match self.smoothed() {
-            Some((predicted, cov)) if self.recent.len() >= 3 => {
-                let y = z - predicted;
-                (r + cov)
-                    .try_inverse()
-                    .is_some_and(|inv| (y.transpose() * inv * y)[0] <= WINDOW_GATE_CHI2)
+    /// Keeps an outline measurement for the window, breaking the window first when the
+    /// measurement does not fit it. A box-centre measurement (`outline` false) never joins:
+    /// with its looser covariance a slowly rolling ball would look still and its mean lag;
+    /// it only breaks a still window it does not fit.
+    fn remember(&mut self, m: &Measurement, window: usize) {
+        let (z, r) = (&m.position, &m.covariance);
+        self.latest = Some((*z, *r));
+        let fits = |mean: Vector2<f64>, cov: Matrix2<f64>| {
+            let y = z - mean;
+            (r + cov)
+                .try_inverse()
+                .is_some_and(|inv| (y.transpose() * inv * y)[0] <= WINDOW_GATE_CHI2)
+        };
+        let still = still_mean(&self.recent);
+        if !m.outline {
+            if still.is_some_and(|(mean, cov)| !fits(mean, cov)) {
+                self.recent.clear();
             }
-            _ => self
+            return;
+        }
+        // Against the window's mean when it has one, else against the filter's prediction
+        // (which knows the ball's speed from earlier frames).
+        let consistent = match still {
+            Some((mean, cov)) => fits(mean, cov),
+            None => self
                 .distance(z, r)
                 .is_some_and(|(d2, _)| d2 <= WINDOW_GATE_CHI2),
         };
@@ -192,6 +205,8 @@ pub struct Measurement {
     pub position: Vector2<f64>,
     pub covariance: Matrix2<f64>,
     pub score: f32,
+    /// Placed from the ball's fitted outline (tight), not from the detector's box centre.
+    pub outline: bool,
 }
 
 #[derive(Debug, Default)]
@@ -268,7 +283,7 @@ impl Tracker {
             let m = &measurements[mi];
             let window = self.options.smoothing_window;
             let track = &mut self.tracks[ti];
-            track.remember(&m.position, &m.covariance, window);
+            track.remember(m, window);
             track.update(&m.position, &m.covariance);
             assigned[mi] = Some(track.number);
         }
@@ -308,7 +323,12 @@ impl Tracker {
                 stamp_ns,
                 hits: 1,
                 missed: 0,
-                recent: VecDeque::from([(stamp_ns, m.position, m.covariance)]),
+                recent: if m.outline {
+                    VecDeque::from([(stamp_ns, m.position, m.covariance)])
+                } else {
+                    VecDeque::new()
+                },
+                latest: Some((m.position, m.covariance)),
             });
             assigned[mi] = Some(number);
         }
@@ -325,6 +345,7 @@ mod tests {
             position: Vector2::new(x, y),
             covariance: Matrix2::identity() * 1e-6,
             score: 0.9,
+            outline: true,
         }
     }
 
@@ -424,6 +445,23 @@ mod tests {
         assert!(smoothed <= raw * 1.02, "{smoothed} vs {raw}");
         let (smoothed, raw) = smoothing_errors(200, 90, 200, slowing);
         assert!(smoothed < raw / 3.0, "{smoothed} vs {raw}");
+    }
+
+    #[test]
+    fn box_centre_measurements_are_never_averaged() {
+        // 0.2 m/s (5.6 mm a frame) measured by box centres whose stated 3.6 mm covariance
+        // hides that motion from the window's test: the newest measurement is reported.
+        let mut tracker = Tracker::new(TrackerOptions::default());
+        let dt = 1_000_000_000 / 36;
+        for f in 0..40u64 {
+            let x = 0.2 * (f * dt) as f64 * 1e-9;
+            let mut m = meas(x, 0.0);
+            m.covariance = Matrix2::identity() * 3.6e-3 * 3.6e-3;
+            m.outline = false;
+            let ids = tracker.update(f * dt, &[m], 4);
+            let (xy, _) = tracker.track(ids[0].unwrap()).unwrap().smoothed().unwrap();
+            assert!((xy.x - x).abs() < 1e-9, "frame {f}: {} for {x}", xy.x);
+        }
     }
 
     #[test]
