@@ -110,7 +110,7 @@ def print_table(title, ours, base):
         keys = [k for k in common if ours["by_ball"][k][0] == rest]
         o = stats([ours["by_ball"][k][1] for k in keys])
         b = stats([base["by_ball"][k][1] for k in keys])
-        print(f"  {label:30s}{o[0]:7.1f} /{o[1]:5.1f}{b[0]:9.1f} /{b[1]:5.1f}   ({len(keys)} ball-frames both found)")
+        print(f"  {label:30s}{o[0]:7.2f} /{o[1]:5.2f}{b[0]:9.2f} /{b[1]:5.2f}   ({len(keys)} ball-frames both found)")
     rec = lambda s: f"{s['found'] / max(s['visible'], 1):.3f} ({s['found']}/{s['visible']})"
     prec = lambda s: f"{s['good'] / max(s['reports'], 1):.3f} ({s['good']}/{s['reports']})"
     far = lambda s: f"{1 - s['far_frames'] / max(s['frames'], 1):.3f} ({s['frames'] - s['far_frames']}/{s['frames']})"

@@ -184,6 +184,11 @@ impl Track {
         while self.recent.len() > window.max(1) {
             self.recent.pop_front();
         }
+        // A ball that rolled to a stop: its rolling frames leave the window, so the still part
+        // is averaged from the frames it has been still, not a whole window later.
+        while self.recent.len() >= 3 && still_mean(&self.recent).is_none() {
+            self.recent.pop_front();
+        }
     }
 
     fn update(&mut self, z: &Vector2<f64>, r: &Matrix2<f64>) {
@@ -445,6 +450,15 @@ mod tests {
         assert!(smoothed <= raw * 1.02, "{smoothed} vs {raw}");
         let (smoothed, raw) = smoothing_errors(200, 90, 200, slowing);
         assert!(smoothed < raw / 3.0, "{smoothed} vs {raw}");
+    }
+
+    #[test]
+    fn a_ball_that_rolls_to_a_stop_is_averaged_from_when_it_stops() {
+        // Slowing at 1 m/s^2 from 1 m/s, still from t = 1 s (frame 36): well within a window's
+        // length after that, its rolling frames no longer hold the mean back or off.
+        let slowing = |t: f64| Vector2::new(t.min(1.0) - 0.5 * t.min(1.0).powi(2), 0.0);
+        let (smoothed, raw) = smoothing_errors(200, 50, 72, slowing);
+        assert!(smoothed < raw / 2.0, "{smoothed} vs {raw}");
     }
 
     #[test]
