@@ -26,6 +26,8 @@ pub struct TrackerOptions {
     pub accel_sigma: f64,
     /// Measurements kept per track for [`Track::smoothed`]; 1 reports each frame's own.
     pub smoothing_window: usize,
+    /// How long a dropped track's still window is kept for a ball found again at its place, ns.
+    pub still_memory_ns: u64,
 }
 
 impl Default for TrackerOptions {
@@ -36,6 +38,7 @@ impl Default for TrackerOptions {
             gate_min_m: 0.25,
             accel_sigma: 8.0,
             smoothing_window: 36,
+            still_memory_ns: 2_000_000_000,
         }
     }
 }
@@ -51,16 +54,25 @@ pub struct Track {
     pub missed: u32,
     /// The outline measurements since the last break (stamp, position, covariance), newest
     /// last.
-    recent: VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
+    recent: Window,
     /// The last measurement of any kind.
     latest: Option<(Vector2<f64>, Matrix2<f64>)>,
 }
 
+/// A track's recent outline measurements: stamp, position, covariance; newest last.
+type Window = VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>;
+
+/// Whether a measurement fits a window's mean (and the mean's covariance).
+fn fits(m: &Measurement, mean: &Vector2<f64>, cov: &Matrix2<f64>) -> bool {
+    let y = m.position - mean;
+    (m.covariance + cov)
+        .try_inverse()
+        .is_some_and(|inv| (y.transpose() * inv * y)[0] <= WINDOW_GATE_CHI2)
+}
+
 /// The weighted mean of a window's measurements and its covariance, while a line fitted in
 /// time shows no significant velocity; `None` for fewer than three or a moving ball.
-fn still_mean(
-    recent: &VecDeque<(u64, Vector2<f64>, Matrix2<f64>)>,
-) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+fn still_mean(recent: &Window) -> Option<(Vector2<f64>, Matrix2<f64>)> {
     // Two frames say nothing yet of whether the ball moves.
     if recent.len() < 3 {
         return None;
@@ -156,12 +168,7 @@ impl Track {
     fn remember(&mut self, m: &Measurement, window: usize) {
         let (z, r) = (&m.position, &m.covariance);
         self.latest = Some((*z, *r));
-        let fits = |mean: Vector2<f64>, cov: Matrix2<f64>| {
-            let y = z - mean;
-            (r + cov)
-                .try_inverse()
-                .is_some_and(|inv| (y.transpose() * inv * y)[0] <= WINDOW_GATE_CHI2)
-        };
+        let fits = |mean: Vector2<f64>, cov: Matrix2<f64>| fits(m, &mean, &cov);
         let still = still_mean(&self.recent);
         if !m.outline {
             if still.is_some_and(|(mean, cov)| !fits(mean, cov)) {
@@ -220,6 +227,9 @@ pub struct Tracker {
     tracks: Vec<Track>,
     /// The tracks the last `update` dropped for misses.
     dropped: Vec<Track>,
+    /// Windows of still balls whose tracks were dropped (hidden under a robot), until the stamp
+    /// they are forgotten at: a ball found again where one lay, and fitting it, starts with it.
+    stills: Vec<(u64, Window)>,
     next_number: u32,
 }
 
@@ -229,6 +239,7 @@ impl Tracker {
             options,
             tracks: Vec::new(),
             dropped: Vec::new(),
+            stills: Vec::new(),
             next_number: 0,
         }
     }
@@ -303,6 +314,14 @@ impl Tracker {
             .partition(|t| t.missed <= max_missed);
         self.tracks = kept;
         self.dropped = dropped;
+        let forget_at = stamp_ns.saturating_add(self.options.still_memory_ns);
+        self.stills.retain(|(until, _)| *until > stamp_ns);
+        self.stills.extend(
+            self.dropped
+                .iter()
+                .filter(|t| still_mean(&t.recent).is_some())
+                .map(|t| (forget_at, t.recent.clone())),
+        );
         let mut order: Vec<usize> = (0..measurements.len())
             .filter(|&i| assigned[i].is_none())
             .collect();
@@ -321,20 +340,27 @@ impl Tracker {
             covariance[(3, 3)] = 9.0;
             let number = self.next_number;
             self.next_number += 1;
-            self.tracks.push(Track {
+            // A still ball found again where a dropped track's still ball lay, and fitting it,
+            // is that ball: it keeps the mean (a ball re-emerging from under a robot is half
+            // hidden for a few frames, and its box centre is off by millimetres).
+            let adopted = self
+                .stills
+                .iter()
+                .position(|(_, w)| still_mean(w).is_some_and(|(mean, cov)| fits(m, &mean, &cov)))
+                .map(|i| self.stills.swap_remove(i).1)
+                .unwrap_or_default();
+            let mut track = Track {
                 number,
                 state: Vector4::new(m.position.x, m.position.y, 0.0, 0.0),
                 covariance,
                 stamp_ns,
                 hits: 1,
                 missed: 0,
-                recent: if m.outline {
-                    VecDeque::from([(stamp_ns, m.position, m.covariance)])
-                } else {
-                    VecDeque::new()
-                },
-                latest: Some((m.position, m.covariance)),
-            });
+                recent: adopted,
+                latest: None,
+            };
+            track.remember(m, self.options.smoothing_window);
+            self.tracks.push(track);
             assigned[mi] = Some(number);
         }
         assigned
@@ -459,6 +485,44 @@ mod tests {
         let slowing = |t: f64| Vector2::new(t.min(1.0) - 0.5 * t.min(1.0).powi(2), 0.0);
         let (smoothed, raw) = smoothing_errors(200, 50, 72, slowing);
         assert!(smoothed < raw / 2.0, "{smoothed} vs {raw}");
+    }
+
+    #[test]
+    fn a_still_ball_found_again_after_hiding_keeps_its_mean() {
+        let dt = 1_000_000_000 / 36;
+        let mut tracker = Tracker::new(TrackerOptions::default());
+        let mut noise = Noise(7);
+        // Still at (0.5, -1.0) for 40 frames (1.5 mm noise), then hidden for 10 (the track is
+        // dropped after 6), then seen half hidden: box centres 4 mm off, with their loose
+        // covariance.
+        for f in 0..40u64 {
+            let mut m = meas(0.5 + noise.gauss(1.5e-3), -1.0 + noise.gauss(1.5e-3));
+            m.covariance = Matrix2::identity() * 1.5e-3 * 1.5e-3;
+            tracker.update(f * dt, &[m], 4);
+        }
+        for f in 40..50u64 {
+            tracker.update(f * dt, &[], 4);
+        }
+        assert!(tracker.tracks().is_empty());
+        let mut m = meas(0.504, -1.0);
+        m.covariance = Matrix2::identity() * 3.6e-3 * 3.6e-3;
+        m.outline = false;
+        let ids = tracker.update(50 * dt, &[m], 4);
+        let track = tracker.track(ids[0].unwrap()).unwrap();
+        let (xy, _) = track.smoothed().unwrap();
+        assert!((xy - Vector2::new(0.5, -1.0)).norm() < 1e-3, "{xy}");
+        // Found again 10 cm away: another ball (or this one moved), nothing adopted.
+        let mut tracker = Tracker::new(TrackerOptions::default());
+        for f in 0..40u64 {
+            tracker.update(f * dt, &[meas(0.5, -1.0)], 4);
+        }
+        for f in 40..50u64 {
+            tracker.update(f * dt, &[], 4);
+        }
+        m.position = Vector2::new(0.6, -1.0);
+        let ids = tracker.update(50 * dt, &[m], 4);
+        let (xy, _) = tracker.track(ids[0].unwrap()).unwrap().smoothed().unwrap();
+        assert_eq!(xy, Vector2::new(0.6, -1.0));
     }
 
     #[test]
