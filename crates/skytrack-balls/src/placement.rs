@@ -14,14 +14,19 @@ pub fn silhouette_box(
     centre_in_camera: &Vector3<f64>,
     radius: f64,
 ) -> Option<[f64; 4]> {
-    let outline = silhouette_outline(model, centre_in_camera, radius)?;
-    Some(
-        outline
-            .iter()
-            .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| {
-                [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)]
-            }),
-    )
+    Some(box_of(&silhouette_outline(
+        model,
+        centre_in_camera,
+        radius,
+    )?))
+}
+
+fn box_of(outline: &[Point2<f64>]) -> [f64; 4] {
+    outline
+        .iter()
+        .fold([f64::MAX, f64::MAX, f64::MIN, f64::MIN], |b, p| {
+            [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)]
+        })
 }
 
 /// The grazing circle of a sphere (where rays from the camera touch it) projected through the
@@ -63,7 +68,10 @@ pub fn silhouette_shape(
     centre_in_camera: &Vector3<f64>,
     radius: f64,
 ) -> Option<Matrix2<f64>> {
-    let outline = silhouette_outline(model, centre_in_camera, radius)?;
+    shape_of(&silhouette_outline(model, centre_in_camera, radius)?)
+}
+
+fn shape_of(outline: &[Point2<f64>]) -> Option<Matrix2<f64>> {
     let n = outline.len() as f64;
     let mean = outline
         .iter()
@@ -123,14 +131,17 @@ pub fn place_ball(
     pixel_sigma: f64,
 ) -> Option<Placement> {
     let camera_from_field = field_from_camera.inverse();
-    let in_camera = |p: &Vector3<f64>| (camera_from_field * nalgebra::Point3::from(*p)).coords;
+    let outline_at = |p: &Vector3<f64>| {
+        silhouette_outline(
+            model,
+            &(camera_from_field * nalgebra::Point3::from(*p)).coords,
+            radius,
+        )
+    };
     let mut pixel = *centre;
     let mut position = ray_to_plane(model, field_from_camera, &pixel, radius)?;
-    let mut b = silhouette_box(
-        model,
-        &(camera_from_field * nalgebra::Point3::from(position)).coords,
-        radius,
-    )?;
+    let mut outline = outline_at(&position)?;
+    let mut b = box_of(&outline);
     for _ in 0..4 {
         let err = centre - box_centre(&b);
         if err.norm() < 1e-4 {
@@ -138,11 +149,8 @@ pub fn place_ball(
         }
         pixel += err;
         position = ray_to_plane(model, field_from_camera, &pixel, radius)?;
-        b = silhouette_box(
-            model,
-            &(camera_from_field * nalgebra::Point3::from(position)).coords,
-            radius,
-        )?;
+        outline = outline_at(&position)?;
+        b = box_of(&outline);
     }
     // d(position)/d(pixel) by central differences, half a pixel each way.
     let h = 0.5;
@@ -159,7 +167,7 @@ pub fn place_ball(
         position_in_field: position,
         covariance,
         expected_size_px: ((b[2] - b[0]) + (b[3] - b[1])) / 2.0,
-        silhouette_shape: silhouette_shape(model, &in_camera(&position), radius)?,
+        silhouette_shape: shape_of(&outline)?,
     })
 }
 

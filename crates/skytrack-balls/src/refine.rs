@@ -247,65 +247,25 @@ fn fit_outline(
 mod tests {
     use super::*;
 
-    /// Orange disc of radius 14.3 px at (40.37, 35.81) on green, antialiased by supersampling.
-    fn image(occluded: bool) -> Image8 {
-        let (cx, cy, r) = (40.37, 35.81, 14.3);
-        let mut data = Vec::new();
-        for y in 0..72 {
-            for x in 0..80 {
-                let mut inside = 0.0;
-                for sy in 0..4 {
-                    for sx in 0..4 {
-                        let (px, py) = (
-                            x as f64 + (sx as f64 - 1.5) / 4.0,
-                            y as f64 + (sy as f64 - 1.5) / 4.0,
-                        );
-                        if (px - cx).hypot(py - cy) < r && !(occluded && px > cx + 2.0) {
-                            inside += 1.0 / 16.0;
-                        }
-                    }
-                }
-                let mix = |a: f64, b: f64| (a * inside + b * (1.0 - inside)) as u8;
-                data.extend_from_slice(&[mix(20.0, 30.0), mix(90.0, 107.0), mix(240.0, 26.0)]);
-            }
-        }
-        Image8::from_vec(80, 72, 3, data).unwrap()
-    }
+    /// The ball's true centre and radius in every test image, px.
+    const CX: f64 = 40.37;
+    const CY: f64 = 35.81;
+    const R: f64 = 14.3;
+    const ORANGE: [f64; 3] = [20.0, 90.0, 240.0];
+    const CARPET: [f64; 3] = [30.0, 107.0, 26.0];
 
-    /// A disc of colour `ball` (with a black patch when `patch`) of [`image`]'s size and place,
-    /// its shadow (the carpet at `shadow` of its brightness) falling left of it, and an 8 px
-    /// white line `gap` px past its outline below-right, as in the `match` and `balls_discs`
-    /// scenes.
-    fn image_with_shadow_and_line(ball: [f64; 3], patch: bool, shadow: f64, gap: f64) -> Image8 {
-        let (cx, cy, r) = (40.37, 35.81, 14.3);
-        let carpet = [30.0, 107.0, 26.0];
+    /// An 80x72 BGR image of `colour(x, y)` (x, y relative to the ball's centre), antialiased by
+    /// averaging 4x4 samples per pixel.
+    fn render(colour: impl Fn(f64, f64) -> [f64; 3]) -> Image8 {
         let mut data = Vec::new();
         for y in 0..72 {
             for x in 0..80 {
                 let mut acc = [0.0; 3];
                 for sy in 0..4 {
                     for sx in 0..4 {
-                        let (px, py) = (
-                            x as f64 + (sx as f64 - 1.5) / 4.0,
-                            y as f64 + (sy as f64 - 1.5) / 4.0,
-                        );
-                        let c = if (px - cx).hypot(py - cy) < r {
-                            if patch && (px - cx - 3.0).hypot(py - cy + 4.0) < 5.0 {
-                                [25.0, 25.0, 25.0]
-                            } else {
-                                ball
-                            }
-                        } else if (px - cx + 4.0).hypot(py - cy - 3.0) < r + 1.0 {
-                            carpet.map(|v| v * shadow)
-                        } else if ((px + py - cx - cy) / std::f64::consts::SQRT_2 - r - gap - 4.0)
-                            .abs()
-                            < 4.0
-                        {
-                            [235.0, 235.0, 235.0]
-                        } else {
-                            carpet
-                        };
-                        for (a, v) in acc.iter_mut().zip(c) {
+                        let px = x as f64 + (sx as f64 - 1.5) / 4.0 - CX;
+                        let py = y as f64 + (sy as f64 - 1.5) / 4.0 - CY;
+                        for (a, v) in acc.iter_mut().zip(colour(px, py)) {
                             *a += v / 16.0;
                         }
                     }
@@ -314,38 +274,6 @@ mod tests {
             }
         }
         Image8::from_vec(80, 72, 3, data).unwrap()
-    }
-
-    #[test]
-    fn a_shadow_and_a_white_line_beside_the_ball_leave_its_outline_found() {
-        // Orange in a deep shadow; white with a black patch in a light one; yellow, as green
-        // as the carpet but of another hue.
-        // Last, orange touching the line and lying across it: there rays find the line's far
-        // side, white inside, which is no rim of an orange ball.
-        for (ball, patch, shadow, gap) in [
-            ([20.0, 90.0, 240.0], false, 0.35, 4.0),
-            ([230.0; 3], true, 0.6, 4.0),
-            ([30.0, 200.0, 220.0], false, 0.5, 4.0),
-            ([20.0, 90.0, 240.0], false, 0.35, 0.0),
-            ([20.0, 90.0, 240.0], false, 0.35, -6.0),
-        ] {
-            let img = image_with_shadow_and_line(ball, patch, shadow, gap);
-            let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0)).unwrap();
-            assert!(
-                (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
-                "{ball:?}: {c}"
-            );
-        }
-    }
-
-    #[test]
-    fn finds_the_outline_centre_to_a_tenth_of_a_pixel() {
-        let img = image(false);
-        let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0)).unwrap();
-        assert!(
-            (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
-            "{c}"
-        );
     }
 
     /// The shape of a round silhouette of radius `r` px.
@@ -353,85 +281,102 @@ mod tests {
         Matrix2::identity() * r
     }
 
-    #[test]
-    fn a_stretched_silhouette_is_fitted_in_its_expected_shape() {
-        // Semi-axes 15.7 and 14.3 px, the long one at 35 degrees (a ball far off the optical
-        // axis of a wide lens): a circle misses this outline by 0.7 px at its ends.
-        let (cx, cy, a, b, angle) = (40.37_f64, 35.81_f64, 15.7, 14.3, 0.61_f64);
-        let mut data = Vec::new();
-        for y in 0..72 {
-            for x in 0..80 {
-                let mut inside = 0.0;
-                for sy in 0..4 {
-                    for sx in 0..4 {
-                        let (px, py) = (
-                            x as f64 + (sx as f64 - 1.5) / 4.0 - cx,
-                            y as f64 + (sy as f64 - 1.5) / 4.0 - cy,
-                        );
-                        let u = px * angle.cos() + py * angle.sin();
-                        let v = -px * angle.sin() + py * angle.cos();
-                        if (u / a).powi(2) + (v / b).powi(2) < 1.0 {
-                            inside += 1.0 / 16.0;
-                        }
-                    }
-                }
-                let mix = |p: f64, q: f64| (p * inside + q * (1.0 - inside)) as u8;
-                data.extend_from_slice(&[mix(20.0, 30.0), mix(90.0, 107.0), mix(240.0, 26.0)]);
-            }
-        }
-        let img = Image8::from_vec(80, 72, 3, data).unwrap();
-        let rotation = nalgebra::Rotation2::new(angle).into_inner();
-        let shape = rotation * Matrix2::new(a, 0.0, 0.0, b) * rotation.transpose();
-        let c = refine_centre(&img, Point2::new(41.5, 34.5), &shape).unwrap();
+    fn assert_centre(c: Option<Point2<f64>>, tolerance: f64, what: &str) {
+        let c = c.unwrap_or_else(|| panic!("{what}: no refinement"));
         assert!(
-            (c.x - 40.37).abs() < 0.1 && (c.y - 35.81).abs() < 0.1,
-            "{c}"
+            (c.x - CX).abs() < tolerance && (c.y - CY).abs() < tolerance,
+            "{what}: {c}"
         );
     }
 
     #[test]
-    fn a_ball_partly_behind_a_robot_is_fitted_on_its_visible_rim() {
-        // [`image`]'s disc with everything right of cx + 6 px (130 degrees of its rim) under a
-        // dark robot: the robot's edge is no rim point, the rest of the rim gives the circle.
-        let (cx, cy, r) = (40.37, 35.81, 14.3);
-        let mut data = Vec::new();
-        for y in 0..72 {
-            for x in 0..80 {
-                let mut acc = [0.0; 3];
-                for sy in 0..4 {
-                    for sx in 0..4 {
-                        let (px, py) = (
-                            x as f64 + (sx as f64 - 1.5) / 4.0,
-                            y as f64 + (sy as f64 - 1.5) / 4.0,
-                        );
-                        let c = if px > cx + 6.0 {
-                            [45.0, 40.0, 40.0]
-                        } else if (px - cx).hypot(py - cy) < r {
-                            [20.0, 90.0, 240.0]
-                        } else {
-                            [30.0, 107.0, 26.0]
-                        };
-                        for (a, v) in acc.iter_mut().zip(c) {
-                            *a += v / 16.0;
-                        }
+    fn finds_the_outline_centre_to_a_tenth_of_a_pixel() {
+        let img = render(|x, y| if x.hypot(y) < R { ORANGE } else { CARPET });
+        let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0));
+        assert_centre(c, 0.1, "orange on carpet");
+    }
+
+    #[test]
+    fn a_shadow_and_a_white_line_beside_the_ball_leave_its_outline_found() {
+        // Orange in a deep shadow; white with a black patch in a light one; yellow, as green
+        // as the carpet but of another hue. Last, orange touching an 8 px white line and lying
+        // across it: there rays find the line's far side, white inside, which is no rim of an
+        // orange ball.
+        for (ball, patch, shadow, gap) in [
+            (ORANGE, false, 0.35, 4.0),
+            ([230.0; 3], true, 0.6, 4.0),
+            ([30.0, 200.0, 220.0], false, 0.5, 4.0),
+            (ORANGE, false, 0.35, 0.0),
+            (ORANGE, false, 0.35, -6.0),
+        ] {
+            let img = render(|x, y| {
+                if x.hypot(y) < R {
+                    if patch && (x - 3.0).hypot(y + 4.0) < 5.0 {
+                        [25.0; 3]
+                    } else {
+                        ball
                     }
+                } else if (x + 4.0).hypot(y - 3.0) < R + 1.0 {
+                    CARPET.map(|v| v * shadow)
+                } else if ((x + y) / std::f64::consts::SQRT_2 - R - gap - 4.0).abs() < 4.0 {
+                    [235.0; 3]
+                } else {
+                    CARPET
                 }
-                data.extend(acc.map(|v| v as u8));
-            }
+            });
+            let c = refine_centre(&img, Point2::new(41.5, 34.5), &round(14.0));
+            assert_centre(c, 0.1, &format!("{ball:?}, line {gap} px off"));
         }
-        let img = Image8::from_vec(80, 72, 3, data).unwrap();
-        let c = refine_centre(&img, Point2::new(39.5, 36.5), &round(14.0)).unwrap();
-        assert!(
-            (c.x - 40.37).abs() < 0.15 && (c.y - 35.81).abs() < 0.15,
-            "{c}"
-        );
+    }
+
+    #[test]
+    fn a_stretched_silhouette_is_fitted_in_its_expected_shape() {
+        // Semi-axes 15.7 and 14.3 px, the long one at 35 degrees (a ball far off the optical
+        // axis of a wide lens): a circle misses this outline by 0.7 px at its ends.
+        let (a, b, angle) = (15.7, 14.3, 0.61_f64);
+        let img = render(|x, y| {
+            let u = x * angle.cos() + y * angle.sin();
+            let v = -x * angle.sin() + y * angle.cos();
+            if (u / a).powi(2) + (v / b).powi(2) < 1.0 {
+                ORANGE
+            } else {
+                CARPET
+            }
+        });
+        let rotation = nalgebra::Rotation2::new(angle).into_inner();
+        let shape = rotation * Matrix2::new(a, 0.0, 0.0, b) * rotation.transpose();
+        let c = refine_centre(&img, Point2::new(41.5, 34.5), &shape);
+        assert_centre(c, 0.1, "stretched");
+    }
+
+    #[test]
+    fn a_ball_partly_behind_a_robot_is_fitted_on_its_visible_rim() {
+        // Everything right of 6 px past the centre (130 degrees of the rim) under a dark robot:
+        // the robot's edge is no rim point, the rest of the rim gives the circle.
+        let img = render(|x, y| {
+            if x > 6.0 {
+                [45.0, 40.0, 40.0]
+            } else if x.hypot(y) < R {
+                ORANGE
+            } else {
+                CARPET
+            }
+        });
+        let c = refine_centre(&img, Point2::new(39.5, 36.5), &round(14.0));
+        assert_centre(c, 0.15, "behind a robot");
     }
 
     #[test]
     fn a_cut_outline_keeps_the_detector_centre() {
         // The disc cut by a straight edge 2 px right of its centre: 164 degrees of its rim gone,
         // too little left all round to place a circle; no refinement.
-        let img = image(true);
+        let img = render(|x, y| {
+            if x.hypot(y) < R && x <= 2.0 {
+                ORANGE
+            } else {
+                CARPET
+            }
+        });
         assert_eq!(
             refine_centre(&img, Point2::new(40.0, 36.0), &round(14.0)),
             None
