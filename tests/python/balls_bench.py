@@ -168,7 +168,7 @@ def main():
     plt.tight_layout(); plt.savefig(os.path.join(out, "balls_pr.png"), dpi=100)
     scenes = json.load(open(os.path.join(out, "scenes.json")))
     total_ours = total_base = None
-    all_frame_ms, all_ball_ms = [], []
+    all_frame_ms, all_tracking_ms, all_ball_ms, core_total = [], [], [], []
     for name, sc in scenes.items():
         frames = sc["frames"]
         for fr in frames:
@@ -187,9 +187,11 @@ def main():
         print_table(f"Scene {name}: {len(frames)} frames at 2048x1536, 36 frames/s, {len(sc['discs'])} flat discs", ours, base)
         tm = sc["timings"]
         frame_ms = [t["frame_ms"] for t in tm]
+        tracking_ms = [t["tracking_frame_ms"] for t in tm]
         ball_ms = [t["ball_ms"] for t in tm]
         # The first frame waits for its own whole-frame pass; the steady state is what follows.
         all_frame_ms += frame_ms[1:]
+        all_tracking_ms += tracking_ms[1:]
         all_ball_ms += ball_ms[1:]
         full = [t["full_ms"] for t in tm if t["full_ms"] is not None]
         p = lambda v, q: np.percentile(v, q) if v else float("nan")
@@ -201,14 +203,34 @@ def main():
               f"{sum(t['wait_ms'] for t in tm[1:]):.1f} ms in all after frame 0); "
               f"crop pass {np.mean([t['crop_ms'] for t in tm]):.1f} ms/frame, "
               f"{np.mean([t['crops'] for t in tm]):.1f} crops/frame, {sum(t['catch_up'] for t in tm)} catch-up crops")
+        # One core's worth: the caller's path plus the whole-frame pass's share (one pass per
+        # interval), the ball stage alone.
+        core_ms = np.mean(ball_ms[1:]) + (np.mean(full) / sc["interval"] if full else 0.0)
+        per_frame = np.mean([len(fr["reports"]) for fr in frames])
+        core_total.append((core_ms * (len(frames) - 1), per_frame * (len(frames) - 1), len(frames) - 1))
+        print(f"  ball stage sustained on one core (crops + whole-frame passes): {core_ms:.1f} ms/frame -> "
+              f"{1e3 / core_ms:.0f} frames/s, {per_frame:.2f} balls reported per frame -> "
+              f"{per_frame * 1e3 / core_ms:.0f} ball updates/s")
         print(f"  balls + tags side by side: p50 {p(frame_ms[1:], 50):.1f} ms, p99 {p(frame_ms[1:], 99):.1f} ms per frame "
               f"-> {1e3 / np.mean(frame_ms[1:]):.1f} frames/s sustained")
+        # The tracker's whole-frame scans and the ball stage's whole-frame passes run on their
+        # own threads; here they catch up while the next frame is read from its PNG, so this is
+        # the caller's path, not a throughput (bench_pipeline measures that, decoding included).
+        print(f"  balls + tag tracker side by side, caller's path: p50 {p(tracking_ms[1:], 50):.1f} ms, "
+              f"p99 {p(tracking_ms[1:], 99):.1f} ms per frame (tags found per frame "
+              f"{np.mean([t['tags'] for t in tm]):.2f} whole-frame, {np.mean([t['tracked_tags'] for t in tm]):.2f} tracked)")
     print()
     print_table(f"All scenes: {total_ours['frames']} frames", total_ours, total_base)
     print(f"  ball stage, caller's thread: p50 {np.percentile(all_ball_ms, 50):.1f} ms, p99 {np.percentile(all_ball_ms, 99):.1f} ms, "
-          f"mean {np.mean(all_ball_ms):.1f} ms -> {1e3 / np.mean(all_ball_ms):.0f} ball updates/s if it had a core to itself")
+          f"mean {np.mean(all_ball_ms):.1f} ms")
+    core_ms = sum(c[0] for c in core_total) / sum(c[2] for c in core_total)
+    per_frame = sum(c[1] for c in core_total) / sum(c[2] for c in core_total)
+    print(f"  ball stage sustained on one core (crops + whole-frame passes): {core_ms:.1f} ms/frame -> "
+          f"{1e3 / core_ms:.0f} frames/s, {per_frame * 1e3 / core_ms:.0f} ball updates/s ({per_frame:.2f} balls per frame)")
     print(f"  balls + tags side by side: p50 {np.percentile(all_frame_ms, 50):.1f} ms, p99 {np.percentile(all_frame_ms, 99):.1f} ms "
           f"-> {1e3 / np.mean(all_frame_ms):.1f} frames/s sustained")
+    print(f"  balls + tag tracker side by side, caller's path: p50 {np.percentile(all_tracking_ms, 50):.1f} ms, "
+          f"p99 {np.percentile(all_tracking_ms, 99):.1f} ms (scans off this path: see bench_pipeline for throughput)")
 
 
 if __name__ == "__main__":

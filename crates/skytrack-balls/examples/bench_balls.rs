@@ -2,8 +2,10 @@
 //! `balls_rest` (balls lying still) and `balls_discs` (flat discs and stickers of the balls'
 //! colours beside real balls) scenes at the thesis camera's 36 frames/s, speed at 2048x1536 with
 //! the whole-frame pass on the stage's worker thread and the tag stage running beside the ball
-//! stage (as the pipeline runs them), and the HSV colour-threshold baseline on the same frames
-//! (tests/python/balls_bench.py, run from here so the numbers print side by side):
+//! stage (as the pipeline runs them: the whole-frame tag stage, the default, and the tag tracker,
+//! `tags.tracking.enabled: true`, each beside its own ball stage on the same frames), and the HSV
+//! colour-threshold baseline on the same frames (tests/python/balls_bench.py, run from here so the
+//! numbers print side by side):
 //!
 //! `cargo run --release -p skytrack-balls --example bench_balls -- HELDOUT_DIR OUT_DIR [FRAMES]
 //! [--model PATH]`
@@ -11,7 +13,7 @@
 //! `--model` benches a candidate model (with its `.json` beside it) instead of the bundled one,
 //! so that it can be judged before it is shipped.
 //! FRAMES (optional) sets every scene's length; by default thesis 15, match 30, balls_rest 20,
-//! balls_discs 25. Rendered frames are kept in OUT_DIR/frames (PNG, and each frame's ball
+//! balls_discs 25, match_3 (`match` with three balls) 30. Rendered frames are kept in OUT_DIR/frames (PNG, and each frame's ball
 //! visibility as JSON) and reused by a later run with the same OUT_DIR and lengths, since
 //! rendering costs seconds per frame.
 
@@ -25,13 +27,16 @@ use skytrack_balls::{
 use skytrack_image::{CompressedFormat, Image8, Target, encode_compressed};
 use skytrack_msgs::sensor_msgs::CompressedImage;
 use skytrack_synth::{DecoyKind, Scene};
-use skytrack_tags::{GrayView, TagStage, TagsConfig};
+use skytrack_tags::{GrayView, TagStage, TagTracker, TagsConfig};
 
-const SCENES: [(&str, u64, u32); 4] = [
-    ("thesis", 21, 15),
-    ("match", 22, 30),
-    ("balls_rest", 23, 20),
-    ("balls_discs", 24, 25),
+/// (label, scene, seed, frames): `match_3` is the `match` scene with a seed that gives it three
+/// rolling balls, for the sustained update rate with three balls the ball issue asks for.
+const SCENES: [(&str, &str, u64, u32); 5] = [
+    ("thesis", "thesis", 21, 15),
+    ("match", "match", 22, 30),
+    ("balls_rest", "balls_rest", 23, 20),
+    ("balls_discs", "balls_discs", 24, 25),
+    ("match_3", "match", 24, 30),
 ];
 
 fn read_png(path: &Path) -> Result<Image8, Box<dyn std::error::Error>> {
@@ -49,12 +54,13 @@ fn read_png(path: &Path) -> Result<Image8, Box<dyn std::error::Error>> {
 
 /// The frame and each ball's visible fraction: from the cache in `dir` or rendered (and cached).
 fn frame(
+    label: &str,
     scene: &Scene,
     f: u32,
     dir: &Path,
 ) -> Result<(Image8, Vec<f64>), Box<dyn std::error::Error>> {
-    let png = dir.join(format!("{}_{f:03}.png", scene.name));
-    let vis = dir.join(format!("{}_{f:03}.vis.json", scene.name));
+    let png = dir.join(format!("{label}_{f:03}.png"));
+    let vis = dir.join(format!("{label}_{f:03}.vis.json"));
     if png.is_file() && vis.is_file() {
         let v: Vec<f64> = serde_json::from_str(&std::fs::read_to_string(&vis)?)?;
         if v.len() == scene.balls.len() {
@@ -144,24 +150,32 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 2. Scenes at the thesis camera's 36 frames/s, ball stage and tag stage side by side.
     let mut report = String::from("{");
-    for (si, (name, seed, default_frames)) in SCENES.iter().enumerate() {
+    for (si, (name, scene_name, seed, default_frames)) in SCENES.iter().enumerate() {
         let frames = frames_all.unwrap_or(*default_frames);
-        let mut scene = skytrack_synth::build_scene(name, *seed, Some(frames))?;
+        let mut scene = skytrack_synth::build_scene(scene_name, *seed, Some(frames))?;
         scene.fps = 36.0;
         let cam = scene.cameras[0].clone();
         let config = BallStageConfig::new(scene.ball_radius, model.clone());
         let (interval, lag) = (config.full_frame_interval, config.full_frame_lag);
-        let mut stage = BallStage::new(config, &cam.model, cam.field_from_camera)?;
+        let mut stage = BallStage::new(config.clone(), &cam.model, cam.field_from_camera)?;
         let tags_config = TagsConfig {
             family: scene.family,
             size: scene.default_tag_size,
             ..Default::default()
         };
-        let mut tags = TagStage::new(tags_config, &[], cam.field_from_camera)?;
+        let mut tags = TagStage::new(tags_config.clone(), &[], cam.field_from_camera)?;
+        // The same frames again as tracking mode runs them: windows around tracked tags on this
+        // thread, whole-frame scans on the tracker's scanner thread. Its own ball stage (the
+        // same configuration, so the same reports) keeps the two timings apart.
+        let mut tracked_stage = BallStage::new(config, &cam.model, cam.field_from_camera)?;
+        let mut tracking_config = tags_config;
+        tracking_config.tracking.enabled = true;
+        let mut tracker = TagTracker::new(tracking_config, &[], cam.field_from_camera)?;
+        let mut reports_differ = 0usize;
         let mut rows = Vec::new();
         let mut timing_rows = Vec::new();
         for f in 0..scene.frames {
-            let (image, visible) = frame(&scene, f, &frames_dir)?;
+            let (image, visible) = frame(name, &scene, f, &frames_dir)?;
             let gray = skytrack_image::to_gray(&image);
             let stamp = scene.frame_stamp_ns(f);
             // As the pipeline does: balls on a scoped thread, tags on this one.
@@ -179,10 +193,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             });
             let frame_ms = t.elapsed().as_secs_f64() * 1e3;
             let (reports, tag_count) = (reports?, tag_count?);
+            let t = Instant::now();
+            let (tracked_reports, tracked_tags) = std::thread::scope(|s| {
+                let balls = s.spawn(|| tracked_stage.process(&image, stamp));
+                let tag_result = tracker
+                    .process(&gray, &cam.model)
+                    .map_err(|e| e.to_string());
+                let balls = balls
+                    .join()
+                    .map_err(|_| "ball stage panicked".to_string())
+                    .and_then(|r| r.map_err(|e| e.to_string()));
+                (balls, tag_result.map(|t| t.tags.observations.len()))
+            });
+            let tracking_frame_ms = t.elapsed().as_secs_f64() * 1e3;
+            let (tracked_reports, tracked_tags) = (tracked_reports?, tracked_tags?);
+            if tracked_reports != reports {
+                reports_differ += 1;
+            }
             let timings = stage.timings();
             timing_rows.push(format!(
-                "{{\"frame_ms\":{frame_ms:.3},\"ball_ms\":{:.3},\"crop_ms\":{:.3},\"crops\":{},\
-                 \"catch_up\":{},\"full_ms\":{},\"wait_ms\":{:.3},\"tags\":{tag_count}}}",
+                "{{\"frame_ms\":{frame_ms:.3},\"tracking_frame_ms\":{tracking_frame_ms:.3},\
+                 \"ball_ms\":{:.3},\"crop_ms\":{:.3},\"crops\":{},\
+                 \"catch_up\":{},\"full_ms\":{},\"wait_ms\":{:.3},\"tags\":{tag_count},\
+                 \"tracked_tags\":{tracked_tags}}}",
                 timings.total_ms,
                 timings.crop_ms,
                 timings.crops,
@@ -268,6 +301,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cam.field_from_camera.rotation.w,
         )?;
         eprintln!("{name}: {} frames processed", scene.frames);
+        if reports_differ > 0 {
+            return Err(format!(
+                "{name}: the second ball stage (beside the tag tracker) reported differently in \
+                 {reports_differ} frames: the stage is not deterministic"
+            )
+            .into());
+        }
     }
     report.push('}');
     std::fs::write(out.join("scenes.json"), report)?;
