@@ -32,7 +32,8 @@ tags:
   previous_pose_sigma_deg: 20.0
   # tracking: decimate-1 windows around predicted tags each frame, a whole-frame scan every
   # full_scan_interval frames (sooner after a lost track) on a second thread, whose result is used
-  # exactly scan_lag_frames frames later (waiting for it if needed), so output does not depend on load
+  # exactly scan_lag_frames frames later (waiting for it if needed), so output does not depend on load;
+  # in replay the frame after a lost track waits for a scan of itself (live: never waits)
   tracking: {enabled: false, full_scan_interval: 10, window_margin_px: 24.0, scan_lag_frames: 3}
 robots:
   - {name: robot_1, tag_id: 0}

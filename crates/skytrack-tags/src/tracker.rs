@@ -14,7 +14,11 @@
 //! The lag is fixed in frames, not "whenever the scan is done", so that which frame a scan seeds
 //! (and so every output) depends only on the input frames: replaying a bag twice gives the same
 //! bytes on an idle and on a loaded machine. A lost track asks for a scan at once (when none is in
-//! flight); only one scan is in flight at a time.
+//! flight); only one scan is in flight at a time. In replay a lost track is recovered at once
+//! instead: the next frame is scanned and waited for, as the first is (a scan in flight is
+//! dropped, its tracks would be staler), so a tag that jumped out of its window or a scene that
+//! cuts is missing from one frame, not from `scan_lag_frames` more; a tag that is gone costs one
+//! such scan.
 //!
 //! A live node wants the opposite trade ([`ScanTiming::WhenReady`]): a scan's result is taken in
 //! the first frame after it is done and no frame waits for one (but the first, which has nothing
@@ -76,6 +80,8 @@ pub struct TrackerStats {
     pub scan_waits: u64,
     /// Time the caller spent waiting for the scanner, bootstrap included.
     pub scan_wait_time: Duration,
+    /// Frames scanned and waited for because the frame before lost a track (fixed lag only).
+    pub recovery_scans: u64,
 }
 
 struct ScanRequest {
@@ -188,14 +194,26 @@ impl TagTracker {
         };
         let first = !self.bootstrapped;
         let fixed = self.timing == ScanTiming::FixedLag;
-        if first {
-            // Nothing to predict from yet: this frame waits for a whole-frame scan of itself.
+        // Replay only: waiting costs time, never output, and the lost tag is back a frame later.
+        let recover = !first && fixed && self.stage.lost_track();
+        if recover && self.in_flight.is_some() {
+            // Its tracks would be older than this frame's own scan and take precedence
+            // (`seed_tracks` keeps a track it has): drop its result.
+            self.generation += 1;
+            self.in_flight = None;
+        }
+        if first || recover {
+            // Nothing to predict from yet (or a prediction failed): this frame waits for a
+            // whole-frame scan of itself.
             if self.in_flight.is_none() {
                 self.request(image)?;
                 out.scan_requested = true;
             }
             self.harvest(&mut out, true)?;
             self.bootstrapped = true;
+            if recover {
+                self.stats.recovery_scans += 1;
+            }
         } else if !fixed {
             self.harvest(&mut out, false)?;
         } else if self
@@ -209,6 +227,7 @@ impl TagTracker {
             .last_request
             .is_none_or(|f| self.frame.saturating_sub(f) >= interval);
         if !first
+            && !recover
             && self.in_flight.is_none()
             && (due || self.stage.lost_track() || self.stage.tracked_ids().next().is_none())
         {
@@ -387,14 +406,22 @@ mod tests {
 
     /// Tag 3 always, tag 4 from frame 2 on: the scan that finds 4 decides when it is seeded.
     fn image(k: u64) -> Image8 {
+        image_with_jump(k, None)
+    }
+
+    /// [`image`], but from frame `jump` on tag 3 is 0.6 m (180 px) away from where it was
+    /// heading: far outside its window.
+    fn image_with_jump(k: u64, jump: Option<u64>) -> Image8 {
         let family = TagFamily::Tag36h11;
         let (a, b) = (family.bitmap(3).unwrap(), family.bitmap(4).unwrap());
         let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
         let at = |x: f64, y: f64| Isometry3::from_parts(Translation3::new(x, y, 2.0), down);
+        let jumped = jump.is_some_and(|j| k >= j);
+        let y = if jumped { -0.5 } else { 0.1 };
         let mut tags = vec![PlacedTag {
             bitmap: &a,
             size: 0.2,
-            camera_from_tag: at(-0.5 + 0.01 * k as f64, 0.1),
+            camera_from_tag: at(-0.5 + 0.01 * k as f64, y),
         }];
         if k >= 2 {
             tags.push(PlacedTag {
@@ -514,6 +541,43 @@ mod tests {
         // Only a WhenReady tracker lowers its scanner's priority, and this one is alive.
         #[cfg(target_os = "linux")]
         assert!(thread_nices("tag-scan").contains(&10));
+    }
+
+    #[test]
+    fn a_lost_track_is_recovered_by_a_scan_of_the_next_frame_in_replay() {
+        let run_jump = |slow_scanner: bool| -> (Vec<TrackerFrame>, TrackerStats) {
+            let mut tracker =
+                TagTracker::new(tracking_config(2), &[], Isometry3::identity()).unwrap();
+            let cam = camera();
+            let frames = (0..10)
+                .map(|k| {
+                    if !slow_scanner {
+                        std::thread::sleep(Duration::from_millis(30));
+                    }
+                    tracker.process(&image_with_jump(k, Some(5)), &cam).unwrap()
+                })
+                .collect();
+            (frames, tracker.stats().clone())
+        };
+        let (fast, stats) = run_jump(false);
+        let (busy, _) = run_jump(true);
+        assert_eq!(fast, busy, "output must not depend on scanner timing");
+        let ids =
+            |k: usize| -> Vec<u32> { fast[k].tags.observations.iter().map(|o| o.id).collect() };
+        // Frame 5 searches tag 3's window where it was heading and misses it.
+        assert_eq!(ids(5), vec![], "frame 5");
+        // Frame 6 scans itself and waits: tag 3 is back at once, and tag 4 (from frame 2, not
+        // yet seeded by the scan of frame 4, which was in flight and is dropped) comes with it.
+        assert!(fast[6].scan_requested);
+        assert_eq!(fast[6].seeded_from_frame, Some(6));
+        assert_eq!(fast[6].seeded, vec![3, 4]);
+        for k in 6..10 {
+            assert_eq!(ids(k), vec![3, 4], "frame {k}");
+        }
+        assert_eq!(stats.recovery_scans, 1);
+        // Before the jump, as without it.
+        let plain = run(2, true);
+        assert_eq!(fast[..5], plain[..5]);
     }
 
     #[test]

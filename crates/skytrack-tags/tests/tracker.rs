@@ -112,7 +112,7 @@ fn the_scanner_seeds_a_tag_that_appears_later() {
 }
 
 #[test]
-fn a_lost_track_asks_for_a_scan_at_once_and_recovers() {
+fn a_lost_track_is_scanned_for_in_the_next_frame_and_back_in_it() {
     let cam = pinhole();
     let a = FAMILY.bitmap(5).unwrap();
     let here = field_from_tag(-0.7, -0.4, 0.3, 0.0, 0.0);
@@ -134,21 +134,22 @@ fn a_lost_track_asks_for_a_scan_at_once_and_recovers() {
     // The tag jumps out of its window: lost in this frame...
     let out = tracker.process(&img_there, &cam).unwrap();
     assert!(out.tags.observations.is_empty(), "{out:?}");
-    // ...so the next frame goes to the scanner despite the long interval, and it comes back.
+    // ...so the next frame goes to the scanner despite the long interval and (replay: fixed
+    // lag) waits for it, and the tag is back in that frame.
     let out = tracker.process(&img_there, &cam).unwrap();
     assert!(out.scan_requested, "{out:?}");
-    let mut recovered = false;
-    for _ in 0..10 {
-        settle();
-        let out = tracker.process(&img_there, &cam).unwrap();
-        if let Some(o) = out.tags.observations.first() {
-            let err = translation_error(&(field_from_camera() * o.camera_from_tag), &there);
-            assert!(err < 0.005, "{err} m");
-            recovered = true;
-            break;
-        }
-    }
-    assert!(recovered, "tag 5 was not re-acquired");
+    assert_eq!(out.seeded_from_frame, Some(3), "{out:?}");
+    let o = out.tags.observations.first().expect("tag 5 re-acquired");
+    let err = translation_error(&(field_from_camera() * o.camera_from_tag), &there);
+    assert!(err < 0.005, "{err} m");
+    assert_eq!(tracker.stats().recovery_scans, 1);
+    // Tracked from there on, no more scans needed.
+    settle();
+    let out = tracker.process(&img_there, &cam).unwrap();
+    assert!(
+        !out.scan_requested && out.tags.observations.len() == 1,
+        "{out:?}"
+    );
 }
 
 #[test]
