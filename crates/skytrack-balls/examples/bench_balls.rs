@@ -13,9 +13,9 @@
 //! `--model` benches a candidate model (with its `.json` beside it) instead of the bundled one,
 //! so that it can be judged before it is shipped.
 //! FRAMES (optional) sets every scene's length; by default thesis 15, match 30, balls_rest 20,
-//! balls_discs 25, match_3 (`match` with three balls) 30. Rendered frames are kept in OUT_DIR/frames (PNG, and each frame's ball
-//! visibility as JSON) and reused by a later run with the same OUT_DIR and lengths, since
-//! rendering costs seconds per frame.
+//! balls_discs 25, match_3 (`match` with three balls) 30. Rendered frames are kept in
+//! OUT_DIR/frames (PNG, and each frame's ball visibility as JSON) and reused by a later run with
+//! the same OUT_DIR and lengths, since rendering costs seconds per frame.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

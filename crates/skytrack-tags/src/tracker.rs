@@ -13,12 +13,11 @@
 //!
 //! The lag is fixed in frames, not "whenever the scan is done", so that which frame a scan seeds
 //! (and so every output) depends only on the input frames: replaying a bag twice gives the same
-//! bytes on an idle and on a loaded machine. A lost track asks for a scan at once (when none is in
-//! flight); only one scan is in flight at a time. In replay a lost track is recovered at once
-//! instead: the next frame is scanned and waited for, as the first is (a scan in flight is
-//! dropped, its tracks would be staler), so a tag that jumped out of its window or a scene that
+//! bytes on an idle and on a loaded machine. Only one scan is in flight at a time. A lost track is
+//! recovered at once: the next frame is scanned and waited for, as the first is (a scan in flight
+//! is dropped, its tracks would be staler), so a tag that jumped out of its window or a scene that
 //! cuts is missing from one frame, not from `scan_lag_frames` more; a tag that is gone costs one
-//! such scan.
+//! such scan. (Live, below, a lost track only asks for a scan at once, when none is in flight.)
 //!
 //! A live node wants the opposite trade ([`ScanTiming::WhenReady`]): a scan's result is taken in
 //! the first frame after it is done and no frame waits for one (but the first, which has nothing
