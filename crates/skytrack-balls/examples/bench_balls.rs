@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use skytrack_balls::{
-    BallDetector, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,
+    BallDetector, BallReport, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,
 };
 use skytrack_image::{CompressedFormat, Image8, Target, encode_compressed};
 use skytrack_msgs::sensor_msgs::CompressedImage;
@@ -86,6 +86,28 @@ fn frame(
     std::fs::write(&png, encode_compressed(&image, CompressedFormat::Png)?.data)?;
     std::fs::write(&vis, serde_json::to_string(&visible)?)?;
     Ok((image, visible))
+}
+
+/// As the pipeline runs them: the ball stage on a scoped thread, `tags` (returning how many tags
+/// it found) on this one; the reports, the tag count and the wall time of both in ms.
+fn side_by_side(
+    stage: &mut BallStage,
+    image: &Image8,
+    stamp: u64,
+    tags: impl FnOnce() -> Result<usize, String>,
+) -> Result<(Vec<BallReport>, usize, f64), String> {
+    let t = Instant::now();
+    let (balls, tag_count) = std::thread::scope(|s| {
+        let balls = s.spawn(|| stage.process(image, stamp));
+        let tag_count = tags();
+        let balls = balls
+            .join()
+            .map_err(|_| "ball stage panicked".to_string())
+            .and_then(|r| r.map_err(|e| e.to_string()));
+        (balls, tag_count)
+    });
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    Ok((balls?, tag_count?, ms))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -178,35 +200,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let (image, visible) = frame(name, &scene, f, &frames_dir)?;
             let gray = skytrack_image::to_gray(&image);
             let stamp = scene.frame_stamp_ns(f);
-            // As the pipeline does: balls on a scoped thread, tags on this one.
-            let t = Instant::now();
-            let (reports, tag_count) = std::thread::scope(|s| {
-                let balls = s.spawn(|| stage.process(&image, stamp));
-                let tag_result = GrayView::from_image8(&gray)
-                    .map_err(|e| e.to_string())
-                    .and_then(|view| tags.process(&view, &cam.model).map_err(|e| e.to_string()));
-                let balls = balls
-                    .join()
-                    .map_err(|_| "ball stage panicked".to_string())
-                    .and_then(|r| r.map_err(|e| e.to_string()));
-                (balls, tag_result.map(|t| t.observations.len()))
-            });
-            let frame_ms = t.elapsed().as_secs_f64() * 1e3;
-            let (reports, tag_count) = (reports?, tag_count?);
-            let t = Instant::now();
-            let (tracked_reports, tracked_tags) = std::thread::scope(|s| {
-                let balls = s.spawn(|| tracked_stage.process(&image, stamp));
-                let tag_result = tracker
-                    .process(&gray, &cam.model)
-                    .map_err(|e| e.to_string());
-                let balls = balls
-                    .join()
-                    .map_err(|_| "ball stage panicked".to_string())
-                    .and_then(|r| r.map_err(|e| e.to_string()));
-                (balls, tag_result.map(|t| t.tags.observations.len()))
-            });
-            let tracking_frame_ms = t.elapsed().as_secs_f64() * 1e3;
-            let (tracked_reports, tracked_tags) = (tracked_reports?, tracked_tags?);
+            let (reports, tag_count, frame_ms) = side_by_side(&mut stage, &image, stamp, || {
+                let view = GrayView::from_image8(&gray).map_err(|e| e.to_string())?;
+                let frame = tags.process(&view, &cam.model).map_err(|e| e.to_string())?;
+                Ok(frame.observations.len())
+            })?;
+            let (tracked_reports, tracked_tags, tracking_frame_ms) =
+                side_by_side(&mut tracked_stage, &image, stamp, || {
+                    let frame = tracker
+                        .process(&gray, &cam.model)
+                        .map_err(|e| e.to_string())?;
+                    Ok(frame.tags.observations.len())
+                })?;
             if tracked_reports != reports {
                 reports_differ += 1;
             }
