@@ -22,12 +22,14 @@ if [ ! -x .venv/bin/python ]; then
   echo "setup: creating .venv"
   python3 -m venv .venv
 fi
+# The lock (pip freeze of a working venv) pins every package, dependencies included; the stamp
+# follows it, so a changed lock reinstalls.
 stamp=.venv/.requirements.sha
-want=$(sha256sum scripts/requirements-test.txt | cut -d' ' -f1)
+want=$(cat scripts/requirements-test.lock scripts/requirements-test.txt | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setup: installing Python peers into .venv"
   .venv/bin/pip install -q --upgrade pip
-  .venv/bin/pip install -q -r scripts/requirements-test.txt
+  .venv/bin/pip install -q -r scripts/requirements-test.lock -r scripts/requirements-test.txt
   echo "$want" > "$stamp"
 fi
 
