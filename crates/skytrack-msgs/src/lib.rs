@@ -12,6 +12,8 @@ mod cdr;
 mod definition;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
+pub mod geometry_stamped;
+pub mod nav_msgs;
 pub mod sensor_msgs;
 pub mod skytrack_msgs;
 pub mod soccer_vision_3d_msgs;

@@ -1,0 +1,440 @@
+//! One comparison from end to end: associate, detect flips, align, score, and the thresholds
+//! `--fail-if` checks.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::align::{self, AlignMode, Alignment};
+use crate::associate::{Association, associate};
+use crate::error::CompareError;
+use crate::metrics::{self, DeltaUnit, PoseRelation, yaw_error};
+use crate::offset::{OffsetEstimate, estimate_offset};
+use crate::stats::Stats;
+use crate::trajectory::Trajectory;
+
+/// Which metrics to compute.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    Ape,
+    Rpe,
+    Both,
+}
+
+/// RPE settings (evo's `--delta`, `--delta_unit`, `--delta_tol`, `--all_pairs`,
+/// `--pairs_from_reference`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RpeOptions {
+    pub delta: f64,
+    pub unit: DeltaUnit,
+    pub tol: f64,
+    pub all_pairs: bool,
+    pub pairs_from_reference: bool,
+}
+
+impl Default for RpeOptions {
+    fn default() -> Self {
+        Self {
+            delta: 1.0,
+            unit: DeltaUnit::Frames,
+            tol: 0.1,
+            all_pairs: false,
+            pairs_from_reference: false,
+        }
+    }
+}
+
+/// Flip detection: a robot that believes itself mirrored on the symmetric field (rotated 180°
+/// about the field centre) is far off by every metric; counting it apart says what happened and
+/// keeps it from hiding the ordinary error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlipOptions {
+    /// Within this x/y distance of the centre the mirrored pose is too close to tell apart.
+    pub min_radius_m: f64,
+}
+
+impl Default for FlipOptions {
+    fn default() -> Self {
+        Self { min_radius_m: 0.3 }
+    }
+}
+
+/// Everything a comparison depends on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    pub metric: Metric,
+    pub relations: Vec<PoseRelation>,
+    pub align: AlignMode,
+    /// Only the first n pairs are used to fit the alignment (evo `--n_to_align`).
+    pub n_to_align: Option<usize>,
+    pub association: Association,
+    /// Added to the estimate's stamps (evo `--t_offset`).
+    pub t_offset: f64,
+    /// Estimate the offset from the data within ± this many seconds (replaces `t_offset`).
+    pub estimate_offset: Option<f64>,
+    pub rpe: RpeOptions,
+    /// `None`: flips are neither detected nor excluded (what evo does).
+    pub flips: Option<FlipOptions>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            metric: Metric::Both,
+            relations: vec![PoseRelation::TransPart, PoseRelation::AngleDeg],
+            align: AlignMode::None,
+            n_to_align: None,
+            association: Association::Interpolate { max_gap: 0.1 },
+            t_offset: 0.0,
+            estimate_offset: None,
+            rpe: RpeOptions::default(),
+            flips: Some(FlipOptions::default()),
+        }
+    }
+}
+
+/// The errors of one relation: one per pair (APE) or per index pair (RPE), with the estimate
+/// stamp each belongs to (the first pose's for RPE).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Errors {
+    pub stamps: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+/// Poses found mirrored about the field centre.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Flips {
+    pub count: usize,
+    /// Estimate stamps of the flipped poses.
+    pub stamps: Vec<f64>,
+    /// Position error against the mirrored truth (how well the flipped belief fits it).
+    pub trans_part_to_mirror: Option<Stats>,
+}
+
+/// The result for one estimate: the contract's `--json` object, and the arrays behind it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    pub truth: String,
+    pub estimate: String,
+    pub ape: BTreeMap<&'static str, Stats>,
+    pub rpe: BTreeMap<&'static str, Stats>,
+    /// Added to the estimate's stamps before association.
+    pub time_offset_s: f64,
+    /// When `--estimate-offset` found the offset.
+    pub time_offset: Option<OffsetEstimate>,
+    pub association: Association,
+    pub align: AlignMode,
+    pub alignment: Option<Alignment>,
+    /// Estimate poses paired with a truth pose (evo: distinct estimate poses paired).
+    pub pairs: usize,
+    /// Estimate poses without a truth.
+    pub uncovered: usize,
+    /// Share of the estimate's poses that have a truth.
+    pub coverage: f64,
+    pub flips: Option<Flips>,
+    pub rpe_pairs: usize,
+    #[serde(skip)]
+    pub ape_errors: BTreeMap<PoseRelation, Errors>,
+    #[serde(skip)]
+    pub rpe_errors: BTreeMap<PoseRelation, Errors>,
+}
+
+/// The truth rotated 180° about the field's z axis through its centre.
+fn mirrored(p: &Isometry3<f64>) -> Isometry3<f64> {
+    let half_turn = Isometry3::from_parts(
+        nalgebra::Translation3::identity(),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
+    );
+    half_turn * p
+}
+
+/// Scores `estimate` against `truth`.
+pub fn compare(
+    truth: &Trajectory,
+    estimate: &Trajectory,
+    options: &Options,
+) -> Result<Report, CompareError> {
+    for &r in &options.relations {
+        for t in [truth, estimate] {
+            if r.needs_orientation() && !t.has_orientation {
+                return Err(CompareError::NoOrientation {
+                    relation: r.name(),
+                    source_name: t.name.clone(),
+                });
+            }
+        }
+    }
+    let (t_offset, offset_estimate) = match options.estimate_offset {
+        Some(max_abs) => {
+            let max_gap = match options.association {
+                Association::Interpolate { max_gap } => max_gap,
+                Association::Evo { .. } => 0.1,
+            };
+            let e = estimate_offset(truth, estimate, max_gap, max_abs)?;
+            (e.offset_s, Some(e))
+        }
+        None => (options.t_offset, None),
+    };
+    let mut assoc = associate(truth, estimate, options.association, t_offset)?;
+    let paired = assoc.estimate.len();
+
+    let flips = match options.flips {
+        None => None,
+        Some(f) => {
+            let mut keep = Vec::new();
+            let mut stamps = Vec::new();
+            let mut to_mirror = Vec::new();
+            let orient = truth.has_orientation && estimate.has_orientation;
+            for (i, (t, e)) in assoc
+                .truth
+                .frame_from_body
+                .iter()
+                .zip(&assoc.estimate.frame_from_body)
+                .enumerate()
+            {
+                let m = mirrored(t);
+                let (pe, pt, pm) = (
+                    e.translation.vector,
+                    t.translation.vector,
+                    m.translation.vector,
+                );
+                let closer = (pe - pm).norm() < (pe - pt).norm();
+                let heading = !orient || yaw_error(&m, e) < yaw_error(t, e);
+                if pt.xy().norm() >= f.min_radius_m && closer && heading {
+                    stamps.push(assoc.estimate.stamps[i]);
+                    to_mirror.push((pe - pm).norm());
+                } else {
+                    keep.push(i);
+                }
+            }
+            if keep.len() < assoc.truth.len() {
+                assoc.truth = assoc.truth.select(&keep);
+                assoc.estimate = assoc.estimate.select(&keep);
+                assoc.estimate_ids = keep.iter().map(|&i| assoc.estimate_ids[i]).collect();
+            }
+            Some(Flips {
+                count: stamps.len(),
+                stamps,
+                trans_part_to_mirror: Stats::of(&to_mirror),
+            })
+        }
+    };
+    if assoc.truth.is_empty() {
+        return Err(CompareError::Invalid(format!(
+            "{}: every associated pose is mirrored about the field centre; nothing left to score",
+            estimate.name
+        )));
+    }
+
+    let n_fit = options
+        .n_to_align
+        .map_or(assoc.truth.len(), |n| n.min(assoc.truth.len()));
+    let x = &assoc.estimate.positions()[..n_fit];
+    let y = &assoc.truth.positions()[..n_fit];
+    let alignment = match options.align {
+        AlignMode::None => None,
+        AlignMode::Se3 => Some(align::umeyama(x, y, false)?),
+        AlignMode::Sim3 => Some(align::umeyama(x, y, true)?),
+        AlignMode::Scale => Some(align::scale_only(x, y)?),
+        AlignMode::Se2 => Some(align::se2(x, y)?),
+        AlignMode::Origin => Some(align::origin(
+            &assoc.truth.frame_from_body[0],
+            &assoc.estimate.frame_from_body[0],
+        )),
+    };
+    let est_poses: Vec<Isometry3<f64>> = match &alignment {
+        Some(a) => assoc.estimate.frame_from_body.iter().map(|p| a.apply(p)).collect(),
+        None => assoc.estimate.frame_from_body.clone(),
+    };
+    let truth_poses = &assoc.truth.frame_from_body;
+
+    let mut report = Report {
+        truth: truth.name.clone(),
+        estimate: estimate.name.clone(),
+        ape: BTreeMap::new(),
+        rpe: BTreeMap::new(),
+        time_offset_s: t_offset,
+        time_offset: offset_estimate,
+        association: options.association,
+        align: options.align,
+        alignment,
+        pairs: paired,
+        uncovered: assoc.uncovered,
+        coverage: if estimate.is_empty() {
+            0.0
+        } else {
+            (estimate.len() - assoc.uncovered) as f64 / estimate.len() as f64
+        },
+        flips,
+        rpe_pairs: 0,
+        ape_errors: BTreeMap::new(),
+        rpe_errors: BTreeMap::new(),
+    };
+    if matches!(options.metric, Metric::Ape | Metric::Both) {
+        for &r in &options.relations {
+            let values = metrics::ape(r, truth_poses, &est_poses);
+            if let Some(s) = Stats::of(&values) {
+                report.ape.insert(r.name(), s);
+            }
+            report.ape_errors.insert(
+                r,
+                Errors {
+                    stamps: assoc.estimate.stamps.clone(),
+                    values,
+                },
+            );
+        }
+    }
+    if matches!(options.metric, Metric::Rpe | Metric::Both) {
+        let o = &options.rpe;
+        let positions: Vec<Vector3<f64>> = if o.pairs_from_reference {
+            truth_poses.iter().map(|p| p.translation.vector).collect()
+        } else {
+            est_poses.iter().map(|p| p.translation.vector).collect()
+        };
+        let pairs = metrics::rpe_pairs(&positions, o.delta, o.unit, o.tol, o.all_pairs)?;
+        report.rpe_pairs = pairs.len();
+        for &r in &options.relations {
+            let values = metrics::rpe(r, truth_poses, &est_poses, &pairs);
+            if let Some(s) = Stats::of(&values) {
+                report.rpe.insert(r.name(), s);
+            }
+            report.rpe_errors.insert(
+                r,
+                Errors {
+                    stamps: pairs.iter().map(|&(i, _)| assoc.estimate.stamps[i]).collect(),
+                    values,
+                },
+            );
+        }
+    }
+    Ok(report)
+}
+
+/// The table printed on stdout: one block per estimate.
+pub fn format_table(reports: &[Report]) -> String {
+    let mut out = String::new();
+    for r in reports {
+        let _ = writeln!(out, "estimate {}  (truth {})", r.estimate, r.truth);
+        let _ = write!(
+            out,
+            "  pairs {}  uncovered {}  coverage {:.1}%  time offset {:+.4} s",
+            r.pairs,
+            r.uncovered,
+            100.0 * r.coverage,
+            r.time_offset_s
+        );
+        if let Some(o) = &r.time_offset {
+            let _ = write!(out, " (estimated, ±{:.4} s)", o.std_s);
+        }
+        let _ = writeln!(out);
+        if let Some(a) = &r.alignment {
+            let t = a.translation;
+            let _ = writeln!(
+                out,
+                "  alignment {:?}: t [{:.4}, {:.4}, {:.4}] m, yaw {:.3} deg, scale {:.6}",
+                r.align,
+                t[0],
+                t[1],
+                t[2],
+                a.yaw_deg(),
+                a.scale
+            );
+        }
+        if let Some(f) = &r.flips {
+            let _ = write!(out, "  flipped (mirrored about the centre, excluded): {}", f.count);
+            if let Some(s) = &f.trans_part_to_mirror {
+                let _ = write!(out, ", {:.4} m rmse to the mirrored truth", s.rmse);
+            }
+            let _ = writeln!(out);
+        }
+        let _ = writeln!(
+            out,
+            "  {:<5} {:<15} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>7}",
+            "", "relation", "rmse", "mean", "median", "std", "min", "max", "n"
+        );
+        for (metric, table) in [("APE", &r.ape), ("RPE", &r.rpe)] {
+            for (name, s) in table {
+                let _ = writeln!(
+                    out,
+                    "  {metric:<5} {name:<15} {:>11.6} {:>11.6} {:>11.6} {:>11.6} {:>11.6} {:>11.6} {:>7}",
+                    s.rmse, s.mean, s.median, s.std, s.min, s.max, s.n
+                );
+            }
+        }
+    }
+    out
+}
+
+/// Comparison operators of `--fail-if`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Op {
+    Gt,
+    Ge,
+    Lt,
+    Le,
+}
+
+/// One `--fail-if` threshold: a dotted path into the report's JSON, an operator, a number.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailIf {
+    pub text: String,
+    path: Vec<String>,
+    op: Op,
+    value: f64,
+}
+
+impl FailIf {
+    /// Parses e.g. `ape.trans_part.rmse > 0.10`, `flips.count > 0`, `coverage < 0.9`.
+    pub fn parse(text: &str) -> Result<Self, CompareError> {
+        let bad = |why: &str| {
+            CompareError::Invalid(format!(
+                "--fail-if {text:?}: {why} (expected e.g. 'ape.trans_part.rmse > 0.10')"
+            ))
+        };
+        let (i, op, len) = [(">=", Op::Ge), ("<=", Op::Le), (">", Op::Gt), ("<", Op::Lt)]
+            .into_iter()
+            .find_map(|(s, op)| text.find(s).map(|i| (i, op, s.len())))
+            .ok_or_else(|| bad("no comparison operator"))?;
+        let path: Vec<String> = text[..i].trim().split('.').map(str::to_owned).collect();
+        if path.iter().any(String::is_empty) {
+            return Err(bad("empty name in the path"));
+        }
+        let value = text[i + len..]
+            .trim()
+            .parse::<f64>()
+            .map_err(|_| bad("the right side is not a number"))?;
+        Ok(Self {
+            text: text.to_owned(),
+            path,
+            op,
+            value,
+        })
+    }
+
+    /// Whether the report breaks this threshold; an unknown path is an error naming it.
+    pub fn check(&self, report: &Report) -> Result<bool, CompareError> {
+        let json = serde_json::to_value(report)
+            .map_err(|e| CompareError::Invalid(format!("cannot serialize the report: {e}")))?;
+        let mut v = &json;
+        for key in &self.path {
+            v = v.get(key.as_str()).ok_or_else(|| {
+                CompareError::Invalid(format!(
+                    "--fail-if {:?}: {} has no {key:?} (is the metric and relation computed?)",
+                    self.text, report.estimate
+                ))
+            })?;
+        }
+        let x = v.as_f64().ok_or_else(|| {
+            CompareError::Invalid(format!("--fail-if {:?}: not a number: {v}", self.text))
+        })?;
+        Ok(match self.op {
+            Op::Gt => x > self.value,
+            Op::Ge => x >= self.value,
+            Op::Lt => x < self.value,
+            Op::Le => x <= self.value,
+        })
+    }
+}
