@@ -102,14 +102,18 @@ pub fn estimate_offset(
     }
     let offset = 0.5 * (a + b);
     let Some(r) = residuals(truth, estimate, max_gap, offset) else {
-        return Err(CompareError::Invalid("--estimate-offset: lost coverage at the optimum".into()));
+        return Err(CompareError::Invalid(
+            "--estimate-offset: lost coverage at the optimum".into(),
+        ));
     };
     let h = 1e-3;
     let (Some(rp), Some(rm)) = (
         residuals(truth, estimate, max_gap, offset + h),
         residuals(truth, estimate, max_gap, offset - h),
     ) else {
-        return Err(CompareError::Invalid("--estimate-offset: lost coverage near the optimum".into()));
+        return Err(CompareError::Invalid(
+            "--estimate-offset: lost coverage near the optimum".into(),
+        ));
     };
     let sse: f64 = r.iter().map(|v| v.norm_squared()).sum();
     let n = r.len();
@@ -122,7 +126,7 @@ pub fn estimate_offset(
     } else {
         0.0
     };
-    if !(jtj > 1e-12) {
+    if jtj.is_nan() || jtj <= 1e-12 {
         return Err(CompareError::Invalid(format!(
             "--estimate-offset: the truth hardly moves while {} is covered: no time offset can be seen",
             estimate.name
