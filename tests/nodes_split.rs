@@ -40,7 +40,7 @@ fn bag_and_replay(dir: &Path, mode: &str, tracking: bool) -> (PathBuf, PathBuf, 
     if tracking {
         // Whole-frame scans at frames 0 and 3, each seeding tracks one frame later: in six
         // frames the tags node runs windows, periodic scans and lagged seeding as replay does.
-        config.tags.tracking.full_scan_interval = 3;
+        config.tags.tracking.full_frame_interval = 3;
         config.tags.tracking.scan_lag_frames = 1;
     }
     let path = dir.join(format!("{mode}_tracking_{tracking}.yaml"));

@@ -7,9 +7,15 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
-pub use skytrack_tags::TagsConfig;
-/// A rigid pose: translation in metres, rotation as a quaternion `[x, y, z, w]`.
-pub use skytrack_tags::config::PoseConfig;
+
+pub mod pose;
+pub mod tags;
+
+pub use pose::PoseConfig;
+pub use tags::{
+    DetectorBackend, DetectorConfig, InvalidValue, NormalPrior, TagFamily, TagsConfig,
+    TrackingConfig, UnknownTagFamily,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -272,6 +278,13 @@ pub struct CameraConfig {
     pub undistort: UndistortConfig,
 }
 
+impl CameraConfig {
+    /// `<image_topic>/compressed`, where image_transport publishes the compressed images.
+    pub fn compressed_topic(&self) -> String {
+        skytrack_msgs::frames::topics::compressed(&self.image_topic)
+    }
+}
+
 /// How images are undistorted before detection (see `skytrack-undistort`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -330,10 +343,16 @@ pub struct RobotConfig {
     /// Overrides `tags.size` for this robot's tag.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
-    /// `tag_from_robot`: the pose of the robot frame in the tag frame (identity when omitted).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tag_to_robot: Option<PoseConfig>,
-    /// Several tags, each with its own `tag_to_robot` (extension of the contract).
+    /// The pose of the robot frame in the tag frame (identity when omitted). The contract's key
+    /// is `tag_to_robot`; `tag_from_robot`, the name that says which way it maps, is read too.
+    #[serde(
+        default,
+        rename = "tag_to_robot",
+        alias = "tag_from_robot",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub tag_from_robot: Option<PoseConfig>,
+    /// Several tags, each with its own `tag_from_robot` (extension of the contract).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub tags: Vec<RobotTagConfig>,
 }
@@ -345,9 +364,15 @@ pub struct RobotTagConfig {
     pub id: u32,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
-    /// `tag_from_robot` for this tag (identity when omitted).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tag_to_robot: Option<PoseConfig>,
+    /// `tag_from_robot` for this tag (identity when omitted); key `tag_to_robot` or
+    /// `tag_from_robot`.
+    #[serde(
+        default,
+        rename = "tag_to_robot",
+        alias = "tag_from_robot",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub tag_from_robot: Option<PoseConfig>,
 }
 
 impl RobotConfig {
@@ -356,13 +381,13 @@ impl RobotConfig {
         name: &str,
         tag_id: u32,
         size: Option<f64>,
-        tag_to_robot: Option<PoseConfig>,
+        tag_from_robot: Option<PoseConfig>,
     ) -> Self {
         Self {
             name: name.into(),
             tag_id: Some(tag_id),
             size,
-            tag_to_robot,
+            tag_from_robot,
             tags: Vec::new(),
         }
     }
@@ -371,34 +396,15 @@ impl RobotConfig {
     pub fn tag_list(&self) -> Vec<(u32, Option<f64>, PoseConfig)> {
         let mut out: Vec<_> = self
             .tag_id
-            .map(|id| (id, self.size, self.tag_to_robot.unwrap_or_default()))
+            .map(|id| (id, self.size, self.tag_from_robot.unwrap_or_default()))
             .into_iter()
             .collect();
         out.extend(
             self.tags
                 .iter()
-                .map(|t| (t.id, t.size, t.tag_to_robot.unwrap_or_default())),
+                .map(|t| (t.id, t.size, t.tag_from_robot.unwrap_or_default())),
         );
         out
-    }
-
-    /// The tag stage's view of this robot (it wants `robot_from_tag`).
-    pub fn to_stage(&self) -> skytrack_tags::RobotConfig {
-        let tags = self
-            .tag_list()
-            .into_iter()
-            .map(
-                |(id, size, tag_from_robot)| skytrack_tags::config::RobotTagConfig {
-                    id,
-                    size,
-                    robot_from_tag: PoseConfig::from_isometry(&tag_from_robot.isometry().inverse()),
-                },
-            )
-            .collect();
-        skytrack_tags::RobotConfig {
-            name: self.name.clone(),
-            tags,
-        }
     }
 }
 
@@ -610,13 +616,13 @@ impl Config {
         }
         self.tags
             .validate()
-            .map_err(|e| invalid("tags", e.to_string()))?;
+            .map_err(|e| invalid(&e.key, format!("{}, got {}", e.reason, e.value)))?;
         let mut worn: Vec<(u32, usize)> = Vec::new();
         for (i, robot) in self.robots.iter().enumerate() {
             let key = format!("robots[{i}]");
             if robot.name.is_empty()
                 || robot.name.contains(char::is_whitespace)
-                || robot.name == "field"
+                || robot.name == skytrack_msgs::frames::FIELD_FRAME
             {
                 return Err(invalid(
                     &format!("{key}.name"),
@@ -638,7 +644,7 @@ impl Config {
                 }
                 _ => {}
             }
-            if robot.tag_id.is_none() && (robot.size.is_some() || robot.tag_to_robot.is_some()) {
+            if robot.tag_id.is_none() && (robot.size.is_some() || robot.tag_from_robot.is_some()) {
                 return Err(invalid(
                     &key,
                     "size and tag_to_robot go with tag_id; with tags, give them per tag".into(),
@@ -691,14 +697,8 @@ impl Config {
                 .collect()
         }
     }
-
-    /// The robots as the tag stage takes them.
-    pub fn stage_robots(&self) -> Vec<skytrack_tags::RobotConfig> {
-        self.robots.iter().map(RobotConfig::to_stage).collect()
-    }
 }
 
-/// serde_yaml's messages already name the key path (`robots[1]: unknown field ...`) and position.
 fn describe_yaml_error(e: &serde_yaml::Error) -> String {
     e.to_string()
 }
@@ -728,10 +728,12 @@ balls: {radius: 0.07}
         let c = Config::from_yaml(CONTRACT_EXAMPLE, "example").unwrap();
         assert_eq!(c.robots.len(), 2);
         assert_eq!(c.robots[1].size, Some(0.16));
-        assert_eq!(c.tags.family, skytrack_tags::TagFamily::Tag25h9);
-        let stage = c.stage_robots();
-        // tag_to_robot (0, 0, -0.05) means robot_from_tag (0, 0, 0.05).
-        assert!((stage[1].tags[0].robot_from_tag.translation[2] - 0.05).abs() < 1e-12);
+        assert_eq!(c.tags.family, TagFamily::Tag25h9);
+        let tags = c.robots[1].tag_list();
+        assert_eq!(tags[0].0, 5);
+        assert!((tags[0].2.translation[2] + 0.05).abs() < 1e-12);
+        let renamed = CONTRACT_EXAMPLE.replace("tag_to_robot", "tag_from_robot");
+        assert_eq!(Config::from_yaml(&renamed, "renamed").unwrap(), c);
         assert_eq!(c.camera.frame_id, "ceiling_camera_optical");
         // rotation [1,0,0,0] is 180 degrees about x: camera z (forward) points down the field's -z.
         let down = c.field_from_camera().rotation * nalgebra::Vector3::z();
@@ -829,9 +831,9 @@ robots:
         let err = Config::from_yaml(text, "hat.yaml").unwrap_err().to_string();
         assert!(err.contains("robots[1]") && err.contains("tag 4"), "{err}");
         let ok = Config::from_yaml(&text.replace("tag_id: 4", "tag_id: 5"), "hat.yaml").unwrap();
-        let stage = ok.stage_robots();
-        assert_eq!(stage[0].tags.len(), 2);
-        assert_eq!(stage[0].tags[1].size, Some(0.08));
+        let tags = ok.robots[0].tag_list();
+        assert_eq!(tags.len(), 2);
+        assert_eq!(tags[1].1, Some(0.08));
     }
 }
 

@@ -38,10 +38,11 @@ use tracing::warn;
 
 pub use error::EvalError;
 
-pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth/tf";
-pub const VISIBILITY_TOPIC: &str = "/ground_truth/visibility";
 /// Parent frame of every scored transform (contract).
-pub const FIELD_FRAME: &str = "field";
+pub use skytrack_msgs::frames::FIELD_FRAME;
+pub use skytrack_msgs::frames::topics::{
+    GROUND_TRUTH_TF as GROUND_TRUTH_TOPIC, GROUND_TRUTH_VISIBILITY as VISIBILITY_TOPIC,
+};
 
 /// What an object is, decided from its frame name as the contract names them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]

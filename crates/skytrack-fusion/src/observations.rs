@@ -1,14 +1,14 @@
-//! Fusion's inputs and outputs, and their conversion from the stages and to ROS messages.
+//! Fusion's inputs and outputs, and their conversion to ROS messages (the conversion from the
+//! stages' outputs is the pipeline's: fusion knows no stage).
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3};
-use skytrack_balls::BallReport;
 use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::frames::{FIELD_FRAME, ball_frame_id};
 use skytrack_msgs::geometry_msgs::{Point, TransformStamped};
 use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
 use skytrack_msgs::std_msgs::Header;
+use skytrack_msgs::tf::transform_stamped;
 use skytrack_msgs::tf2_msgs::TFMessage;
-use skytrack_tags::TagFrame;
-use skytrack_tags::ros::{tag_frame_id, transform_stamped};
 
 /// One measured pose: a robot (`child` = its name) or a tag that is no robot's (`child` =
 /// `tag<digits>:<id>`).
@@ -54,52 +54,6 @@ impl CameraObservations {
             balls: Vec::new(),
         }
     }
-
-    /// From the tag stage's and the ball stage's output for one image of this camera; poses
-    /// and covariances are taken into `field` with `field_from_camera`.
-    pub fn from_stages(
-        camera: usize,
-        stamp: Time,
-        tags: &TagFrame,
-        balls: &[BallReport],
-        field_from_camera: &Isometry3<f64>,
-    ) -> Self {
-        let robots = tags
-            .robots
-            .iter()
-            .map(|r| PoseInput {
-                child: r.name.clone(),
-                field_from_child: field_from_camera * r.camera_from_robot,
-                covariance: field_covariance_from_camera(field_from_camera, &r.covariance),
-            })
-            .collect();
-        let free = tags
-            .observations
-            .iter()
-            .filter(|o| o.robot.is_none())
-            .map(|o| PoseInput {
-                child: tag_frame_id(o.family, o.id),
-                field_from_child: field_from_camera * o.camera_from_tag,
-                covariance: field_covariance_from_camera(field_from_camera, &o.covariance),
-            })
-            .collect();
-        let balls = balls
-            .iter()
-            .map(|b| BallInput {
-                track: b.number,
-                position_in_field: b.position_in_field,
-                covariance: b.covariance,
-                confidence: b.confidence,
-            })
-            .collect();
-        Self {
-            camera,
-            stamp,
-            robots,
-            tags: free,
-            balls,
-        }
-    }
 }
 
 /// The tag stage's (t, r) covariance in the camera frame, expressed in `field`: both the origin's
@@ -143,7 +97,7 @@ pub struct FusedBall {
 
 impl FusedBall {
     pub fn frame_name(&self) -> String {
-        format!("ball_{}", self.number)
+        ball_frame_id(self.number)
     }
 }
 
@@ -167,12 +121,12 @@ impl FieldState {
             .robots
             .iter()
             .chain(&self.tags)
-            .map(|p| transform_stamped(p.stamp, "field", &p.child, &p.field_from_child))
+            .map(|p| transform_stamped(p.stamp, FIELD_FRAME, &p.child, &p.field_from_child))
             .collect();
         transforms.extend(self.balls.iter().map(|b| {
             transform_stamped(
                 b.stamp,
-                "field",
+                FIELD_FRAME,
                 &b.frame_name(),
                 &Isometry3::translation(
                     b.position_in_field.x,
@@ -189,7 +143,7 @@ impl FieldState {
         BallArray {
             header: Header {
                 stamp: self.stamp,
-                frame_id: "field".into(),
+                frame_id: FIELD_FRAME.into(),
             },
             balls: self
                 .balls

@@ -39,7 +39,7 @@ impl BagSource {
             source,
         };
         let reader = BagReader::open(&options.path).map_err(bag_error)?;
-        let compressed_topic = format!("{}/compressed", options.image_topic.trim_end_matches('/'));
+        let compressed_topic = skytrack_msgs::frames::topics::compressed(&options.image_topic);
         let topics = reader.topics();
         let has = |name: &str, type_name: &str| {
             topics

@@ -207,15 +207,6 @@ impl Pacer {
     }
 }
 
-/// The wall clock as a ROS stamp (live sources stamp frames when they arrive).
-pub fn wall_time() -> Time {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -14,7 +14,7 @@ use skytrack_msgs::std_msgs::Header;
 use tracing::{info, warn};
 
 use crate::v4l2_format::fourcc_text;
-use crate::{FrameSource, IngestError, Next, SourceFrame, V4l2Pixels, frame_from_v4l2, wall_time};
+use crate::{FrameSource, IngestError, Next, SourceFrame, V4l2Pixels, frame_from_v4l2};
 
 #[derive(Debug, Clone)]
 pub struct V4l2Options {
@@ -190,7 +190,7 @@ impl FrameSource for V4l2Camera {
         if !self.readable(WAIT)? {
             return Ok(Next::Waiting);
         }
-        let stamp = wall_time();
+        let stamp = skytrack_msgs::builtin_interfaces::Time::now();
         let (pixels, width, height, bpl) =
             (self.pixels, self.width, self.height, self.bytes_per_line);
         let (device, frame_id) = (self.device.clone(), self.frame_id.clone());

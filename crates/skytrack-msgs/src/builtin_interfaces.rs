@@ -31,6 +31,23 @@ impl Time {
     pub fn as_secs_f64(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
+
+    /// The wall clock as a stamp (live sources stamp frames when they arrive).
+    pub fn now() -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        Self::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
+    }
+}
+
+/// `sec.nanosec`, exactly: an f64 of seconds since 1970 cannot hold nanoseconds, and stamps that
+/// differ by less than a microsecond must still read differently in a message.
+impl std::fmt::Display for Time {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{:09}", self.sec, self.nanosec)
+    }
 }
 
 impl RosMessage for Time {

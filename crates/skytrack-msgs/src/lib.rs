@@ -11,6 +11,7 @@ pub mod builtin_interfaces;
 mod cdr;
 mod definition;
 pub mod diagnostic_msgs;
+pub mod frames;
 pub mod geometry_msgs;
 pub mod geometry_stamped;
 pub mod nav_msgs;
@@ -18,6 +19,7 @@ pub mod sensor_msgs;
 pub mod skytrack_msgs;
 pub mod soccer_vision_3d_msgs;
 pub mod std_msgs;
+pub mod tf;
 pub mod tf2_msgs;
 
 pub use cdr::{

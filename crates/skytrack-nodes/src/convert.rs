@@ -1,19 +1,19 @@
 //! Stage outputs to the observation messages, and the messages to fusion's input. Poses travel
 //! as f64 exactly and are composed with `field_from_camera` by the same operations as
-//! [`CameraObservations::from_stages`] in the composed run, so a split run's `/tf` equals the
+//! [`skytrack_pipeline::camera_observations`] in the composed run, so a split run's `/tf` equals the
 //! composed one's.
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3};
 use skytrack_balls::{BallReport, Detection};
 use skytrack_fusion::{BallInput, CameraObservations, PoseInput, field_covariance_from_camera};
 use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_msgs::frames::tag_frame_id;
 use skytrack_msgs::geometry_msgs::{self, Point, Pose, PoseWithCovariance};
 use skytrack_msgs::skytrack_msgs::{
     BallObservation, BallObservations, RobotObservation, TagObservation, TagObservations,
 };
 use skytrack_msgs::std_msgs::Header;
 use skytrack_tags::TagFrame;
-use skytrack_tags::ros::tag_frame_id;
 use tracing::warn;
 
 pub(crate) fn pose_of(iso: &Isometry3<f64>) -> Pose {
@@ -112,7 +112,7 @@ pub fn ball_observations(reports: &[BallReport], stamp: Time, camera: &str) -> B
     BallObservations {
         header: Header {
             stamp,
-            frame_id: "field".into(),
+            frame_id: skytrack_msgs::frames::FIELD_FRAME.into(),
         },
         camera: camera.to_owned(),
         balls: reports
@@ -169,7 +169,7 @@ fn matrix6(c: &[f64; 36]) -> Matrix6<f64> {
 }
 
 /// Fusion's input for one image of camera `camera` (its index in the fusion's camera list) from
-/// the observation messages of that stamp; equal to [`CameraObservations::from_stages`] on the
+/// the observation messages of that stamp; equal to [`skytrack_pipeline::camera_observations`] on the
 /// stage outputs the messages were made from.
 pub fn camera_observations(
     camera: usize,
@@ -192,9 +192,10 @@ pub fn camera_observations(
             .collect();
         for o in t.tags.iter().filter(|o| o.robot.is_empty()) {
             match skytrack_tags::TagFamily::from_name(&o.family) {
-                Ok(family) => out
-                    .tags
-                    .push(pose(tag_frame_id(family, o.id), &o.camera_from_tag)),
+                Ok(family) => out.tags.push(pose(
+                    tag_frame_id(family.digits(), o.id),
+                    &o.camera_from_tag,
+                )),
                 Err(e) => warn!(
                     "tag observation of camera {} at {}.{:09}: {e}; tag {} left out",
                     t.camera, stamp.sec, stamp.nanosec, o.id
@@ -285,7 +286,8 @@ mod tests {
         assert_eq!(tags.robots[0].camera_from_robot.covariance[5], 0.5);
         let balls = ball_observations(&reports, stamp, "camera");
         let got = camera_observations(2, stamp, Some(&tags), Some(&balls));
-        let want = CameraObservations::from_stages(2, stamp, &frame, &reports, &field_from_camera);
+        let want =
+            skytrack_pipeline::camera_observations(2, stamp, &frame, &reports, &field_from_camera);
         assert_eq!(got, want);
         let tags_only = camera_observations(0, stamp, Some(&tags), None);
         assert!(tags_only.balls.is_empty());

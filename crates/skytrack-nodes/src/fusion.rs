@@ -19,7 +19,7 @@ use skytrack_ros::{BALLS_TOPIC, DIAGNOSTICS_TOPIC, DdsEnv, TF_STATIC_TOPIC, TF_T
 use tracing::{info, warn};
 
 use crate::convert::camera_observations;
-use crate::runtime::{RosNode, Throttle, drain, exact, more_note, send, wait, wall_time};
+use crate::runtime::{RosNode, Throttle, drain, more_note, send, wait};
 use crate::stages::{all_cameras, observations_profile};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError};
 use skytrack_fusion::CameraObservations;
@@ -292,14 +292,14 @@ pub fn run_fusion(
 
     let mut log = Throttle::default();
     // One message with every camera, since /tf_static keeps only the last one per writer.
-    let now = wall_time();
+    let now = Time::now();
     let statics = TFMessage {
         transforms: cameras
             .iter()
             .map(|c| {
-                skytrack_tags::ros::transform_stamped(
+                skytrack_msgs::tf::transform_stamped(
                     now,
-                    "field",
+                    skytrack_msgs::frames::FIELD_FRAME,
                     &c.frame_id,
                     &c.field_from_camera,
                 )
@@ -352,7 +352,7 @@ pub fn run_fusion(
                         warn!(
                             "{} at {} s came after that stamp was published; dropped{}",
                             c.topics.tag_observations,
-                            exact(stamp),
+                            stamp,
                             more_note(more)
                         );
                     }
@@ -368,7 +368,7 @@ pub fn run_fusion(
                             warn!(
                                 "{} at {} s came after that stamp was published; dropped{}",
                                 c.topics.ball_observations,
-                                exact(stamp),
+                                stamp,
                                 more_note(more)
                             );
                         }
@@ -390,7 +390,7 @@ pub fn run_fusion(
                     if let Some(more) = missing_log.ready() {
                         warn!(
                             "stamp {} s published without {} (not received in time){}",
-                            exact(paired.stamp),
+                            paired.stamp,
                             missing.join(", "),
                             more_note(more)
                         );
@@ -475,7 +475,7 @@ fn fusion_status(
     };
     DiagnosticArray {
         header: Header {
-            stamp: wall_time(),
+            stamp: Time::now(),
             frame_id: String::new(),
         },
         status: vec![DiagnosticStatus {

@@ -16,7 +16,7 @@ use skytrack_ros::live::subscribe;
 use tracing::{debug, warn};
 
 use crate::NodesError;
-use crate::runtime::{RosNode, Throttle, drain, exact, more_note};
+use crate::runtime::{RosNode, Throttle, drain, more_note};
 
 /// An image as it came off DDS.
 pub(crate) enum Frame {
@@ -162,7 +162,7 @@ impl ImageInput {
             self.totals.dropped += 1;
             debug!(
                 "dropped the waiting image on {old_topic} at {} for a newer one",
-                exact(old.stamp())
+                old.stamp()
             );
         }
     }
@@ -183,15 +183,15 @@ impl ImageInput {
                 match self.info_stamps.back() {
                     Some(newest) => warn!(
                         "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
-                        exact(stamp),
+                        stamp,
                         self.info_topic,
                         self.info_wait.as_millis(),
-                        exact(*newest),
+                        *newest,
                         more_note(more)
                     ),
                     None => warn!(
                         "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                        exact(stamp),
+                        stamp,
                         self.info_topic,
                         more_note(more)
                     ),
@@ -203,7 +203,7 @@ impl ImageInput {
             if let Some(more) = self.no_info_log.ready() {
                 warn!(
                     "skipped the image on {topic} at {} s: no CameraInfo on {} before it{}",
-                    exact(stamp),
+                    stamp,
                     self.info_topic,
                     more_note(more)
                 );

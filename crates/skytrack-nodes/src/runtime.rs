@@ -1,6 +1,6 @@
 //! What every node needs: its ROS node, a readiness poll, throttled logs, `/diagnostics`.
 
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
 use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher, Subscription};
@@ -85,46 +85,7 @@ where
     out
 }
 
-/// Logs a recurring problem at most every few seconds, with how many were not logged.
-#[derive(Default)]
-pub(crate) struct Throttle {
-    last: Option<Instant>,
-    suppressed: u64,
-}
-
-const THROTTLE: Duration = Duration::from_secs(5);
-
-impl Throttle {
-    pub fn ready(&mut self) -> Option<u64> {
-        if self.last.is_some_and(|t| t.elapsed() < THROTTLE) {
-            self.suppressed += 1;
-            return None;
-        }
-        self.last = Some(Instant::now());
-        Some(std::mem::take(&mut self.suppressed))
-    }
-}
-
-pub(crate) fn more_note(n: u64) -> String {
-    if n == 0 {
-        String::new()
-    } else {
-        format!(" ({n} more like it since the last report)")
-    }
-}
-
-pub(crate) fn wall_time() -> Time {
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
-}
-
-/// A stamp as `sec.nanosec`, exactly.
-pub(crate) fn exact(t: Time) -> String {
-    format!("{}.{:09}", t.sec, t.nanosec)
-}
+pub(crate) use skytrack_ros::throttle::{Throttle, more_note};
 
 /// The node's `/diagnostics`, once a period, from its running totals.
 pub(crate) struct Diagnostics {
@@ -163,7 +124,7 @@ impl Diagnostics {
             return;
         }
         let array = report(
-            wall_time(),
+            Time::now(),
             &self.node,
             &self.input,
             now,

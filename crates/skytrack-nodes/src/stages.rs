@@ -23,7 +23,7 @@ use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::{error, info, warn};
 
 use crate::input::{ImageInput, Ready, calibration};
-use crate::runtime::{Diagnostics, RosNode, Throttle, exact, more_note, send, wait};
+use crate::runtime::{Diagnostics, RosNode, Throttle, more_note, send, wait};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError, convert};
 
 /// The camera of `config` called `name`, with its topics. A single-camera config (`camera:`)
@@ -187,7 +187,7 @@ impl ImageNode {
                         if let Some(more) = skip_log.ready() {
                             warn!(
                                 "skipped the image on {topic} at {} s: {reason}{}",
-                                exact(stamp),
+                                stamp,
                                 more_note(more)
                             );
                         }
@@ -197,7 +197,7 @@ impl ImageNode {
                         if let Some(more) = fail_log.ready() {
                             error!(
                                 "processing the image on {topic} at {} s failed: {e}{}",
-                                exact(stamp),
+                                stamp,
                                 more_note(more)
                             );
                         }
@@ -336,7 +336,7 @@ enum TagEngine {
 
 impl TagEngine {
     fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, NodesError> {
-        let robots = config.stage_robots();
+        let robots = skytrack_tags::stage_robots(config);
         Ok(if config.tags.tracking.enabled {
             // A node is live, like `skytrack run`: scans are used when done, never waited for
             // after the first frame (see skytrack_pipeline::BackgroundTiming).
@@ -406,7 +406,7 @@ pub fn run_tags(
         if tracking.enabled {
             format!(
                 "tag tracking: windows every frame, a whole-frame scan every {} frames",
-                tracking.full_scan_interval
+                tracking.full_frame_interval
             )
         } else {
             "whole-frame detection".to_owned()
@@ -426,7 +426,7 @@ pub fn run_tags(
         if model.as_ref().is_some_and(|m| m != &ready.model) {
             info!(
                 "camera calibration changed at {} s; resetting the tag stage",
-                exact(ready.frame.stamp())
+                ready.frame.stamp()
             );
             engine.reset();
         }

@@ -79,7 +79,7 @@ impl CameraTopics {
         let image = camera.image_topic.clone();
         let ns = namespace(&image).to_owned();
         Ok(Self {
-            compressed: format!("{}/compressed", image.trim_end_matches('/')),
+            compressed: skytrack_msgs::frames::topics::compressed(&image),
             info: camera.info_topic.clone(),
             image_rect: format!("{ns}/image_rect"),
             info_rect: format!("{ns}/camera_info_rect"),

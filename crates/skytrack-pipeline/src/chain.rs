@@ -193,7 +193,7 @@ impl TagWorker {
         field_from_camera: Isometry3<f64>,
         timing: BackgroundTiming,
     ) -> Result<Self, PipelineError> {
-        let robots = config.stage_robots();
+        let robots = skytrack_tags::stage_robots(config);
         Ok(if config.tags.tracking.enabled {
             TagWorker::Tracking(Box::new(TagTracker::with_timing(
                 config.tags.clone(),

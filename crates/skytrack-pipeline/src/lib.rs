@@ -21,24 +21,28 @@
 
 mod camera_source;
 pub mod chain;
+mod observations;
 mod processor;
 mod queue;
 mod replay;
 pub mod runtime;
+pub mod sink;
 mod stats;
 
 pub use camera_source::CameraSource;
 pub use chain::{BackgroundTiming, ball_stage_config};
+pub use observations::camera_observations;
 pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
 pub use queue::EntryPolicy;
 pub use replay::{
     BALLS_TOPIC, DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC,
-    TF_TOPIC, replay,
+    TF_TOPIC, replay, replay_with_sinks,
 };
 pub use runtime::{
     CameraResult, CameraSpec, ImageMessage, Runtime, RuntimeOptions, RuntimeOutput, Sink,
     SinkEvent, SkippedFrame, StatsReader,
 };
+pub use sink::{FanOut, NonBlocking, NonBlockingCounters};
 pub use stats::{Latency, StageSnapshot, StatsSnapshot};
 
 #[derive(Debug, thiserror::Error)]

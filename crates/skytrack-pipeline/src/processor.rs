@@ -83,9 +83,9 @@ impl FrameProcessor {
     /// `field` -> camera optical frame, for `/tf_static`.
     pub fn tf_static(&self, stamp: Time) -> TFMessage {
         TFMessage {
-            transforms: vec![skytrack_tags::ros::transform_stamped(
+            transforms: vec![skytrack_msgs::tf::transform_stamped(
                 stamp,
-                "field",
+                skytrack_msgs::frames::FIELD_FRAME,
                 &self.camera_frame,
                 &self.field_from_camera,
             )],
@@ -143,13 +143,13 @@ pub(crate) fn frame_output(
     tf.transforms.extend(skytrack_balls::to_transforms(
         &balls,
         stamp.as_nanos(),
-        "field",
+        skytrack_msgs::frames::FIELD_FRAME,
     ));
     let detections = skytrack_tags::ros::to_detection_array(&tags, stamp, camera_frame);
     let ball_array = BallArray {
         header: Header {
             stamp,
-            frame_id: "field".into(),
+            frame_id: skytrack_msgs::frames::FIELD_FRAME.into(),
         },
         balls: balls
             .iter()

@@ -23,16 +23,18 @@ use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use tracing::warn;
 
 use crate::runtime::{ImageMessage, Runtime, RuntimeOptions, Sink, SinkEvent};
+use crate::sink::FanOut;
 use crate::{EntryPolicy, PipelineError};
 
-pub const TF_TOPIC: &str = "/tf";
-pub const TF_STATIC_TOPIC: &str = "/tf_static";
-pub const DETECTIONS_TOPIC: &str = "/detections";
-pub const BALLS_TOPIC: &str = "/balls";
+pub use skytrack_msgs::frames::topics::{
+    BALLS as BALLS_TOPIC, DETECTIONS as DETECTIONS_TOPIC, TF as TF_TOPIC,
+    TF_STATIC as TF_STATIC_TOPIC,
+};
+use skytrack_msgs::frames::topics::{GROUND_TRUTH_TF, GROUND_TRUTH_VISIBILITY};
 /// Outputs between two chunk flushes of the output bag.
 const FLUSH_EVERY: u64 = 32;
 /// Input topics that are always carried into the output when present.
-const ALWAYS_KEPT: &[&str] = &["/ground_truth/tf", "/ground_truth/visibility"];
+const ALWAYS_KEPT: &[&str] = &[GROUND_TRUTH_TF, GROUND_TRUTH_VISIBILITY];
 
 #[derive(Debug, Clone)]
 pub struct ReplayOptions {
@@ -114,6 +116,8 @@ struct ReplaySink {
     summary: ReplaySummary,
     last_skip_reason: String,
     first_output: Option<Instant>,
+    /// Further sinks (a view, a socket), handed every event before the bag gets it.
+    extra: FanOut,
 }
 
 impl ReplaySink {
@@ -184,6 +188,9 @@ impl ReplaySink {
 
 impl Sink for ReplaySink {
     fn handle(&mut self, event: SinkEvent) -> Result<(), PipelineError> {
+        if !self.extra.is_empty() {
+            self.extra.handle(event.clone())?;
+        }
         let out = match event {
             SinkEvent::Skipped(s) => {
                 warn!(
@@ -254,7 +261,18 @@ impl Sink for ReplaySink {
 pub fn replay(
     config: &Config,
     options: &ReplayOptions,
+    progress: impl FnMut(ReplayProgress),
+) -> Result<ReplaySummary, PipelineError> {
+    replay_with_sinks(config, options, progress, FanOut::new())
+}
+
+/// [`replay`], with every output also handed to `extra` (on the fusion thread, before the bag
+/// writer: wrap a slow consumer in [`crate::NonBlocking`]). An error of `extra` ends the replay.
+pub fn replay_with_sinks(
+    config: &Config,
+    options: &ReplayOptions,
     mut progress: impl FnMut(ReplayProgress),
+    extra: FanOut,
 ) -> Result<ReplaySummary, PipelineError> {
     let in_path = options.input.display().to_string();
     let out_path = options.output.display().to_string();
@@ -273,8 +291,7 @@ pub fn replay(
     };
     let mut frames_total = 0;
     for c in &cameras {
-        let n =
-            count(&c.config.image_topic) + count(&format!("{}/compressed", c.config.image_topic));
+        let n = count(&c.config.image_topic) + count(&c.config.compressed_topic());
         if n == 0 && cameras.len() > 1 {
             warn!(
                 "input {in_path} has no images of camera {} on {}",
@@ -293,7 +310,7 @@ pub fn replay(
                 .join(", "),
             compressed_topic: cameras
                 .iter()
-                .map(|c| format!("{}/compressed", c.config.image_topic))
+                .map(|c| c.config.compressed_topic())
                 .collect::<Vec<_>>()
                 .join(", "),
             topics: topics
@@ -319,7 +336,7 @@ pub fn replay(
     let mut routes: Vec<(String, usize, u8)> = Vec::new();
     for (i, c) in cameras.iter().enumerate() {
         routes.push((c.config.image_topic.clone(), i, 0));
-        routes.push((format!("{}/compressed", c.config.image_topic), i, 1));
+        routes.push((c.config.compressed_topic(), i, 1));
         routes.push((c.config.info_topic.clone(), i, 2));
     }
     let mut wanted: Vec<&str> = routes.iter().map(|r| r.0.as_str()).collect();
@@ -353,6 +370,7 @@ pub fn replay(
         summary: ReplaySummary::default(),
         last_skip_reason: String::new(),
         first_output: None,
+        extra,
     };
     let start = Instant::now();
     let runtime = Runtime::start(config, RuntimeOptions::new(EntryPolicy::Block), sink)?;

@@ -50,7 +50,7 @@ use std::time::{Duration, Instant};
 use nalgebra::Isometry3;
 use skytrack_balls::BallReport;
 use skytrack_config::Config;
-use skytrack_fusion::{CameraObservations, FieldState, Fusion};
+use skytrack_fusion::{FieldState, Fusion};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
@@ -155,17 +155,7 @@ pub enum SinkEvent {
     Skipped(SkippedFrame),
 }
 
-/// Where the outputs go (a bag writer, DDS publishers); called on the fusion thread, in stamp
-/// order. An error ends the run.
-pub trait Sink: Send {
-    fn handle(&mut self, event: SinkEvent) -> Result<(), PipelineError>;
-}
-
-impl<F: FnMut(SinkEvent) -> Result<(), PipelineError> + Send> Sink for F {
-    fn handle(&mut self, event: SinkEvent) -> Result<(), PipelineError> {
-        self(event)
-    }
-}
+pub use crate::sink::Sink;
 
 enum Entry {
     Info(Box<CameraInfo>),
@@ -439,7 +429,7 @@ impl<S: Sink + 'static> Runtime<S> {
         self.cameras.iter().position(|c| {
             topic == c.image_topic
                 || topic == c.info_topic
-                || topic.strip_suffix("/compressed") == Some(c.image_topic.as_str())
+                || topic == skytrack_msgs::frames::topics::compressed(&c.image_topic)
         })
     }
 
@@ -577,9 +567,9 @@ fn tf_static_of(cameras: &[CameraSpec], stamp: Time) -> TFMessage {
         transforms: cameras
             .iter()
             .map(|c| {
-                skytrack_tags::ros::transform_stamped(
+                skytrack_msgs::tf::transform_stamped(
                     stamp,
-                    "field",
+                    skytrack_msgs::frames::FIELD_FRAME,
                     &c.frame_id,
                     &c.field_from_camera,
                 )
@@ -663,7 +653,7 @@ fn decode_loop(
     tags: Counted<TagJob>,
     balls: Option<Counted<Arc<FrameJob>>>,
 ) -> Result<(), PipelineError> {
-    let compressed = format!("{image_topic}/compressed");
+    let compressed = skytrack_msgs::frames::topics::compressed(image_topic);
     while let Some(item) = entry.pop() {
         let (msg, tag, entered) = match item {
             Entry::Info(info) => {
@@ -847,13 +837,8 @@ fn fusion_loop<S: Sink>(
             let balls = balls.unwrap_or_default();
             let spec = &l.specs[camera];
             let stamp = job.frame.stamp;
-            let obs = CameraObservations::from_stages(
-                camera,
-                stamp,
-                &tags,
-                &balls,
-                &spec.field_from_camera,
-            );
+            let obs =
+                crate::camera_observations(camera, stamp, &tags, &balls, &spec.field_from_camera);
             let detections = skytrack_tags::ros::to_detection_array(&tags, stamp, &spec.frame_id);
             q.results.push_back((
                 CameraResult {

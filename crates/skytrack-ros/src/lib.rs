@@ -24,20 +24,20 @@ pub mod env;
 pub mod live;
 pub mod play;
 pub mod qos;
+pub mod throttle;
 
 pub use env::DdsEnv;
-pub use live::{LiveInput, LiveOptions, LiveSummary, run_live, run_live_from};
+pub use live::{LiveInput, LiveOptions, LiveSummary, run_live, run_live_from, run_live_with_sinks};
 pub use play::{PlayOptions, PlaySummary, play};
 pub use qos::InputQos;
 /// The local frame sources `run_live_from` takes, for callers without a dependency of their own.
 pub use skytrack_ingest as ingest;
 
-/// DDS-side topic names of the outputs (the contract's).
-pub const TF_TOPIC: &str = "/tf";
-pub const TF_STATIC_TOPIC: &str = "/tf_static";
-pub const DETECTIONS_TOPIC: &str = "/detections";
-pub const BALLS_TOPIC: &str = "/balls";
-pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
+/// DDS-side topic names of the outputs (the contract's, from `skytrack_msgs::frames::topics`).
+pub use skytrack_msgs::frames::topics::{
+    BALLS as BALLS_TOPIC, DETECTIONS as DETECTIONS_TOPIC, DIAGNOSTICS as DIAGNOSTICS_TOPIC,
+    TF as TF_TOPIC, TF_STATIC as TF_STATIC_TOPIC,
+};
 
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {

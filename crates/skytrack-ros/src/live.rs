@@ -13,7 +13,7 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
@@ -27,7 +27,7 @@ use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use skytrack_msgs::soccer_vision_3d_msgs::BallArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_pipeline::{
-    EntryPolicy, ImageMessage, PipelineError, Runtime, RuntimeOptions, Sink, SinkEvent,
+    EntryPolicy, FanOut, ImageMessage, PipelineError, Runtime, RuntimeOptions, Sink, SinkEvent,
     StatsSnapshot,
 };
 use tracing::{debug, info, warn};
@@ -35,6 +35,7 @@ use tracing::{debug, info, warn};
 use crate::diagnostics::{IngestCounters, Totals, report};
 use crate::env::DdsEnv;
 use crate::qos::{self, InputQos, QosWatch};
+use crate::throttle::{Throttle, more_note};
 use crate::{
     BALLS_TOPIC, DETECTIONS_TOPIC, DIAGNOSTICS_TOPIC, RosError, TF_STATIC_TOPIC, TF_TOPIC,
     message_type_name, topic_name,
@@ -129,7 +130,7 @@ fn camera_topics(config: &Config) -> Vec<CameraTopics> {
         .map(|c| CameraTopics {
             decode_stage: format!("{}/decode", c.name),
             image: c.config.image_topic.clone(),
-            compressed: format!("{}/compressed", c.config.image_topic.trim_end_matches('/')),
+            compressed: c.config.compressed_topic(),
             info: c.config.info_topic.clone(),
             fixed_calibration: c.config.calibration_file.is_some(),
         })
@@ -299,7 +300,7 @@ impl Pairer {
             debug!(
                 "dropped the image on {} at {} s waiting for its CameraInfo, for a newer one",
                 old.topic,
-                exact(old.image.stamp())
+                old.image.stamp()
             );
         }
         self.waiting.push_back(Waiting {
@@ -343,15 +344,15 @@ impl Pairer {
         match self.info_stamps.back() {
             Some(newest) => warn!(
                 "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
-                exact(stamp),
+                stamp,
                 self.info_topic,
                 self.wait.as_millis(),
-                exact(*newest),
+                *newest,
                 more_note(more)
             ),
             None => warn!(
                 "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                exact(stamp),
+                stamp,
                 self.info_topic,
                 more_note(more)
             ),
@@ -403,7 +404,7 @@ fn output_sink(outputs: Outputs, counters: Arc<SinkCounters>) -> impl Sink + 'st
                     warn!(
                         "skipped the image on {} at {} s: {}{}",
                         s.topic,
-                        exact(s.stamp),
+                        s.stamp,
                         s.reason,
                         more_note(more)
                     );
@@ -465,7 +466,7 @@ impl Tally<'_> {
         before: &Totals,
         period: Duration,
     ) -> DiagnosticArray {
-        let stamp = wall_time();
+        let stamp = Time::now();
         let topics = self
             .cameras
             .iter()
@@ -497,6 +498,19 @@ pub fn run_live_from(
     options: &LiveOptions,
     input: LiveInput,
     stop: &AtomicBool,
+) -> Result<LiveSummary, RosError> {
+    run_live_with_sinks(config, env, options, input, stop, FanOut::new())
+}
+
+/// [`run_live_from`], with every output also handed to `extra` after the DDS publishers (on the
+/// fusion thread: wrap a slow consumer such as a web view in [`skytrack_pipeline::NonBlocking`]).
+pub fn run_live_with_sinks(
+    config: &Config,
+    env: &DdsEnv,
+    options: &LiveOptions,
+    input: LiveInput,
+    stop: &AtomicBool,
+    extra: FanOut,
 ) -> Result<LiveSummary, RosError> {
     let context = env.context()?;
     let node_name = NodeName::new("/", &options.node_name).map_err(|e| RosError::Node {
@@ -586,9 +600,11 @@ pub fn run_live_from(
             policy,
             queue_depth: Some(options.queue_depth.max(1)),
         },
-        output_sink(outputs, Arc::clone(&sink_counters)),
+        FanOut::new()
+            .with(output_sink(outputs, Arc::clone(&sink_counters)))
+            .with(extra),
     )?;
-    publish(&tf_static, TF_STATIC_TOPIC, runtime.tf_static(wall_time()))?;
+    publish(&tf_static, TF_STATIC_TOPIC, runtime.tf_static(Time::now()))?;
 
     let ingest_counters = IngestCounters::default();
     let pair_counters = PairCounters::new(cameras.len());
@@ -833,20 +849,6 @@ pub fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(),
     })
 }
 
-fn wall_time() -> Time {
-    let nanos = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
-    Time::from_nanos(u64::try_from(nanos).unwrap_or(u64::MAX))
-}
-
-/// A stamp as `sec.nanosec`, exactly: an f64 of seconds since 1970 cannot hold nanoseconds, and
-/// stamps that differ by less than a microsecond must still read differently in a warning.
-fn exact(t: Time) -> String {
-    format!("{}.{:09}", t.sec, t.nanosec)
-}
-
 const POLL_TIMEOUT: Duration = Duration::from_millis(100);
 
 /// How long the node stays up after a local source ended.
@@ -1040,34 +1042,6 @@ fn drain<M>(
     }
 }
 
-/// Logs a recurring problem at most every few seconds, with how many were not logged.
-#[derive(Default)]
-struct Throttle {
-    last: Option<Instant>,
-    suppressed: u64,
-}
-
-const THROTTLE: Duration = Duration::from_secs(5);
-
-impl Throttle {
-    fn ready(&mut self) -> Option<u64> {
-        if self.last.is_some_and(|t| t.elapsed() < THROTTLE) {
-            self.suppressed += 1;
-            return None;
-        }
-        self.last = Some(Instant::now());
-        Some(std::mem::take(&mut self.suppressed))
-    }
-}
-
-fn more_note(n: u64) -> String {
-    if n == 0 {
-        String::new()
-    } else {
-        format!(" ({n} more like it since the last report)")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use std::cell::RefCell;
@@ -1080,8 +1054,8 @@ mod tests {
             sec: 1_700_000_000,
             nanosec: 1_000,
         };
-        assert_eq!(exact(t), "1700000000.000001000");
-        assert_eq!(exact(Time::default()), "0.000000000");
+        assert_eq!(t.to_string(), "1700000000.000001000");
+        assert_eq!(Time::default().to_string(), "0.000000000");
     }
 
     /// What reached the runtime, in order: ("info" | "image", stamp nanoseconds).

@@ -14,15 +14,16 @@ use skytrack_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
 
-use skytrack_tags::ros::transform_stamped;
+use skytrack_msgs::tf::transform_stamped;
 
 use crate::SynthError;
 use crate::render::{CameraRays, TagTextures, render_with};
 use crate::scene::{Scene, SceneCamera};
 use crate::scenes::build_scene;
 
-pub const GROUND_TRUTH_TOPIC: &str = "/ground_truth/tf";
-pub const VISIBILITY_TOPIC: &str = "/ground_truth/visibility";
+pub use skytrack_msgs::frames::topics::{
+    GROUND_TRUTH_TF as GROUND_TRUTH_TOPIC, GROUND_TRUTH_VISIBILITY as VISIBILITY_TOPIC,
+};
 
 #[derive(Debug, Clone)]
 pub struct SynthOptions {
@@ -73,7 +74,7 @@ pub fn write_scene(
         let mut visibility = DiagnosticArray {
             header: Header {
                 stamp,
-                frame_id: "field".into(),
+                frame_id: skytrack_msgs::frames::FIELD_FRAME.into(),
             },
             status: Vec::new(),
         };
@@ -99,7 +100,11 @@ pub fn write_scene(
                 Some(format) => {
                     let mut msg = skytrack_image::encode_compressed(&image, format)?;
                     msg.header = header;
-                    writer.write(&format!("{}/compressed", cam.image_topic), stamp_ns, &msg)?;
+                    writer.write(
+                        &skytrack_msgs::frames::topics::compressed(&cam.image_topic),
+                        stamp_ns,
+                        &msg,
+                    )?;
                 }
                 None => {
                     let mut msg = skytrack_image::encode_image(&image, &options.encoding)?;
@@ -153,7 +158,7 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
         let field_from_robot = r.field_from_tag.at(t) * r.tag_from_robot;
         transforms.push(transform_stamped(
             stamp,
-            "field",
+            skytrack_msgs::frames::FIELD_FRAME,
             &r.name,
             &field_from_robot,
         ));
@@ -161,7 +166,7 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
     for tag in &scene.tags {
         transforms.push(transform_stamped(
             stamp,
-            "field",
+            skytrack_msgs::frames::FIELD_FRAME,
             &scene.tag_frame(tag.id),
             &tag.field_from_tag.at(t),
         ));
@@ -173,7 +178,7 @@ pub fn ground_truth(scene: &Scene, frame: u32) -> TFMessage {
         );
         transforms.push(transform_stamped(
             stamp,
-            "field",
+            skytrack_msgs::frames::FIELD_FRAME,
             &format!("ball_{}", b.number),
             &centre,
         ));

@@ -8,6 +8,8 @@ use std::sync::Arc;
 use nalgebra::{Point2, Vector3};
 use rayon::prelude::*;
 
+use skytrack_tags::FamilyBitmap;
+
 use crate::SynthError;
 use crate::raycast::{Hit, QuadTexture, Shape, V3, ground_hit};
 use crate::scene::{BallPattern, DecoyKind, Scene, SceneCamera};

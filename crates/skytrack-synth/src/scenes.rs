@@ -6,7 +6,7 @@ use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use skytrack_camera::{CameraModel, Distortion};
-use skytrack_tags::family::{TagBitmap, TagFamily};
+use skytrack_tags::family::{FamilyBitmap, TagBitmap, TagFamily};
 
 use crate::SynthError;
 use crate::effects::SensorEffects;

@@ -3,6 +3,7 @@
 //!
 //! cargo run --release -p skytrack-tags --example bench_tags
 
+use skytrack_tags::FamilyBitmap;
 use std::time::Instant;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -98,7 +99,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ..Default::default()
         };
         cfg.tracking.enabled = tracking;
-        cfg.tracking.full_scan_interval = 1_000_000;
+        cfg.tracking.full_frame_interval = 1_000_000;
         let mut stage = TagStage::new(cfg, &[], field_from_camera)?;
         stage.process(&view, &cam)?; // first frame is a full scan that seeds the tracks
         let (ms, n) = median_ms(|| {

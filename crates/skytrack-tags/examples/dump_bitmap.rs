@@ -1,4 +1,6 @@
 //! Prints a tag bitmap as rows of 0/255 (for inspection and the Python peer checks).
+
+use skytrack_tags::FamilyBitmap;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let (Some(fam), Some(id)) = (args.get(1), args.get(2)) else {

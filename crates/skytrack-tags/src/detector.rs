@@ -5,104 +5,12 @@ use std::ptr::NonNull;
 
 use apriltag_sys as sys;
 use nalgebra::{Matrix3, Point2};
-use serde::{Deserialize, Serialize};
 use tracing::warn;
 
 use crate::family::FamilyHandle;
+pub use skytrack_config::DetectorConfig;
+
 use crate::{GrayView, TagError, TagFamily};
-
-/// Parameters of the C detector plus our acceptance filter.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DetectorConfig {
-    pub family: TagFamily,
-    /// Quad detection on an image decimated by this factor (1 = full resolution). Decoding and
-    /// edge refinement always use the full-resolution image.
-    pub quad_decimate: f32,
-    /// Gaussian blur (positive) or sharpening (negative) before quad detection, in pixels.
-    pub quad_sigma: f32,
-    /// Snap quad edges to strong gradients; cheap and needed for sub-pixel corners at decimate > 1.
-    pub refine_edges: bool,
-    pub decode_sharpening: f64,
-    pub nthreads: u32,
-    /// Bit errors the decoder corrects (at most 3; each more costs memory and false positives).
-    pub max_hamming: u32,
-    /// Detections whose decision margin is below this are dropped: true tags in our scenes are above
-    /// 100, false tag16h5 reports below 25.
-    pub min_decision_margin: f32,
-}
-
-impl Default for DetectorConfig {
-    fn default() -> Self {
-        Self {
-            family: TagFamily::Tag36h11,
-            quad_decimate: 2.0,
-            quad_sigma: 0.0,
-            refine_edges: true,
-            decode_sharpening: 0.25,
-            nthreads: 1,
-            max_hamming: 1,
-            min_decision_margin: 40.0,
-        }
-    }
-}
-
-impl DetectorConfig {
-    /// Checks every value the C library would misbehave on; the error names the field.
-    pub fn validate(&self) -> Result<(), TagError> {
-        let bad = |field: &str, value: String, reason: &str| {
-            Err(TagError::Config {
-                field: format!("tags.{field}"),
-                value,
-                reason: reason.to_owned(),
-            })
-        };
-        if !(self.quad_decimate.is_finite() && self.quad_decimate >= 1.0) {
-            return bad(
-                "quad_decimate",
-                self.quad_decimate.to_string(),
-                "must be a number >= 1",
-            );
-        }
-        if !(self.quad_sigma.is_finite() && self.quad_sigma.abs() <= 10.0) {
-            return bad(
-                "quad_sigma",
-                self.quad_sigma.to_string(),
-                "must be a number in [-10, 10]",
-            );
-        }
-        if !(self.decode_sharpening.is_finite() && self.decode_sharpening >= 0.0) {
-            return bad(
-                "decode_sharpening",
-                self.decode_sharpening.to_string(),
-                "must be a number >= 0",
-            );
-        }
-        if !(1..=64).contains(&self.nthreads) {
-            return bad("nthreads", self.nthreads.to_string(), "must be in 1..=64");
-        }
-        let max_bits = 3.min(self.family.min_hamming().saturating_sub(1) / 2);
-        if self.max_hamming > max_bits {
-            return bad(
-                "max_hamming",
-                self.max_hamming.to_string(),
-                &format!(
-                    "{} with minimum distance {} corrects at most {max_bits} bits",
-                    self.family,
-                    self.family.min_hamming()
-                ),
-            );
-        }
-        if !(self.min_decision_margin.is_finite() && self.min_decision_margin >= 0.0) {
-            return bad(
-                "min_decision_margin",
-                self.min_decision_margin.to_string(),
-                "must be a number >= 0",
-            );
-        }
-        Ok(())
-    }
-}
 
 /// One decoded tag as the detector saw it, in our pixel convention.
 #[derive(Debug, Clone, PartialEq)]

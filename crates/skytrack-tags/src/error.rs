@@ -5,8 +5,8 @@ use thiserror::Error;
 /// Everything that can go wrong in the tag stage; each variant names the offending value.
 #[derive(Debug, Error)]
 pub enum TagError {
-    #[error("unknown tag family {name:?}; known: {known}")]
-    UnknownFamily { name: String, known: String },
+    #[error(transparent)]
+    UnknownFamily(#[from] skytrack_config::UnknownTagFamily),
     #[error("tag id {id} is out of range for family {family} ({count} codes)")]
     IdOutOfRange {
         family: &'static str,
@@ -30,12 +30,8 @@ pub enum TagError {
         height: usize,
         limit: usize,
     },
-    #[error("invalid tag config: {field} = {value}: {reason}")]
-    Config {
-        field: String,
-        value: String,
-        reason: String,
-    },
+    #[error("invalid tag config: {0}")]
+    Config(#[from] skytrack_config::InvalidValue),
     #[error("pose of tag {id}: {reason}")]
     Pose { id: u32, reason: String },
     #[error("robot {robot}: {reason}")]

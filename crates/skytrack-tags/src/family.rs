@@ -1,91 +1,22 @@
 //! Tag families and their exact bitmaps, read from the C library's own tables so that a rendered
 //! tag and a detected tag can never disagree about a bit.
 
-use std::fmt;
 use std::ptr::NonNull;
 
 use apriltag_sys as sys;
-use serde::{Deserialize, Serialize};
 
 use crate::TagError;
 
-/// The tag families the AprilTag 3 C library ships.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(try_from = "String", into = "String")]
-pub enum TagFamily {
-    Tag16h5,
-    Tag25h9,
-    Tag36h11,
-    TagCircle21h7,
-    TagCircle49h12,
-    TagStandard41h12,
-    TagStandard52h13,
-    TagCustom48h12,
+pub use skytrack_config::TagFamily;
+
+/// What only the C library's family tables know: the tag's bitmap.
+pub trait FamilyBitmap {
+    /// The tag image as the C library's `apriltag_to_image` draws it.
+    fn bitmap(&self, id: u32) -> Result<TagBitmap, TagError>;
 }
 
-impl TagFamily {
-    /// Every family, in the order the C library's README lists them.
-    pub const ALL: [TagFamily; 8] = [
-        TagFamily::Tag16h5,
-        TagFamily::Tag25h9,
-        TagFamily::Tag36h11,
-        TagFamily::TagCircle21h7,
-        TagFamily::TagCircle49h12,
-        TagFamily::TagStandard41h12,
-        TagFamily::TagStandard52h13,
-        TagFamily::TagCustom48h12,
-    ];
-
-    /// Parses the C library's family name (`"tag36h11"`); case-sensitive like apriltag_ros.
-    pub fn from_name(name: &str) -> Result<Self, TagError> {
-        Self::ALL
-            .into_iter()
-            .find(|f| f.name() == name)
-            .ok_or_else(|| TagError::UnknownFamily {
-                name: name.to_owned(),
-                known: Self::ALL.map(|f| f.name()).join(", "),
-            })
-    }
-
-    /// The C library's name of the family, also used in `/tf` child frames (`tag36h11:7`).
-    pub fn name(&self) -> &'static str {
-        match self {
-            TagFamily::Tag16h5 => "tag16h5",
-            TagFamily::Tag25h9 => "tag25h9",
-            TagFamily::Tag36h11 => "tag36h11",
-            TagFamily::TagCircle21h7 => "tagCircle21h7",
-            TagFamily::TagCircle49h12 => "tagCircle49h12",
-            TagFamily::TagStandard41h12 => "tagStandard41h12",
-            TagFamily::TagStandard52h13 => "tagStandard52h13",
-            TagFamily::TagCustom48h12 => "tagCustom48h12",
-        }
-    }
-
-    /// The digits of the name as apriltag_ros uses them in frame names ("36h11").
-    pub fn digits(&self) -> &'static str {
-        let name = self.name();
-        let start = name.find(|c: char| c.is_ascii_digit()).unwrap_or(0);
-        &name[start..]
-    }
-
-    /// Number of codes (valid ids are `0..code_count()`).
-    pub fn code_count(&self) -> u32 {
-        self.with_raw(|f| f.ncodes).unwrap_or(0)
-    }
-
-    /// Minimum Hamming distance between codes, the `h` of the name.
-    pub fn min_hamming(&self) -> u32 {
-        self.with_raw(|f| f.h).unwrap_or(0)
-    }
-
-    /// Cells along the edge of the black border square: the contract's tag size spans these.
-    pub fn width_at_border(&self) -> u32 {
-        self.with_raw(|f| u32::try_from(f.width_at_border).unwrap_or(0))
-            .unwrap_or(0)
-    }
-
-    /// The tag image as the C library's `apriltag_to_image` draws it.
-    pub fn bitmap(&self, id: u32) -> Result<TagBitmap, TagError> {
+impl FamilyBitmap for TagFamily {
+    fn bitmap(&self, id: u32) -> Result<TagBitmap, TagError> {
         let handle = FamilyHandle::new(*self)?;
         let count = handle.raw().ncodes;
         if id >= count {
@@ -121,36 +52,6 @@ impl TagFamily {
         // SAFETY: created by apriltag_to_image, not used after this.
         unsafe { sys::image_u8_destroy(img.as_ptr()) };
         Ok(result)
-    }
-
-    fn with_raw<T>(&self, f: impl FnOnce(&sys::apriltag_family) -> T) -> Option<T> {
-        FamilyHandle::new(*self).ok().map(|h| f(h.raw()))
-    }
-}
-
-impl fmt::Display for TagFamily {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for TagFamily {
-    type Err = TagError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::from_name(s)
-    }
-}
-
-impl TryFrom<String> for TagFamily {
-    type Error = TagError;
-    fn try_from(s: String) -> Result<Self, Self::Error> {
-        Self::from_name(&s)
-    }
-}
-
-impl From<TagFamily> for String {
-    fn from(f: TagFamily) -> String {
-        f.name().to_owned()
     }
 }
 
@@ -247,17 +148,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn names_round_trip_and_unknown_is_named() {
+    fn the_configs_family_table_is_the_librarys() {
         for f in TagFamily::ALL {
-            assert_eq!(TagFamily::from_name(f.name()).unwrap(), f);
+            let handle = FamilyHandle::new(f).unwrap();
+            let raw = handle.raw();
+            assert_eq!(f.code_count(), raw.ncodes, "{f} ncodes");
+            assert_eq!(f.min_hamming(), raw.h, "{f} h");
+            assert_eq!(
+                f.width_at_border() as i32,
+                raw.width_at_border,
+                "{f} width_at_border"
+            );
         }
-        let err = TagFamily::from_name("tag36h12").unwrap_err().to_string();
-        assert!(
-            err.contains("tag36h12") && err.contains("tag36h11"),
-            "{err}"
-        );
-        assert_eq!(TagFamily::Tag36h11.digits(), "36h11");
-        assert_eq!(TagFamily::TagStandard41h12.digits(), "41h12");
     }
 
     #[test]

@@ -4,47 +4,12 @@
 use nalgebra::Isometry3;
 use skytrack_msgs::apriltag_msgs::{AprilTagDetection, AprilTagDetectionArray, Point};
 use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+use skytrack_msgs::frames::{FIELD_FRAME, tag_frame_id};
 use skytrack_msgs::std_msgs::Header;
+use skytrack_msgs::tf::transform_stamped;
 use skytrack_msgs::tf2_msgs::TFMessage;
 
-use crate::{TagFamily, TagFrame};
-
-/// The contract's frame of a tag that is not a robot's, as apriltag_ros names it: `tag36h11:7`.
-pub fn tag_frame_id(family: TagFamily, id: u32) -> String {
-    format!("tag{}:{id}", family.digits())
-}
-
-/// A transform message for `parent_from_child`.
-pub fn transform_stamped(
-    stamp: Time,
-    parent: &str,
-    child: &str,
-    parent_from_child: &Isometry3<f64>,
-) -> TransformStamped {
-    let t = parent_from_child.translation.vector;
-    let q = parent_from_child.rotation.into_inner();
-    TransformStamped {
-        header: Header {
-            stamp,
-            frame_id: parent.to_owned(),
-        },
-        child_frame_id: child.to_owned(),
-        transform: Transform {
-            translation: Vector3 {
-                x: t.x,
-                y: t.y,
-                z: t.z,
-            },
-            rotation: Quaternion {
-                x: q.i,
-                y: q.j,
-                z: q.k,
-                w: q.w,
-            },
-        },
-    }
-}
+use crate::TagFrame;
 
 /// `/tf` for one frame: each robot under its name, each non-robot tag as `tag<digits>:<id>`,
 /// all relative to `field`, stamped with the image's stamp.
@@ -57,7 +22,7 @@ pub fn to_tf_message(
     for r in &frame.robots {
         transforms.push(transform_stamped(
             stamp,
-            "field",
+            FIELD_FRAME,
             &r.name,
             &(field_from_camera * r.camera_from_robot),
         ));
@@ -65,8 +30,8 @@ pub fn to_tf_message(
     for o in frame.observations.iter().filter(|o| o.robot.is_none()) {
         transforms.push(transform_stamped(
             stamp,
-            "field",
-            &tag_frame_id(o.family, o.id),
+            FIELD_FRAME,
+            &tag_frame_id(o.family.digits(), o.id),
             &(field_from_camera * o.camera_from_tag),
         ));
     }

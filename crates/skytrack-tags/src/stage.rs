@@ -6,10 +6,14 @@ use std::collections::{BTreeSet, HashMap};
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point2, Vector2, Vector3};
 use tracing::{debug, warn};
 
-use crate::config::{RobotConfig, TagsConfig};
+use crate::TagsConfig;
+use crate::config::RobotConfig;
+use crate::joint::{TagInModel, same_pose, solve_joint};
 use crate::pose::{PoseCandidate, ippe_square, refine, reprojection_rms};
 use crate::render::tag_corners;
-use crate::{Detection, GrayView, TagCamera, TagDetector, TagError, TagFamily};
+use crate::{
+    Detection, GrayView, TagCamera, TagDetectorBackend, TagError, TagFamily, detector_backend,
+};
 
 /// Why one of two pose solutions was chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -143,7 +147,7 @@ struct Track {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Search {
     /// As the tracking config says: windows around tracks, the whole frame every
-    /// `full_scan_interval` frames and after a loss (the whole frame always when tracking is off).
+    /// `full_frame_interval` frames and after a loss (the whole frame always when tracking is off).
     Auto,
     /// The whole frame at the configured decimation.
     FullFrame,
@@ -155,7 +159,7 @@ pub enum Search {
 /// Runs the tag stage on successive frames of one camera, keeping the state that tracking and
 /// disambiguation by the previous pose need.
 pub struct TagStage {
-    detector: TagDetector,
+    detector: Box<dyn TagDetectorBackend>,
     config: TagsConfig,
     robots: Vec<RobotModel>,
     /// id -> (robot index, size)
@@ -223,7 +227,7 @@ impl TagStage {
             });
         }
         Ok(Self {
-            detector: TagDetector::new(config.detector_config())?,
+            detector: detector_backend(&config)?,
             config,
             robots: models,
             owner,
@@ -311,7 +315,7 @@ impl TagStage {
                     || self.tracks.is_empty()
                     || self
                         .frame
-                        .is_multiple_of(u64::from(tracking.full_scan_interval))
+                        .is_multiple_of(u64::from(tracking.full_frame_interval))
             }
         };
         self.frame += 1;
@@ -492,53 +496,41 @@ impl TagStage {
         camera: &dyn TagCamera,
     ) -> Option<RobotObservation> {
         let robot = &self.robots[ri];
-        let mut model = Vec::new();
-        let mut pixels = Vec::new();
-        let mut starts = Vec::new();
+        let mut tags = Vec::new();
         let mut ids = Vec::new();
         for (id, size, robot_from_tag) in &robot.tags {
             let Some(o) = obs.iter().find(|o| o.id == *id) else {
                 continue;
             };
             ids.push(*id);
-            for c in tag_corners(*size) {
-                model.push(robot_from_tag * c);
-            }
-            pixels.extend_from_slice(&o.corners);
-            let tag_from_robot = robot_from_tag.inverse();
-            starts.extend(
-                o.solutions
+            tags.push(TagInModel {
+                model_from_tag: *robot_from_tag,
+                size: *size,
+                corners_px: o.corners,
+                camera_from_tag_starts: o
+                    .solutions
                     .iter()
-                    .map(|s| s.refined.camera_from_tag * tag_from_robot),
-            );
+                    .map(|s| s.refined.camera_from_tag)
+                    .collect(),
+            });
         }
         if ids.is_empty() {
             return None;
         }
         let sigma = self.config.corner_sigma_px;
-        let mut found: Vec<crate::pose::Refined> = Vec::new();
-        for s in &starts {
-            if let Some(r) = refine(camera, &model, &pixels, s, sigma)
-                && !found
-                    .iter()
-                    .any(|f| same_pose(&f.camera_from_model, &r.camera_from_model))
-            {
-                found.push(r);
-            }
-        }
-        found.sort_by(|a, b| a.reprojection_rms_px.total_cmp(&b.reprojection_rms_px));
-        // With several tags the wrong minima fit far worse; keep those within reach of the best.
+        let found = solve_joint(camera, &tags, sigma);
         if found.is_empty() {
             warn!(robot = %robot.name, "joint pose refinement failed");
             return None;
         }
+        let corner_count = 4 * tags.len();
         let poses: Vec<(Isometry3<f64>, f64)> = found
             .iter()
             .map(|r| (r.camera_from_model, r.reprojection_rms_px))
             .collect();
         let choice = choose(
             &poses,
-            model.len(),
+            corner_count,
             sigma,
             self.prior_in_camera(),
             self.previous_robot
@@ -650,12 +642,6 @@ impl TagStage {
 }
 
 /// Same physical pose up to numerical noise (two LM runs converging to one minimum).
-fn same_pose(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
-    a.rotation.angle_to(&b.rotation) < 1e-4
-        && (a.translation.vector - b.translation.vector).norm()
-            < 1e-5 * (1.0 + a.translation.vector.norm())
-}
-
 /// Keeps one detection per (family, id): the higher decision margin. Two detections within a
 /// pixel of each other are the same tag (found twice by overlapping searches), not a duplicate.
 pub fn resolve_duplicates(detections: Vec<Detection>) -> (Vec<Detection>, Vec<DuplicateReport>) {

@@ -36,8 +36,8 @@ use tracing::{debug, warn};
 
 use crate::stage::Search;
 use crate::{
-    Detection, GrayView, RobotConfig, TagCamera, TagDetector, TagError, TagFrame, TagStage,
-    TagsConfig,
+    Detection, GrayView, RobotConfig, TagCamera, TagDetectorBackend, TagError, TagFrame, TagStage,
+    TagsConfig, detector_backend,
 };
 
 /// When a background scan's result is used (see the module docs).
@@ -114,7 +114,7 @@ pub struct TagTracker {
 }
 
 impl TagTracker {
-    /// `config.tracking.full_scan_interval` is the scan period in frames (a lost track asks for
+    /// `config.tracking.full_frame_interval` is the scan period in frames (a lost track asks for
     /// one sooner), `config.quad_decimate` and `config.nthreads` apply to the scanner; windows
     /// are searched at decimate 1 on the caller's thread with one C thread.
     pub fn new(
@@ -133,7 +133,7 @@ impl TagTracker {
         timing: ScanTiming,
     ) -> Result<Self, TagError> {
         let background = timing == ScanTiming::WhenReady;
-        let scanner = TagDetector::new(config.detector_config())?;
+        let scanner = detector_backend(&config)?;
         let mut window_config = config;
         window_config.nthreads = 1;
         window_config.tracking.enabled = true;
@@ -221,7 +221,7 @@ impl TagTracker {
         {
             self.harvest(&mut out, true)?;
         }
-        let interval = u64::from(self.stage.config().tracking.full_scan_interval);
+        let interval = u64::from(self.stage.config().tracking.full_frame_interval);
         let due = self
             .last_request
             .is_none_or(|f| self.frame.saturating_sub(f) >= interval);
@@ -359,7 +359,7 @@ fn scanner_gone() -> TagError {
 /// `background`: after the first scan (which the first frame waits for, so it runs at normal
 /// priority) the thread lowers its priority.
 fn scan_loop(
-    mut detector: TagDetector,
+    mut detector: Box<dyn TagDetectorBackend>,
     requests: &Receiver<ScanRequest>,
     results: &SyncSender<ScanResult>,
     background: bool,
@@ -387,6 +387,7 @@ fn scan_loop(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::FamilyBitmap;
     use crate::render::{PlacedTag, render};
     use crate::{Pinhole, TagFamily};
     use nalgebra::{Translation3, UnitQuaternion, Vector3};
@@ -446,7 +447,7 @@ mod tests {
             ..Default::default()
         };
         config.tracking.enabled = true;
-        config.tracking.full_scan_interval = 4;
+        config.tracking.full_frame_interval = 4;
         config.tracking.scan_lag_frames = lag;
         config
     }

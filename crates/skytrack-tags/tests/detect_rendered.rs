@@ -1,6 +1,7 @@
 //! Renders tags with known poses, detects them, and checks corners against the true projections.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use skytrack_tags::FamilyBitmap;
 use skytrack_tags::render::{PlacedTag, render, tag_corners};
 use skytrack_tags::{DetectorConfig, GrayView, Pinhole, TagCamera, TagDetector, TagFamily};
 

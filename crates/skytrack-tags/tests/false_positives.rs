@@ -6,6 +6,7 @@ mod common;
 use common::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use skytrack_tags::FamilyBitmap;
 use skytrack_tags::{DetectorConfig, GrayView, TagDetector, TagFamily};
 
 /// Random dark and light rectangles, many of them square-ish: the clutter that makes 16h5 lie.

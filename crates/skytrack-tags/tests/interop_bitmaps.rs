@@ -1,5 +1,6 @@
 //! Our family tables against OpenCV's aruco AprilTag dictionaries (an independent copy).
 
+use skytrack_tags::FamilyBitmap;
 use std::io::Write;
 
 use skytrack_tags::TagFamily;

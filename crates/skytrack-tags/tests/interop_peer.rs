@@ -5,6 +5,7 @@ mod common;
 use std::fmt::Write as _;
 
 use common::*;
+use skytrack_tags::FamilyBitmap;
 use skytrack_tags::pose::ippe_square;
 use skytrack_tags::{DetectorConfig, GrayView, TagCamera, TagDetector, TagFamily};
 

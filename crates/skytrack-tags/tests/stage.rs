@@ -5,6 +5,7 @@ mod common;
 use common::*;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_tags::FamilyBitmap;
 use skytrack_tags::ros::{to_detection_array, to_tf_message};
 use skytrack_tags::{
     ChoiceReason, GrayView, PoseConfig, RobotConfig, RobotTagConfig, TagCamera, TagFamily,
@@ -290,7 +291,7 @@ fn tracking_mode_searches_windows_and_rescans_periodically() {
     let mut cfg = config(fam, 0.16);
     cfg.quad_decimate = 2.0;
     cfg.tracking.enabled = true;
-    cfg.tracking.full_scan_interval = 3;
+    cfg.tracking.full_frame_interval = 3;
     let mut stage = TagStage::new(cfg, &[], field_from_camera()).unwrap();
     let mut scans = Vec::new();
     for k in 0..5 {

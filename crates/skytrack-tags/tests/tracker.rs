@@ -2,6 +2,7 @@
 
 mod common;
 
+use skytrack_tags::FamilyBitmap;
 use std::time::Duration;
 
 use common::*;
@@ -21,7 +22,7 @@ fn config(interval: u32) -> TagsConfig {
         ..Default::default()
     };
     cfg.tracking.enabled = true;
-    cfg.tracking.full_scan_interval = interval;
+    cfg.tracking.full_frame_interval = interval;
     // These tests count frames until a scan seeds a tag; one frame of lag keeps those counts.
     cfg.tracking.scan_lag_frames = 1;
     cfg

@@ -126,7 +126,7 @@ fn input(args: &RunArgs, config: &Config) -> Result<LiveInput> {
         let stamps = match args.rate {
             Some(hz) => FileStamps::Rate {
                 hz,
-                start: skytrack_ros::ingest::wall_time(),
+                start: skytrack_msgs::builtin_interfaces::Time::now(),
             },
             None => FileStamps::Mtime,
         };

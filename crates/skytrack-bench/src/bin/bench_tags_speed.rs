@@ -322,7 +322,7 @@ fn tracking_table(seq: &Sequence, args: &Args, full_d1: Option<&Poses>) -> Resul
         cfg.quad_decimate = 2.0;
         cfg.nthreads = 1;
         cfg.tracking.enabled = true;
-        cfg.tracking.full_scan_interval = interval.max(1);
+        cfg.tracking.full_frame_interval = interval.max(1);
         let mut tracker = TagTracker::new(cfg, &seq.robots(), seq.field_from_camera())?;
         let mut latencies = Vec::new();
         let mut first_ms = Vec::new();
