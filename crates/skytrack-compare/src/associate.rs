@@ -144,6 +144,9 @@ fn associate_interpolate(
     }
 }
 
+/// Slack on `max_gap` comparisons, seconds.
+const GAP_SLACK_S: f64 = 1e-6;
+
 /// The pose at `t` between the two samples around it (translation lerp, rotation slerp on the
 /// shorter arc); `None` outside the trajectory's time or across a gap longer than `max_gap`.
 /// A stamp equal to a sample's gives that sample.
@@ -157,7 +160,11 @@ pub fn interpolate_at(traj: &Trajectory, t: f64, max_gap: f64) -> Option<Isometr
         return None;
     }
     let (t0, t1) = (s[k - 1], s[k]);
-    if (t1 - t0).partial_cmp(&max_gap) == Some(std::cmp::Ordering::Greater) || max_gap.is_nan() {
+    // 1 µs of slack: stamps written in decimal (10 Hz as 0.1, 0.2, 0.30000000000000004) must not
+    // make a gap of exactly `max_gap` count as longer.
+    if (t1 - t0).partial_cmp(&(max_gap + GAP_SLACK_S)) == Some(std::cmp::Ordering::Greater)
+        || max_gap.is_nan()
+    {
         return None;
     }
     let a = (t - t0) / (t1 - t0);

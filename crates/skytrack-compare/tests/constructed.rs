@@ -222,6 +222,7 @@ fn write_bag(path: &Path) {
         transforms: vec![
             transform_stamped(1.0, "field", "map", &field_from_map),
             transform_stamped(1.0, "map", "odom", &map_from_odom),
+            transform_stamped(1.0, "world", "elsewhere", &map_from_odom),
         ],
     };
     w.write("/tf_static", 1_000_000_000, &statics).unwrap();
@@ -342,6 +343,11 @@ fn bag_sources_agree_and_bad_ones_name_the_problem() {
     let e = err(format!("{b}:/tf:field.robot_9"));
     assert!(
         e.contains("field -> robot_9") && e.contains("\"robot_9\""),
+        "{e}"
+    );
+    let e = err(format!("{b}:/tf:field.elsewhere"));
+    assert!(
+        e.contains("no common ancestor") && e.contains("elsewhere -> world"),
         "{e}"
     );
     let e = err(format!("{b}:/tf"));

@@ -359,3 +359,160 @@ fn ape_and_rpe_equal_evo() {
         failures.join("\n")
     );
 }
+
+/// evo reads rosbag2 (through rosbags) without ROS: the same poses as an Odometry truth topic and
+/// a PoseStamped estimate topic of a bag we write give evo's numbers through our bag reader too,
+/// which also shows rosbags accepts the new message schemas.
+#[test]
+fn bag_topics_equal_evo() {
+    use skytrack_bag::{BagWriter, WriterOptions};
+    use skytrack_msgs::builtin_interfaces::Time;
+    use skytrack_msgs::geometry_msgs::{Point, Pose, Quaternion};
+    use skytrack_msgs::geometry_stamped::PoseStamped;
+    use skytrack_msgs::nav_msgs::Odometry;
+    use skytrack_msgs::std_msgs::Header;
+
+    let dir = tempfile::tempdir().unwrap();
+    let (truth_path, est_path, _) = write_inputs(dir.path());
+    let truth = tum::read_tum(&truth_path).unwrap();
+    let est = tum::read_tum(&est_path).unwrap();
+    let bag = dir.path().join("robot_bag");
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    let msg = |t: f64, p: &Isometry3<f64>| {
+        let (v, q) = (p.translation.vector, p.rotation.quaternion());
+        let ns = (t * 1e9).round() as u64;
+        (
+            ns,
+            Header {
+                stamp: Time::from_nanos(ns),
+                frame_id: "field".into(),
+            },
+            Pose {
+                position: Point {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                },
+                orientation: Quaternion {
+                    x: q.i,
+                    y: q.j,
+                    z: q.k,
+                    w: q.w,
+                },
+            },
+        )
+    };
+    // log-time order across both topics, as a recorder writes them
+    let mut all: Vec<(f64, bool, Isometry3<f64>)> = truth
+        .stamps
+        .iter()
+        .zip(&truth.frame_from_body)
+        .map(|(&t, p)| (t, true, *p))
+        .chain(
+            est.stamps
+                .iter()
+                .zip(&est.frame_from_body)
+                .map(|(&t, p)| (t, false, *p)),
+        )
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (t, is_truth, p) in &all {
+        let (ns, header, pose) = msg(*t, p);
+        if *is_truth {
+            let mut o = Odometry {
+                header,
+                child_frame_id: "robot_1".into(),
+                ..Odometry::default()
+            };
+            o.pose.pose = pose;
+            w.write("/truth", ns, &o).unwrap();
+        } else {
+            w.write("/estimate", ns, &PoseStamped { header, pose })
+                .unwrap();
+        }
+    }
+    w.finish().unwrap();
+
+    let b = bag.display().to_string();
+    let read = |s: String| {
+        skytrack_compare::Source::parse(&s)
+            .unwrap()
+            .read(&s)
+            .unwrap()
+    };
+    let (truth, est) = (read(format!("{b}:/truth")), read(format!("{b}:/estimate")));
+    let mut zips = Vec::new();
+    let cases: [(&str, PoseRelation, &[&str]); 3] = [
+        ("ape", PoseRelation::TransPart, &["-a"]),
+        ("ape", PoseRelation::AngleDeg, &["-a", "-s"]),
+        ("rpe", PoseRelation::Full, &["-d", "0.5", "-u", "m"]),
+    ];
+    for (k, (tool, relation, args)) in cases.iter().enumerate() {
+        let zip = dir.path().join(format!("bag{k}.zip"));
+        let out = Command::new(evo_bin(&format!("evo_{tool}")))
+            .arg("bag2")
+            .arg(&bag)
+            .args(["/truth", "/estimate", "-r", relation.name()])
+            .args(*args)
+            .arg("--save_results")
+            .arg(&zip)
+            .args(["--no_warnings", "--silent"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "evo_{tool} bag2: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        zips.push(zip);
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/evo_results.py");
+    let out = Command::new(skytrack_pypeer::python())
+        .arg(&script)
+        .args(&zips)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let results: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    for ((tool, relation, args), evo) in cases.iter().zip(&results) {
+        let report = compare(&truth, &est, &options_from_evo_args(tool, *relation, args)).unwrap();
+        let (stats, errors) = if *tool == "ape" {
+            (&report.ape, &report.ape_errors)
+        } else {
+            (&report.rpe, &report.rpe_errors)
+        };
+        let theirs: Vec<f64> = evo["error_array"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let ours = &errors[relation].values;
+        assert_eq!(
+            ours.len(),
+            theirs.len(),
+            "evo_{tool} bag2 {relation:?} {args:?}"
+        );
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!(
+                close(*a, *b, 1e-5),
+                "evo_{tool} bag2 {relation:?} {args:?}: {a} vs {b}"
+            );
+        }
+        for key in ["rmse", "mean", "median", "std", "min", "max", "sse"] {
+            let (mine, theirs) = (
+                stats[relation.name()].get(key).unwrap(),
+                evo["stats"][key].as_f64().unwrap(),
+            );
+            assert!(
+                close(mine, theirs, 1e-5),
+                "evo_{tool} bag2 {relation:?} {args:?} {key}: {mine} vs {theirs}"
+            );
+        }
+    }
+}
