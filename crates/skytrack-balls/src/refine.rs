@@ -88,9 +88,52 @@ pub fn refine_centre(
     }
     let stretch = shape / radius;
     let unstretch = stretch.try_inverse()?;
-    // Per ray: its direction, its colours and where (and how steeply) the hue rises most.
+    let along = RaySpan {
+        t0: 0.6 * radius,
+        t1: 1.4 * radius,
+        radius,
+    };
+    let rays = cast_rays(image, centre, &along);
+    let sides = ball_against_carpet(rays);
+    let round: Vec<(usize, Point2<f64>)> = rim_points(sides, centre, along.t0)
+        .into_iter()
+        .map(|(ray, p)| (ray, centre + unstretch * (p - centre)))
+        .collect();
+    let c = fit_outline(round, centre, radius)?;
+    Some(centre + stretch * (c - centre))
+}
+
+/// Where along each ray colours are sampled: from `t0` to `t1` px from the centre, round the
+/// expected `radius`.
+struct RaySpan {
+    t0: f64,
+    t1: f64,
+    radius: f64,
+}
+
+/// One ray out from the detector's centre: its index (of [`RAYS`]) and direction, its colours
+/// every [`STEP`] px from [`RaySpan::t0`], and the sample where the carpet's hue rises most
+/// steeply near the expected rim, with that rise.
+struct Ray {
+    index: usize,
+    direction: (f64, f64),
+    colours: Vec<[f64; 3]>,
+    edge: usize,
+    rise: f64,
+}
+
+/// A ray whose edge has the ball's colour inside and the carpet's outside, with those colours.
+struct SidedRay {
+    ray: Ray,
+    inside: [f64; 3],
+    outside: [f64; 3],
+}
+
+/// Per ray: its direction, its colours and where (and how steeply) the hue rises most; rays that
+/// leave the image before any edge are left out.
+fn cast_rays(image: &Image8, centre: Point2<f64>, along: &RaySpan) -> Vec<Ray> {
+    let RaySpan { t0, t1, radius } = *along;
     let mut rays = Vec::with_capacity(RAYS);
-    let (t0, t1) = (0.6 * radius, 1.4 * radius);
     for k in 0..RAYS {
         let a = k as f64 / RAYS as f64 * std::f64::consts::TAU;
         let (dx, dy) = (a.cos(), a.sin());
@@ -115,18 +158,31 @@ pub fn refine_centre(
         else {
             continue;
         };
-        rays.push((k, (dx, dy), colours, edge, rise));
+        rays.push(Ray {
+            index: k,
+            direction: (dx, dy),
+            colours,
+            edge,
+            rise,
+        });
     }
+    rays
+}
+
+/// The rays whose edge rises steeply enough for this ball and separates a non-carpet inside from
+/// carpet outside, with the colours either side.
+fn ball_against_carpet(rays: Vec<Ray>) -> Vec<SidedRay> {
     // A yellow ball's hue is nearer the carpet's than an orange one's: the threshold follows
     // the ball's own rim (rays across a robot, a line or nothing fall below it).
-    let mut rises: Vec<f64> = rays.iter().map(|r| r.4).collect();
+    let mut rises: Vec<f64> = rays.iter().map(|r| r.rise).collect();
     rises.sort_by(f64::total_cmp);
     let median = rises.get(rises.len() / 2).copied().unwrap_or(0.0);
     let min_rise = (0.5 * median).max(0.04);
     // Per ray that passes: its direction, colours, edge and the colours either side of it.
     let mut sides = Vec::with_capacity(RAYS);
-    for (ray, (dx, dy), colours, k, rise) in rays {
-        if rise < min_rise || k < 5 || k + 6 > colours.len() {
+    for ray in rays {
+        let (colours, k) = (&ray.colours, ray.edge);
+        if ray.rise < min_rise || k < 5 || k + 6 > colours.len() {
             continue;
         }
         let mean = |range: std::ops::Range<usize>| {
@@ -142,8 +198,17 @@ pub fn refine_centre(
         if green_hue(outside) < CARPET_HUE || green_hue(inside) >= CARPET_HUE {
             continue;
         }
-        sides.push((ray, (dx, dy), colours, k, inside, outside));
+        sides.push(SidedRay {
+            ray,
+            inside,
+            outside,
+        });
     }
+    sides
+}
+
+/// The sub-pixel rim point of every ray whose inside has the ball's colour, with the ray's index.
+fn rim_points(sides: Vec<SidedRay>, centre: Point2<f64>, t0: f64) -> Vec<(usize, Point2<f64>)> {
     // Rays whose inside is not the ball's colour (the ball's median chromaticity): where a
     // coloured ball lies on a white line, the line's far side is no rim of the ball.
     let chroma = |c: [f64; 3]| {
@@ -151,50 +216,53 @@ pub fn refine_centre(
         c.map(|v| v / sum)
     };
     let ball_chroma: [f64; 3] = [0, 1, 2].map(|i| {
-        let mut v: Vec<f64> = sides.iter().map(|s| chroma(s.4)[i]).collect();
+        let mut v: Vec<f64> = sides.iter().map(|s| chroma(s.inside)[i]).collect();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(0.0)
     });
-    let mut edges = Vec::with_capacity(RAYS);
-    let mut rays_used = Vec::with_capacity(RAYS);
-    for (ray, (dx, dy), colours, k, inside, outside) in sides {
+    let mut points = Vec::with_capacity(RAYS);
+    for SidedRay {
+        ray,
+        inside,
+        outside,
+    } in sides
+    {
         let c = chroma(inside);
         let off: f64 = (0..3).map(|i| (c[i] - ball_chroma[i]).powi(2)).sum();
         if off > BALL_CHROMA_TOLERANCE * BALL_CHROMA_TOLERANCE {
             continue;
         }
-        // The sub-pixel place: where the colour is half-way from the ball's to the carpet's,
-        // along the line between the two in RGB. Linear in the colour, so a pixel mixing the
-        // two sides says how much of each it sees, and the half-way point is the edge whatever
-        // the two colours and however blurred.
-        let across = [0, 1, 2].map(|c| outside[c] - inside[c]);
-        let contrast = across.iter().map(|v| v * v).sum::<f64>();
-        if contrast < 30.0 * 30.0 {
-            continue;
-        }
-        let share = |i: usize| {
-            (0..3)
-                .map(|c| (colours[i][c] - inside[c]) * across[c])
-                .sum::<f64>()
-                / contrast
-        };
-        let Some(t) = (k - 3..k + 3).find_map(|i| {
-            let (p, q) = (share(i), share(i + 1));
-            (p < 0.5 && q >= 0.5).then(|| i as f64 + (0.5 - p) / (q - p))
-        }) else {
+        let Some(t) = half_way(&ray.colours, ray.edge, inside, outside) else {
             continue;
         };
         let t = t0 + t * STEP;
-        rays_used.push(ray);
-        edges.push(Point2::new(centre.x + dx * t, centre.y + dy * t));
+        let (dx, dy) = ray.direction;
+        points.push((ray.index, Point2::new(centre.x + dx * t, centre.y + dy * t)));
     }
-    let round: Vec<(usize, Point2<f64>)> = rays_used
-        .into_iter()
-        .zip(&edges)
-        .map(|(ray, p)| (ray, centre + unstretch * (p - centre)))
-        .collect();
-    let c = fit_outline(round, centre, radius)?;
-    Some(centre + stretch * (c - centre))
+    points
+}
+
+/// The sub-pixel place of the edge near sample `k`, in samples: where the colour is half-way
+/// from the ball's (`inside`) to the carpet's (`outside`), along the line between the two in
+/// RGB. Linear in the colour, so a pixel mixing the two sides says how much of each it sees, and
+/// the half-way point is the edge whatever the two colours and however blurred. `None` for too
+/// little contrast or no crossing.
+fn half_way(colours: &[[f64; 3]], k: usize, inside: [f64; 3], outside: [f64; 3]) -> Option<f64> {
+    let across = [0, 1, 2].map(|c| outside[c] - inside[c]);
+    let contrast = across.iter().map(|v| v * v).sum::<f64>();
+    if contrast < 30.0 * 30.0 {
+        return None;
+    }
+    let share = |i: usize| {
+        (0..3)
+            .map(|c| (colours[i][c] - inside[c]) * across[c])
+            .sum::<f64>()
+            / contrast
+    };
+    (k - 3..k + 3).find_map(|i| {
+        let (p, q) = (share(i), share(i + 1));
+        (p < 0.5 && q >= 0.5).then(|| i as f64 + (0.5 - p) / (q - p))
+    })
 }
 
 /// The largest run of rays (of [`RAYS`] round the ball) without an edge between used ones.
