@@ -1,6 +1,7 @@
-//! The ball stage: a YOLO-style single-shot detector trained on skytrack's own synthetic scenes
-//! (`models/ball.onnx`, see `models/README.md`), run by ONNX Runtime through `ort`, balls placed
-//! on the plane z = radius in `field` through the full camera model, and tracked.
+//! The ball stage: "BallNet", a small CenterNet-style (anchor-free, single-shot, one stride-4
+//! head) detector trained on skytrack's own synthetic scenes (`models/ball.onnx`, see
+//! `models/README.md` and `models/training/train_ball.py`), run by ONNX Runtime through `ort`,
+//! balls placed on the plane z = radius in `field` through the full camera model, and tracked.
 //!
 //! ONNX Runtime is loaded at run time (`ort`'s `load-dynamic`) from the PyPI wheel's library,
 //! found without any exported variable: next to the executable, in a `.venv` above it or the
