@@ -9,6 +9,7 @@
 #                 worktree with its own target directory), or a path to a built skytrack binary
 #   scene         synthetic scenes to render and compare (default: thesis grid tilt match decoys
 #                 fullfield); each is rendered once into bags/cache/ and reused
+#   FRAMES=N      (environment) render only N frames of each scene, into target/replay-identical/
 # Exit status 0 only when every output is identical. Needs the set-up of scripts/setup.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -36,13 +37,14 @@ cargo build --release --locked -q -p skytrack
 current_bin=target/release/skytrack
 
 inputs=(bags/thesis_short)
-mkdir -p bags/cache
+cache=bags/cache; [ -n "${FRAMES:-}" ] && cache="$work/bags_f$FRAMES"
+mkdir -p "$cache"
 for s in "${scenes[@]}"; do
-  bag="bags/cache/$s"
+  bag="$cache/$s"
   if [ ! -f "$bag/metadata.yaml" ] || [ ! -f "$bag/config.yaml" ]; then
     rm -rf "$bag"
     echo "== rendering $bag with the baseline"
-    "$baseline_bin" synth --scene "$s" --out "$bag" --seed 1 >/dev/null
+    "$baseline_bin" synth --scene "$s" --out "$bag" --seed 1 ${FRAMES:+--frames "$FRAMES"} >/dev/null
   fi
   inputs+=("$bag")
 done

@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use skytrack_bag::{BagReader, RawMessage};
-use skytrack_msgs::RosMessage;
 use skytrack_msgs::geometry_msgs::{Pose, PoseWithCovarianceStamped, TransformStamped};
 use skytrack_msgs::geometry_stamped::{PointStamped, PoseStamped};
 use skytrack_msgs::nav_msgs::Odometry;
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
+use skytrack_msgs::RosMessage;
 use tracing::warn;
 
 use crate::associate::interpolate_at;
@@ -365,10 +365,7 @@ pub fn read_tf_pair(
         }
     }
     if dropped > 0 {
-        warn!(
-            source = name,
-            dropped, "stamps where another transform of the chain was not available"
-        );
+        warn!(source = name, dropped, "stamps where another transform of the chain was not available");
     }
     Ok(traj)
 }

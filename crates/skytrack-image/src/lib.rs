@@ -61,6 +61,7 @@ mod color;
 mod compressed;
 mod error;
 mod frame;
+mod message;
 mod yuv;
 
 pub use bayer::BayerPattern;
@@ -68,6 +69,7 @@ pub use color::{to_bgr, to_gray};
 pub use compressed::{CompressedFormat, decode_compressed, encode_compressed};
 pub use error::ImageError;
 pub use frame::Image8;
+pub use message::ImageMessage;
 
 use skytrack_msgs::sensor_msgs::Image;
 

@@ -9,7 +9,7 @@ use skytrack_msgs::RosMessage;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use tracing::{info, warn};
 
-use crate::{FrameImage, FrameSource, IngestError, Next, SourceFrame};
+use crate::{FrameSource, ImageMessage, IngestError, Next, SourceFrame};
 
 #[derive(Debug, Clone)]
 pub struct BagSourceOptions {
@@ -130,16 +130,16 @@ impl FrameSource for BagSource {
                 }
                 continue;
             } else if m.topic == self.compressed_topic {
-                m.decode::<CompressedImage>().map(FrameImage::Compressed)
+                m.decode::<CompressedImage>().map(ImageMessage::Compressed)
             } else {
-                m.decode::<Image>().map(FrameImage::Raw)
+                m.decode::<Image>().map(ImageMessage::Raw)
             };
             match image {
                 Ok(image) => {
                     let camera_info = self.info_for(image.stamp());
                     let topic = match image {
-                        FrameImage::Raw(_) => self.image_topic.clone(),
-                        FrameImage::Compressed(_) => self.compressed_topic.clone(),
+                        ImageMessage::Raw(_) => self.image_topic.clone(),
+                        ImageMessage::Compressed(_) => self.compressed_topic.clone(),
                     };
                     return Ok(Next::Frame(Box::new(SourceFrame {
                         topic,

@@ -10,7 +10,7 @@ use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
 use skytrack_msgs::std_msgs::Header;
 use tracing::{info, warn};
 
-use crate::{FrameImage, FrameSource, IngestError, Next, SourceFrame};
+use crate::{FrameSource, ImageMessage, IngestError, Next, SourceFrame};
 
 /// Extensions taken from a folder (a glob takes whatever it matches).
 const EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
@@ -137,7 +137,7 @@ impl ImageFiles {
         info.header = header;
         Ok(SourceFrame {
             topic: self.options.topic.clone(),
-            image: FrameImage::Raw(image),
+            image: ImageMessage::Raw(image),
             camera_info: Some(info),
             timeline: Some(Duration::from_nanos(stamp.as_nanos())),
         })

@@ -29,8 +29,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use skytrack_msgs::sensor_msgs::CameraInfo;
 
 pub use bag::{BagSource, BagSourceOptions};
 pub use files::{FileStamps, ImageFiles, ImageFilesOptions};
@@ -88,28 +87,14 @@ pub enum IngestError {
     },
 }
 
-/// An image as a camera driver publishes it.
-#[derive(Debug, Clone, PartialEq)]
-pub enum FrameImage {
-    Raw(Image),
-    Compressed(CompressedImage),
-}
-
-impl FrameImage {
-    pub fn stamp(&self) -> Time {
-        match self {
-            FrameImage::Raw(m) => m.header.stamp,
-            FrameImage::Compressed(m) => m.header.stamp,
-        }
-    }
-}
+pub use skytrack_image::ImageMessage;
 
 /// One frame and the calibration that applies to it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SourceFrame {
     /// The image topic it would have on ROS (for logs and the pipeline's messages).
     pub topic: String,
-    pub image: FrameImage,
+    pub image: ImageMessage,
     /// Stamped like the image; `None` when the source has none for it (a bag without
     /// CameraInfo before this frame): the pipeline then skips it and says why.
     pub camera_info: Option<CameraInfo>,

@@ -5,7 +5,7 @@ use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::sensor_msgs::{CompressedImage, Image};
 use skytrack_msgs::std_msgs::Header;
 
-use crate::{FrameImage, IngestError};
+use crate::{ImageMessage, IngestError};
 
 /// The V4L2 formats skytrack takes; each maps onto an encoding the pipeline decodes without a
 /// conversion here (YUYV is ROS's `yuv422_yuy2`).
@@ -73,7 +73,7 @@ pub fn frame_from_v4l2(
     data: &[u8],
     stamp: Time,
     frame_id: &str,
-) -> Result<FrameImage, IngestError> {
+) -> Result<ImageMessage, IngestError> {
     let header = Header {
         stamp,
         frame_id: frame_id.to_string(),
@@ -91,7 +91,7 @@ pub fn frame_from_v4l2(
         if data.is_empty() {
             return Err(size_error(1));
         }
-        return Ok(FrameImage::Compressed(CompressedImage {
+        return Ok(ImageMessage::Compressed(CompressedImage {
             header,
             format: "jpeg".into(),
             data: data.to_vec(),
@@ -109,7 +109,7 @@ pub fn frame_from_v4l2(
         return Err(size_error(need_usize));
     }
     let step = u32::try_from(step).map_err(|_| size_error(need_usize))?;
-    Ok(FrameImage::Raw(Image {
+    Ok(ImageMessage::Raw(Image {
         header,
         height,
         width,
@@ -158,7 +158,7 @@ mod tests {
             "cam",
         )
         .unwrap();
-        let FrameImage::Raw(img) = f else {
+        let ImageMessage::Raw(img) = f else {
             panic!("raw")
         };
         assert_eq!(
@@ -188,7 +188,7 @@ mod tests {
             "c",
         )
         .unwrap();
-        let FrameImage::Raw(img) = f else {
+        let ImageMessage::Raw(img) = f else {
             panic!("raw")
         };
         assert_eq!((img.encoding.as_str(), img.step), ("mono8", 8));
@@ -251,7 +251,7 @@ mod tests {
             "c",
         )
         .unwrap();
-        let FrameImage::Compressed(c) = f else {
+        let ImageMessage::Compressed(c) = f else {
             panic!("compressed")
         };
         assert_eq!(c.format, "jpeg");

@@ -6,8 +6,8 @@ use std::time::{Duration, SystemTime};
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_camera::{CameraModel, Distortion};
 use skytrack_ingest::{
-    BagSource, BagSourceOptions, FileStamps, FrameImage, FrameSource, ImageFiles,
-    ImageFilesOptions, Next, SourceFrame,
+    BagSource, BagSourceOptions, FileStamps, FrameSource, ImageFiles, ImageFilesOptions,
+    ImageMessage, Next, SourceFrame,
 };
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
@@ -87,12 +87,12 @@ fn a_folder_plays_sorted_with_rate_stamps_and_its_calibration() {
     let stamps: Vec<u64> = got.iter().map(|f| f.image.stamp().as_nanos()).collect();
     let s0 = start.as_nanos();
     assert_eq!(stamps, vec![s0, s0 + 250_000_000, s0 + 750_000_000]);
-    let FrameImage::Raw(first) = &got[0].image else {
+    let ImageMessage::Raw(first) = &got[0].image else {
         panic!("raw")
     };
     assert_eq!(first.encoding, "bgr8");
     assert_eq!(&first.data[..3], &[30, 20, 10]);
-    let FrameImage::Raw(last) = &got[2].image else {
+    let ImageMessage::Raw(last) = &got[2].image else {
         panic!("raw")
     };
     assert_eq!((last.encoding.as_str(), last.data[0]), ("mono8", 2));

@@ -1,16 +1,14 @@
 //! An image stage's input: image (raw and compressed) and CameraInfo readers, the newest waiting
 //! image, and its pairing with the CameraInfo of the same stamp.
 
-use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::mio1::{Interest, Registry, Token};
 use ros2_client::{QosProfile, Subscription};
 use skytrack_camera::CameraModel;
-use skytrack_image::{Image8, Target};
-use skytrack_msgs::builtin_interfaces::Time;
+use skytrack_image::ImageMessage;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use skytrack_pipeline::CameraSource;
+use skytrack_pipeline::{CalibrationPairing, CameraSource, Pairing};
 use skytrack_ros::diagnostics::Totals;
 use skytrack_ros::live::subscribe;
 use tracing::{debug, warn};
@@ -19,34 +17,7 @@ use crate::NodesError;
 use crate::runtime::{RosNode, Throttle, drain, more_note};
 
 /// An image as it came off DDS.
-pub(crate) enum Frame {
-    Raw(Image),
-    Compressed(CompressedImage),
-}
-
-impl Frame {
-    pub fn stamp(&self) -> Time {
-        match self {
-            Frame::Raw(m) => m.header.stamp,
-            Frame::Compressed(m) => m.header.stamp,
-        }
-    }
-
-    pub fn frame_id(&self) -> &str {
-        match self {
-            Frame::Raw(m) => &m.header.frame_id,
-            Frame::Compressed(m) => &m.header.frame_id,
-        }
-    }
-
-    pub fn decode(&self, topic: &str, target: Target) -> Result<Image8, String> {
-        match self {
-            Frame::Raw(m) => skytrack_image::decode_image(m, topic, target),
-            Frame::Compressed(m) => skytrack_image::decode_compressed(m, topic, target),
-        }
-        .map_err(|e| e.to_string())
-    }
-}
+pub(crate) type Frame = ImageMessage;
 
 /// A frame ready to process, with the calibration of its stamp.
 pub(crate) struct Ready {
@@ -63,18 +34,13 @@ pub(crate) struct ImageInput {
     compressed: Option<Subscription<CompressedImage>>,
     info: Subscription<CameraInfo>,
     camera: CameraSource,
-    has_calibration_file: bool,
-    info_stamps: VecDeque<Time>,
+    pairing: CalibrationPairing,
     /// The newest image not yet processed, its topic and when it arrived.
     pending: Option<(Frame, String, Instant)>,
-    info_wait: Duration,
     pub totals: Totals,
     bad_log: Throttle,
-    unpaired_log: Throttle,
     no_info_log: Throttle,
 }
-
-const RECENT_INFOS: usize = 64;
 
 impl ImageInput {
     /// `compressed_topic`: also accept `sensor_msgs/CompressedImage` there. `calibration` is a
@@ -106,13 +72,10 @@ impl ImageInput {
                 Some(model) => CameraSource::fixed(model),
                 None => CameraSource::from_topic(info_topic),
             },
-            has_calibration_file,
-            info_stamps: VecDeque::new(),
+            pairing: CalibrationPairing::new(info_topic, has_calibration_file, info_wait),
             pending: None,
-            info_wait,
             totals: Totals::default(),
             bad_log: Throttle::default(),
-            unpaired_log: Throttle::default(),
             no_info_log: Throttle::default(),
         })
     }
@@ -138,10 +101,7 @@ impl ImageInput {
         let mut bad = 0;
         for info in drain(&self.info, &self.info_topic, &mut bad, &mut self.bad_log) {
             self.totals.camera_infos += 1;
-            if self.info_stamps.len() == RECENT_INFOS {
-                self.info_stamps.pop_front();
-            }
-            self.info_stamps.push_back(info.header.stamp);
+            self.pairing.info_arrived(info.header.stamp);
             self.camera.push_info(&info);
         }
         for m in drain(&self.image, &self.image_topic, &mut bad, &mut self.bad_log) {
@@ -172,31 +132,16 @@ impl ImageInput {
     pub fn ready(&mut self) -> Option<Ready> {
         let (frame, _, arrived) = self.pending.as_ref()?;
         let stamp = frame.stamp();
-        let paired = self.has_calibration_file || self.info_stamps.contains(&stamp);
-        if !paired && arrived.elapsed() < self.info_wait {
+        let pairing = self
+            .pairing
+            .decide(stamp, *arrived + self.pairing.wait(), Instant::now());
+        if pairing == Pairing::Wait {
             return None;
         }
         let (frame, topic, _) = self.pending.take()?;
-        if !paired {
+        if pairing == Pairing::Unpaired {
             self.totals.unpaired += 1;
-            if let Some(more) = self.unpaired_log.ready() {
-                match self.info_stamps.back() {
-                    Some(newest) => warn!(
-                        "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
-                        stamp,
-                        self.info_topic,
-                        self.info_wait.as_millis(),
-                        *newest,
-                        more_note(more)
-                    ),
-                    None => warn!(
-                        "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                        stamp,
-                        self.info_topic,
-                        more_note(more)
-                    ),
-                }
-            }
+            self.pairing.warn_unpaired(&topic, stamp);
         }
         let Some(model) = self.camera.model_for(&topic, stamp).cloned() else {
             self.totals.skipped += 1;

@@ -167,6 +167,8 @@ pub enum NodesError {
     NoConfig,
     #[error("tag stage: {0}")]
     Tags(#[from] skytrack_tags::TagError),
+    #[error(transparent)]
+    Pipeline(#[from] skytrack_pipeline::PipelineError),
     #[error("ball stage: {0}")]
     Balls(#[from] skytrack_balls::BallError),
     #[error("undistort: {0}")]

@@ -85,7 +85,7 @@ where
     out
 }
 
-pub(crate) use skytrack_ros::throttle::{Throttle, more_note};
+pub(crate) use skytrack_pipeline::throttle::{Throttle, more_note};
 
 /// The node's `/diagnostics`, once a period, from its running totals.
 pub(crate) struct Diagnostics {

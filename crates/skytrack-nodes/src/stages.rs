@@ -4,7 +4,6 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use nalgebra::Isometry3;
 use ros2_client::Publisher;
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
 use skytrack_balls::{BallStage, FullFrameTiming};
@@ -15,10 +14,10 @@ use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::sensor_msgs::{CameraInfo, Image};
 use skytrack_msgs::skytrack_msgs::{BallObservations, TagObservations};
 use skytrack_msgs::std_msgs::Header;
+use skytrack_pipeline::{BackgroundTiming, chain::TagWorker};
 use skytrack_ros::diagnostics::Totals;
 use skytrack_ros::live::advertise;
 use skytrack_ros::{DETECTIONS_TOPIC, DdsEnv, qos};
-use skytrack_tags::{GrayView, ScanTiming, TagFrame, TagStage, TagTracker};
 use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::{error, info, warn};
 
@@ -292,7 +291,7 @@ pub fn run_undistort(
     image_node.run(&outputs, stop, |ready| {
         let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
             Ok(g) => g,
-            Err(reason) => return Ok(Err(reason)),
+            Err(e) => return Ok(Err(e.to_string())),
         };
         if let Err(reason) = check_size(&gray, &ready.model, &topics.info) {
             return Ok(Err(reason));
@@ -328,52 +327,6 @@ pub fn run_undistort(
     })
 }
 
-/// The tag stage in either mode.
-enum TagEngine {
-    Stage(Box<TagStage>),
-    Tracker(Box<TagTracker>),
-}
-
-impl TagEngine {
-    fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, NodesError> {
-        let robots = skytrack_tags::stage_robots(config);
-        Ok(if config.tags.tracking.enabled {
-            // A node is live, like `skytrack run`: scans are used when done, never waited for
-            // after the first frame (see skytrack_pipeline::BackgroundTiming).
-            TagEngine::Tracker(Box::new(TagTracker::with_timing(
-                config.tags.clone(),
-                &robots,
-                field_from_camera,
-                ScanTiming::WhenReady,
-            )?))
-        } else {
-            TagEngine::Stage(Box::new(TagStage::new(
-                config.tags.clone(),
-                &robots,
-                field_from_camera,
-            )?))
-        })
-    }
-
-    fn reset(&mut self) {
-        match self {
-            TagEngine::Stage(s) => s.reset(),
-            TagEngine::Tracker(t) => t.reset(),
-        }
-    }
-
-    fn process(
-        &mut self,
-        gray: &skytrack_image::Image8,
-        model: &CameraModel,
-    ) -> Result<TagFrame, NodesError> {
-        Ok(match self {
-            TagEngine::Stage(s) => s.process(&GrayView::from_image8(gray)?, model)?,
-            TagEngine::Tracker(t) => t.process(gray, model)?.tags,
-        })
-    }
-}
-
 /// `skytrack node tags`: `/detections` and the camera's tag observations.
 pub fn run_tags(
     config: &Config,
@@ -384,7 +337,10 @@ pub fn run_tags(
 ) -> Result<NodeSummary, NodesError> {
     let (cam, topics) = select_camera(config, camera)?;
     let field_from_camera = cam.pose_in_field.isometry();
-    let mut engine = TagEngine::new(config, field_from_camera)?;
+    // A node is live, like `skytrack run`: scans are used when done, never waited for after
+    // the first frame.
+    let mut engine =
+        TagWorker::with_timing(config, field_from_camera, BackgroundTiming::WhenReady)?;
     // Remap mode: the undistort node's rectified image, whose model comes with it; points
     // mode: the raw image (the stage corrects corner points through the raw model).
     let source = match cam.undistort.mode {
@@ -418,7 +374,7 @@ pub fn run_tags(
     image_node.run(&outputs, stop, |ready| {
         let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
             Ok(g) => g,
-            Err(reason) => return Ok(Err(reason)),
+            Err(e) => return Ok(Err(e.to_string())),
         };
         if let Err(reason) = check_size(&gray, &ready.model, info_topic) {
             return Ok(Err(reason));
@@ -430,7 +386,7 @@ pub fn run_tags(
             );
             engine.reset();
         }
-        let tags = engine.process(&gray, &ready.model)?;
+        let tags = engine.process_gray(&gray, &ready.model)?;
         model = Some(ready.model);
         let stamp = ready.frame.stamp();
         send(
@@ -496,7 +452,7 @@ pub fn run_balls(
     image_node.run(&outputs, stop, |ready| {
         let bgr = match ready.frame.decode(&ready.topic, Target::Bgr) {
             Ok(g) => g,
-            Err(reason) => return Ok(Err(reason)),
+            Err(e) => return Ok(Err(e.to_string())),
         };
         if let Err(reason) = check_size(&bgr, &ready.model, &topics.info) {
             return Ok(Err(reason));

@@ -20,7 +20,7 @@ use skytrack_bag::BagReader;
 use skytrack_config::Config;
 use skytrack_eval::{EvalOptions, ObjectClass, evaluate_bag};
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use skytrack_pipeline::{FrameInput, FrameProcessor, ReplayOptions, ReplaySummary, replay};
+use skytrack_pipeline::{FrameProcessor, ImageMessage, ReplayOptions, ReplaySummary, replay};
 
 /// CPU seconds of this process so far (user + system), from /proc/self/stat.
 fn cpu_seconds() -> f64 {
@@ -254,10 +254,10 @@ fn sequential(config: &Config, input: &PathBuf) -> Result<(u64, f64), String> {
         }
         let out = if m.topic == compressed {
             let msg = m.decode::<CompressedImage>().map_err(|e| e.to_string())?;
-            processor.process(&m.topic, FrameInput::Compressed(&msg))
+            processor.process(&m.topic, &ImageMessage::Compressed(msg))
         } else {
             let msg = m.decode::<Image>().map_err(|e| e.to_string())?;
-            processor.process(&m.topic, FrameInput::Raw(&msg))
+            processor.process(&m.topic, &ImageMessage::Raw(msg))
         };
         if matches!(out, Ok(Ok(_))) {
             frames += 1;

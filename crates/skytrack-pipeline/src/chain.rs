@@ -13,8 +13,9 @@ use skytrack_tags::{GrayView, ScanTiming, TagFrame, TagStage, TagTracker};
 use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::info;
 
-use crate::processor::{FrameInput, Skipped};
+use crate::processor::Skipped;
 use crate::{CameraSource, PipelineError};
+use skytrack_image::ImageMessage;
 
 /// One decoded, calibrated and undistorted image, ready for the detectors.
 #[derive(Debug, Clone)]
@@ -78,12 +79,12 @@ impl CameraChain {
     pub fn prepare(
         &mut self,
         topic: &str,
-        input: FrameInput<'_>,
+        input: &ImageMessage,
     ) -> Result<Result<Prepared, Skipped>, PipelineError> {
         let stamp = input.stamp();
-        let decoded = match decode(topic, input, self.target) {
+        let decoded = match input.decode(topic, self.target) {
             Ok(g) => g,
-            Err(reason) => return Ok(Err(Skipped(reason))),
+            Err(e) => return Ok(Err(Skipped(e.to_string()))),
         };
         let gray = if decoded.channels() == 1 {
             decoded.clone()
@@ -133,17 +134,6 @@ impl CameraChain {
             raw_model: undistort.raw_camera().clone(),
             recalibrated,
         }))
-    }
-}
-
-fn decode(topic: &str, input: FrameInput<'_>, target: Target) -> Result<Image8, String> {
-    match input {
-        FrameInput::Raw(msg) => {
-            skytrack_image::decode_image(msg, topic, target).map_err(|e| e.to_string())
-        }
-        FrameInput::Compressed(msg) => {
-            skytrack_image::decode_compressed(msg, topic, target).map_err(|e| e.to_string())
-        }
     }
 }
 
@@ -221,11 +211,19 @@ impl TagWorker {
         if frame.recalibrated {
             self.reset();
         }
+        self.process_gray(&frame.tag_image, &frame.tag_model)
+    }
+
+    /// The tags of a gray image seen through `model` (the split tags node's path, whose input
+    /// is already undistorted; the caller resets on a new calibration).
+    pub fn process_gray(
+        &mut self,
+        gray: &Image8,
+        model: &CameraModel,
+    ) -> Result<TagFrame, PipelineError> {
         Ok(match self {
-            TagWorker::FullFrame(s) => {
-                s.process(&GrayView::from_image8(&frame.tag_image)?, &frame.tag_model)?
-            }
-            TagWorker::Tracking(t) => t.process(&frame.tag_image, &frame.tag_model)?.tags,
+            TagWorker::FullFrame(s) => s.process(&GrayView::from_image8(gray)?, model)?,
+            TagWorker::Tracking(t) => t.process(gray, model)?.tags,
         })
     }
 }

@@ -22,17 +22,20 @@
 mod camera_source;
 pub mod chain;
 mod observations;
+pub mod pairing;
 mod processor;
 mod queue;
 mod replay;
 pub mod runtime;
 pub mod sink;
 mod stats;
+pub mod throttle;
 
 pub use camera_source::CameraSource;
 pub use chain::{BackgroundTiming, ball_stage_config};
 pub use observations::camera_observations;
-pub use processor::{FrameInput, FrameOutput, FrameProcessor, Skipped};
+pub use pairing::{CalibrationPairing, Pairing};
+pub use processor::{FrameOutput, FrameProcessor, Skipped};
 pub use queue::EntryPolicy;
 pub use replay::{
     BALLS_TOPIC, DETECTIONS_TOPIC, ReplayOptions, ReplayProgress, ReplaySummary, TF_STATIC_TOPIC,

@@ -4,10 +4,11 @@
 
 use skytrack_balls::BallReport;
 use skytrack_config::{CameraConfig, Config};
+use skytrack_image::ImageMessage;
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::geometry_msgs::Point;
-use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use skytrack_msgs::sensor_msgs::CameraInfo;
 use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
@@ -17,21 +18,6 @@ use crate::PipelineError;
 use crate::chain::{BallWorker, CameraChain, TagWorker};
 
 /// An image as it arrives.
-#[derive(Debug, Clone, Copy)]
-pub enum FrameInput<'a> {
-    Raw(&'a Image),
-    Compressed(&'a CompressedImage),
-}
-
-impl FrameInput<'_> {
-    pub fn stamp(&self) -> Time {
-        match self {
-            FrameInput::Raw(m) => m.header.stamp,
-            FrameInput::Compressed(m) => m.header.stamp,
-        }
-    }
-}
-
 /// What one processed frame produced.
 #[derive(Debug, Clone)]
 pub struct FrameOutput {
@@ -97,7 +83,7 @@ impl FrameProcessor {
     pub fn process(
         &mut self,
         topic: &str,
-        input: FrameInput<'_>,
+        input: &ImageMessage,
     ) -> Result<Result<FrameOutput, Skipped>, PipelineError> {
         let frame = match self.chain.prepare(topic, input)? {
             Ok(f) => f,

@@ -53,7 +53,7 @@ use skytrack_config::Config;
 use skytrack_fusion::{FieldState, Fusion};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use skytrack_msgs::sensor_msgs::CameraInfo;
 use skytrack_msgs::soccer_vision_3d_msgs::BallArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_tags::TagFrame;
@@ -61,7 +61,7 @@ use tracing::warn;
 
 use crate::PipelineError;
 use crate::chain::{BackgroundTiming, BallWorker, CameraChain, Prepared, TagWorker};
-use crate::processor::{FrameInput, Skipped};
+use crate::processor::Skipped;
 use crate::queue::{EntryPolicy, EntryQueue};
 use crate::stats::{StageStats, StatsSnapshot};
 
@@ -82,25 +82,7 @@ impl RuntimeOptions {
     }
 }
 
-/// An image as received, owned (it crosses threads).
-#[derive(Debug, Clone)]
-pub enum ImageMessage {
-    Raw(Image),
-    Compressed(CompressedImage),
-}
-
-impl ImageMessage {
-    pub fn stamp(&self) -> Time {
-        self.input().stamp()
-    }
-
-    pub fn input(&self) -> FrameInput<'_> {
-        match self {
-            ImageMessage::Raw(m) => FrameInput::Raw(m),
-            ImageMessage::Compressed(m) => FrameInput::Compressed(m),
-        }
-    }
-}
+pub use skytrack_image::ImageMessage;
 
 /// One camera of the runtime, in the order of the config's camera list.
 #[derive(Debug, Clone, PartialEq)]
@@ -667,7 +649,7 @@ fn decode_loop(
             ImageMessage::Compressed(_) => compressed.as_str(),
         };
         let t0 = Instant::now();
-        let prepared = chain.prepare(topic, msg.input())?;
+        let prepared = chain.prepare(topic, &msg)?;
         stats.record(t0.elapsed());
         match prepared {
             Err(Skipped(reason)) => {

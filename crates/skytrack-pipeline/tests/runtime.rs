@@ -83,10 +83,7 @@ fn runtime_results_are_the_frame_processors_in_both_tag_modes() {
                 Msg::Info(i) => processor.push_camera_info(i),
                 Msg::Image(i) => expected.push(
                     processor
-                        .process(
-                            &compressed_topic,
-                            skytrack_pipeline::FrameInput::Compressed(i),
-                        )
+                        .process(&compressed_topic, &ImageMessage::Compressed(i.clone()))
                         .unwrap()
                         .unwrap(),
                 ),

@@ -24,7 +24,6 @@ pub mod env;
 pub mod live;
 pub mod play;
 pub mod qos;
-pub mod throttle;
 
 pub use env::DdsEnv;
 pub use live::{LiveInput, LiveOptions, LiveSummary, run_live, run_live_from, run_live_with_sinks};

@@ -18,7 +18,7 @@ use std::time::{Duration, Instant};
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use ros2_client::{Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use skytrack_config::Config;
-use skytrack_ingest::{FrameImage, FrameSource, Next, Pace, Pacer};
+use skytrack_ingest::{FrameSource, Next, Pace, Pacer};
 use skytrack_msgs::RosMessage;
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
@@ -27,19 +27,19 @@ use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use skytrack_msgs::soccer_vision_3d_msgs::BallArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_pipeline::{
-    EntryPolicy, FanOut, ImageMessage, PipelineError, Runtime, RuntimeOptions, Sink, SinkEvent,
-    StatsSnapshot,
+    CalibrationPairing, EntryPolicy, FanOut, ImageMessage, Pairing, PipelineError, Runtime,
+    RuntimeOptions, Sink, SinkEvent, StatsSnapshot,
 };
 use tracing::{debug, info, warn};
 
 use crate::diagnostics::{IngestCounters, Totals, report};
 use crate::env::DdsEnv;
 use crate::qos::{self, InputQos, QosWatch};
-use crate::throttle::{Throttle, more_note};
 use crate::{
     BALLS_TOPIC, DETECTIONS_TOPIC, DIAGNOSTICS_TOPIC, RosError, TF_STATIC_TOPIC, TF_TOPIC,
     message_type_name, topic_name,
 };
+use skytrack_pipeline::throttle::{Throttle, more_note};
 
 /// How the node is set up; the topics themselves come from the [`Config`].
 #[derive(Debug, Clone)]
@@ -137,13 +137,6 @@ fn camera_topics(config: &Config) -> Vec<CameraTopics> {
         .collect()
 }
 
-fn image_message(image: FrameImage) -> ImageMessage {
-    match image {
-        FrameImage::Raw(m) => ImageMessage::Raw(m),
-        FrameImage::Compressed(m) => ImageMessage::Compressed(m),
-    }
-}
-
 struct Readers {
     camera: usize,
     image: Subscription<Image>,
@@ -234,8 +227,6 @@ impl<S: Sink + 'static> Intake for Runtime<S> {
     }
 }
 
-/// Stamps of CameraInfo remembered for pairing (as many as the runtime's decode stage keeps).
-const RECENT_INFOS: usize = 64;
 /// Images of one camera waiting for their CameraInfo at most; the oldest is dropped beyond.
 const MAX_WAITING: usize = 4;
 
@@ -250,24 +241,16 @@ struct Waiting {
 /// in arrival order.
 struct Pairer {
     camera: usize,
-    info_topic: String,
-    fixed_calibration: bool,
-    wait: Duration,
-    info_stamps: VecDeque<Time>,
+    pairing: CalibrationPairing,
     waiting: VecDeque<Waiting>,
-    unpaired_log: Throttle,
 }
 
 impl Pairer {
     fn new(camera: usize, topics: &CameraTopics, wait: Duration) -> Self {
         Self {
             camera,
-            info_topic: topics.info.clone(),
-            fixed_calibration: topics.fixed_calibration,
-            wait,
-            info_stamps: VecDeque::new(),
+            pairing: CalibrationPairing::new(&topics.info, topics.fixed_calibration, wait),
             waiting: VecDeque::new(),
-            unpaired_log: Throttle::default(),
         }
     }
 
@@ -277,10 +260,7 @@ impl Pairer {
         intake: &dyn Intake,
         counters: &PairCounters,
     ) -> Result<(), PipelineError> {
-        if self.info_stamps.len() == RECENT_INFOS {
-            self.info_stamps.pop_front();
-        }
-        self.info_stamps.push_back(info.header.stamp);
+        self.pairing.info_arrived(info.header.stamp);
         intake.info(self.camera, info)?;
         self.release(intake, counters, Instant::now())
     }
@@ -306,7 +286,7 @@ impl Pairer {
         self.waiting.push_back(Waiting {
             image,
             topic: topic.to_string(),
-            until: now + self.wait,
+            until: now + self.pairing.wait(),
         });
         self.release(intake, counters, now)
     }
@@ -320,43 +300,21 @@ impl Pairer {
     ) -> Result<(), PipelineError> {
         while let Some(front) = self.waiting.front() {
             let stamp = front.image.stamp();
-            let paired = self.fixed_calibration || self.info_stamps.contains(&stamp);
-            if !paired && now < front.until {
+            let pairing = self.pairing.decide(stamp, front.until, now);
+            if pairing == Pairing::Wait {
                 break;
             }
             let Some(w) = self.waiting.pop_front() else {
                 break;
             };
-            if !paired {
+            if pairing == Pairing::Unpaired {
                 counters.unpaired.fetch_add(1, Ordering::Relaxed);
-                self.warn_unpaired(&w.topic, stamp);
+                self.pairing.warn_unpaired(&w.topic, stamp);
             }
             intake.image(self.camera, w.image)?;
             counters.pushed_one(self.camera);
         }
         Ok(())
-    }
-
-    fn warn_unpaired(&mut self, topic: &str, stamp: Time) {
-        let Some(more) = self.unpaired_log.ready() else {
-            return;
-        };
-        match self.info_stamps.back() {
-            Some(newest) => warn!(
-                "image on {topic} at {} s has no CameraInfo on {} with the same stamp within {} ms; using the newest CameraInfo ({} s){}",
-                stamp,
-                self.info_topic,
-                self.wait.as_millis(),
-                *newest,
-                more_note(more)
-            ),
-            None => warn!(
-                "image on {topic} at {} s: no CameraInfo received on {} yet, so it cannot be processed{}",
-                stamp,
-                self.info_topic,
-                more_note(more)
-            ),
-        }
     }
 
     fn next_deadline(&self) -> Option<Instant> {
@@ -365,7 +323,7 @@ impl Pairer {
 
     /// Hands on everything still waiting (the input ended).
     fn flush(&mut self, intake: &dyn Intake, counters: &PairCounters) -> Result<(), PipelineError> {
-        let far = Instant::now() + self.wait + Duration::from_secs(1);
+        let far = Instant::now() + self.pairing.wait() + Duration::from_secs(1);
         self.release(intake, counters, far)
     }
 }
@@ -911,12 +869,7 @@ fn ingest_local(
             pushed(pairer.info(info, input.intake, input.pair))?;
         }
         input.ingest.images.fetch_add(1, Ordering::Relaxed);
-        pushed(pairer.image(
-            image_message(frame.image),
-            &frame.topic,
-            input.intake,
-            input.pair,
-        ))?;
+        pushed(pairer.image(frame.image, &frame.topic, input.intake, input.pair))?;
     }
 }
 
