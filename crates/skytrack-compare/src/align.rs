@@ -126,7 +126,7 @@ pub fn umeyama(
     }
     let r = u * s * v_t;
     let c = if with_scale {
-        if !(sigma_x > 0.0) {
+        if sigma_x.is_nan() || sigma_x <= 0.0 {
             return Err(CompareError::DegenerateAlignment {
                 what: "Umeyama Sim(3)".into(),
                 why: "the estimate does not move".into(),
@@ -158,7 +158,8 @@ pub fn se2(x: &[Vector3<f64>], y: &[Vector3<f64>]) -> Result<Alignment, CompareE
     }
     // The optimal angle maximises tr(R C): atan2(C10 - C01, C00 + C11).
     let (sin, cos) = (cov[(1, 0)] - cov[(0, 1)], cov[(0, 0)] + cov[(1, 1)]);
-    if !(sin.hypot(cos) > 1e-12 * (1.0 + cov.norm())) || cov.norm() == 0.0 {
+    let strength = sin.hypot(cos);
+    if strength.is_nan() || strength <= 1e-12 * (1.0 + cov.norm()) || cov.norm() == 0.0 {
         return Err(CompareError::DegenerateAlignment {
             what: "SE(2)".into(),
             why: "the estimate's positions are all at one x/y point: the yaw is not determined"
@@ -185,7 +186,11 @@ pub fn origin(truth0: &Isometry3<f64>, estimate0: &Isometry3<f64>) -> Alignment 
 /// Scale only: Umeyama's scale, applied without its rotation and translation (as evo does).
 pub fn scale_only(x: &[Vector3<f64>], y: &[Vector3<f64>]) -> Result<Alignment, CompareError> {
     let a = umeyama(x, y, true)?;
-    Ok(Alignment::new(Matrix3::identity(), Vector3::zeros(), a.scale))
+    Ok(Alignment::new(
+        Matrix3::identity(),
+        Vector3::zeros(),
+        a.scale,
+    ))
 }
 
 #[cfg(test)]
@@ -217,7 +222,9 @@ mod tests {
 
     #[test]
     fn a_straight_line_is_degenerate() {
-        let x: Vec<_> = (0..10).map(|i| Vector3::new(i as f64, 2.0 * i as f64, 0.0)).collect();
+        let x: Vec<_> = (0..10)
+            .map(|i| Vector3::new(i as f64, 2.0 * i as f64, 0.0))
+            .collect();
         let e = umeyama(&x, &x, false).unwrap_err();
         assert!(e.to_string().contains("degenerate alignment"), "{e}");
         assert!(e.to_string().contains("line"), "{e}");
@@ -227,7 +234,10 @@ mod tests {
     fn se2_recovers_yaw_and_xy_and_leaves_z() {
         let x = cloud();
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), 2.5);
-        let y: Vec<_> = x.iter().map(|p| r * p + Vector3::new(0.4, -1.0, 0.0)).collect();
+        let y: Vec<_> = x
+            .iter()
+            .map(|p| r * p + Vector3::new(0.4, -1.0, 0.0))
+            .collect();
         let a = se2(&x, &y).unwrap();
         assert!((a.yaw_deg() - 2.5f64.to_degrees()).abs() < 1e-9);
         assert!((a.translation[0] - 0.4).abs() < 1e-12 && (a.translation[1] + 1.0).abs() < 1e-12);

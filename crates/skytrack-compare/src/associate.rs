@@ -144,6 +144,9 @@ fn associate_interpolate(
     }
 }
 
+/// Slack on `max_gap` comparisons, seconds.
+const GAP_SLACK_S: f64 = 1e-6;
+
 /// The pose at `t` between the two samples around it (translation lerp, rotation slerp on the
 /// shorter arc); `None` outside the trajectory's time or across a gap longer than `max_gap`.
 /// A stamp equal to a sample's gives that sample.
@@ -157,11 +160,19 @@ pub fn interpolate_at(traj: &Trajectory, t: f64, max_gap: f64) -> Option<Isometr
         return None;
     }
     let (t0, t1) = (s[k - 1], s[k]);
-    if !(t1 - t0 <= max_gap) {
+    // 1 µs of slack: stamps written in decimal (10 Hz as 0.1, 0.2, 0.30000000000000004) must not
+    // make a gap of exactly `max_gap` count as longer.
+    if (t1 - t0).partial_cmp(&(max_gap + GAP_SLACK_S)) == Some(std::cmp::Ordering::Greater)
+        || max_gap.is_nan()
+    {
         return None;
     }
     let a = (t - t0) / (t1 - t0);
-    Some(interpolate(&traj.frame_from_body[k - 1], &traj.frame_from_body[k], a))
+    Some(interpolate(
+        &traj.frame_from_body[k - 1],
+        &traj.frame_from_body[k],
+        a,
+    ))
 }
 
 /// `a` of the way from `p0` to `p1` (0 gives `p0`).
@@ -172,7 +183,9 @@ pub fn interpolate(p0: &Isometry3<f64>, p1: &Isometry3<f64>, a: f64) -> Isometry
     if q0.coords.dot(&q1.coords) < 0.0 {
         q1 = UnitQuaternion::new_unchecked(-q1.into_inner());
     }
-    let q = q0.try_slerp(&q1, a, 1e-12).unwrap_or(if a < 0.5 { q0 } else { q1 });
+    let q = q0
+        .try_slerp(&q1, a, 1e-12)
+        .unwrap_or(if a < 0.5 { q0 } else { q1 });
     Isometry3::from_parts(Translation3::from(v), q)
 }
 
@@ -187,7 +200,10 @@ mod tests {
         for &s in stamps {
             t.push(
                 s,
-                Isometry3::new(Vector3::new(s, 2.0 * s, 0.0), Vector3::new(0.0, 0.0, 0.5 * s)),
+                Isometry3::new(
+                    Vector3::new(s, 2.0 * s, 0.0),
+                    Vector3::new(0.0, 0.0, 0.5 * s),
+                ),
             );
         }
         t
@@ -200,7 +216,10 @@ mod tests {
         assert!((p.translation.vector - Vector3::new(0.25, 0.5, 0.0)).norm() < 1e-15);
         assert!((p.rotation.angle() - 0.125).abs() < 1e-15);
         // exact stamps, ends, and the 2 s gap
-        assert_eq!(interpolate_at(&truth, 2.0, 0.0), Some(truth.frame_from_body[2]));
+        assert_eq!(
+            interpolate_at(&truth, 2.0, 0.0),
+            Some(truth.frame_from_body[2])
+        );
         assert!(interpolate_at(&truth, -0.1, 1.5).is_none());
         assert!(interpolate_at(&truth, 4.1, 1.5).is_none());
         assert!(interpolate_at(&truth, 3.0, 1.5).is_none());
@@ -220,7 +239,13 @@ mod tests {
     fn uncovered_stamps_are_counted() {
         let truth = line(&[0.0, 0.1, 0.2, 1.0, 1.1]);
         let est = line(&[0.05, 0.15, 0.5, 1.05, 2.0]);
-        let a = associate(&truth, &est, Association::Interpolate { max_gap: 0.15 }, 0.0).unwrap();
+        let a = associate(
+            &truth,
+            &est,
+            Association::Interpolate { max_gap: 0.15 },
+            0.0,
+        )
+        .unwrap();
         assert_eq!(a.estimate_ids, vec![0, 1, 3]);
         assert_eq!(a.uncovered, 2);
     }

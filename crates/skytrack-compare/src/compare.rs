@@ -245,7 +245,12 @@ pub fn compare(
         )),
     };
     let est_poses: Vec<Isometry3<f64>> = match &alignment {
-        Some(a) => assoc.estimate.frame_from_body.iter().map(|p| a.apply(p)).collect(),
+        Some(a) => assoc
+            .estimate
+            .frame_from_body
+            .iter()
+            .map(|p| a.apply(p))
+            .collect(),
         None => assoc.estimate.frame_from_body.clone(),
     };
     let truth_poses = &assoc.truth.frame_from_body;
@@ -304,7 +309,10 @@ pub fn compare(
             report.rpe_errors.insert(
                 r,
                 Errors {
-                    stamps: pairs.iter().map(|&(i, _)| assoc.estimate.stamps[i]).collect(),
+                    stamps: pairs
+                        .iter()
+                        .map(|&(i, _)| assoc.estimate.stamps[i])
+                        .collect(),
                     values,
                 },
             );
@@ -344,7 +352,11 @@ pub fn format_table(reports: &[Report]) -> String {
             );
         }
         if let Some(f) = &r.flips {
-            let _ = write!(out, "  flipped (mirrored about the centre, excluded): {}", f.count);
+            let _ = write!(
+                out,
+                "  flipped (mirrored about the centre, excluded): {}",
+                f.count
+            );
             if let Some(s) = &f.trans_part_to_mirror {
                 let _ = write!(out, ", {:.4} m rmse to the mirrored truth", s.rmse);
             }

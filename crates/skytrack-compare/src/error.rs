@@ -15,7 +15,9 @@ pub enum CompareError {
         line: usize,
         what: String,
     },
-    #[error("source {0:?}: expected a TUM file, BAG:TOPIC or BAG:/tf:PARENT.CHILD (no such file or bag)")]
+    #[error(
+        "source {0:?}: expected a TUM file, BAG:TOPIC or BAG:/tf:PARENT.CHILD (no such file or bag)"
+    )]
     BadSource(String),
     #[error("bag {path}: {source}")]
     Bag {
@@ -29,7 +31,9 @@ pub enum CompareError {
         topic: String,
         topics: String,
     },
-    #[error("bag {path}: topic {topic} has type {type_name}, which is not a pose or point type (PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped, PointStamped, TFMessage)")]
+    #[error(
+        "bag {path}: topic {topic} has type {type_name}, which is not a pose or point type (PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped, PointStamped, TFMessage)"
+    )]
     WrongType {
         path: PathBuf,
         topic: String,
@@ -44,7 +48,9 @@ pub enum CompareError {
         child: String,
         why: String,
     },
-    #[error("no overlapping time between the truth ({truth_start:.3}..{truth_end:.3} s) and the estimate {estimate} ({estimate_start:.3}..{estimate_end:.3} s, offset {offset:+.3} s): no pose could be associated")]
+    #[error(
+        "no overlapping time between the truth ({truth_start:.3}..{truth_end:.3} s) and the estimate {estimate} ({estimate_start:.3}..{estimate_end:.3} s, offset {offset:+.3} s): no pose could be associated"
+    )]
     NoOverlap {
         estimate: String,
         truth_start: f64,
@@ -55,7 +61,9 @@ pub enum CompareError {
     },
     #[error("degenerate alignment ({what}): {why}")]
     DegenerateAlignment { what: String, why: String },
-    #[error("pose relation {relation} needs orientations, but {source_name} carries positions only")]
+    #[error(
+        "pose relation {relation} needs orientations, but {source_name} carries positions only"
+    )]
     NoOrientation {
         relation: &'static str,
         source_name: String,

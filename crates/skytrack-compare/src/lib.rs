@@ -23,7 +23,9 @@ pub mod tum;
 
 pub use align::{AlignMode, Alignment};
 pub use associate::{Association, interpolate_at};
-pub use compare::{Errors, FailIf, FlipOptions, Flips, Metric, Options, Report, RpeOptions, compare, format_table};
+pub use compare::{
+    Errors, FailIf, FlipOptions, Flips, Metric, Options, Report, RpeOptions, compare, format_table,
+};
 pub use error::CompareError;
 pub use metrics::{DeltaUnit, PoseRelation};
 pub use offset::{OffsetEstimate, estimate_offset};

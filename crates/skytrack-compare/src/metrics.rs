@@ -194,7 +194,7 @@ pub fn rpe_pairs(
             }
         }
         DeltaUnit::Meters => {
-            if !(delta > 0.0) {
+            if delta.is_nan() || delta <= 0.0 {
                 return Err(CompareError::Invalid(format!(
                     "--delta {delta} with --delta-unit m: a positive distance is needed"
                 )));
@@ -278,7 +278,10 @@ mod tests {
             rpe_pairs(&p, 2.0, DeltaUnit::Frames, 0.0, false).unwrap(),
             vec![(0, 2), (2, 4), (4, 6)]
         );
-        assert_eq!(rpe_pairs(&p, 5.0, DeltaUnit::Frames, 0.0, true).unwrap(), vec![(0, 5), (1, 6)]);
+        assert_eq!(
+            rpe_pairs(&p, 5.0, DeltaUnit::Frames, 0.0, true).unwrap(),
+            vec![(0, 5), (1, 6)]
+        );
         assert!(rpe_pairs(&p, 7.0, DeltaUnit::Frames, 0.0, true).is_err());
     }
 }

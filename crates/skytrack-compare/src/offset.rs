@@ -26,29 +26,32 @@ pub struct OffsetEstimate {
 /// Grid step of the coarse search; the optimum is then refined by golden-section search.
 const GRID_STEP_S: f64 = 0.002;
 
-/// Mean squared position error with the truth interpolated at each estimate stamp + `offset`,
-/// and the residual vectors; `None` when fewer than 3 stamps are covered.
+/// The position residual of each estimate pose (by index) that has a truth at its stamp +
+/// `offset`; `None` when fewer than 3 are covered.
 fn residuals(
     truth: &Trajectory,
     estimate: &Trajectory,
     max_gap: f64,
     offset: f64,
-) -> Option<Vec<Vector3<f64>>> {
-    let r: Vec<Vector3<f64>> = estimate
+) -> Option<Vec<Option<Vector3<f64>>>> {
+    let r: Vec<Option<Vector3<f64>>> = estimate
         .stamps
         .iter()
         .zip(&estimate.frame_from_body)
-        .filter_map(|(&t, e)| {
+        .map(|(&t, e)| {
             interpolate_at(truth, t + offset, max_gap)
                 .map(|p| e.translation.vector - p.translation.vector)
         })
         .collect();
-    (r.len() >= 3).then_some(r)
+    (r.iter().flatten().count() >= 3).then_some(r)
 }
 
 fn cost(truth: &Trajectory, estimate: &Trajectory, max_gap: f64, offset: f64) -> f64 {
     residuals(truth, estimate, max_gap, offset)
-        .map(|r| r.iter().map(|v| v.norm_squared()).sum::<f64>() / r.len() as f64)
+        .map(|r| {
+            let covered: Vec<f64> = r.iter().flatten().map(|v| v.norm_squared()).collect();
+            covered.iter().sum::<f64>() / covered.len() as f64
+        })
         .unwrap_or(f64::INFINITY)
 }
 
@@ -102,27 +105,29 @@ pub fn estimate_offset(
     }
     let offset = 0.5 * (a + b);
     let Some(r) = residuals(truth, estimate, max_gap, offset) else {
-        return Err(CompareError::Invalid("--estimate-offset: lost coverage at the optimum".into()));
+        return Err(CompareError::Invalid(
+            "--estimate-offset: lost coverage at the optimum".into(),
+        ));
     };
     let h = 1e-3;
     let (Some(rp), Some(rm)) = (
         residuals(truth, estimate, max_gap, offset + h),
         residuals(truth, estimate, max_gap, offset - h),
     ) else {
-        return Err(CompareError::Invalid("--estimate-offset: lost coverage near the optimum".into()));
+        return Err(CompareError::Invalid(
+            "--estimate-offset: lost coverage near the optimum".into(),
+        ));
     };
-    let sse: f64 = r.iter().map(|v| v.norm_squared()).sum();
-    let n = r.len();
-    // Jacobian by central differences where the covered set did not change.
-    let jtj: f64 = if rp.len() == n && rm.len() == n {
-        rp.iter()
-            .zip(&rm)
-            .map(|(p, m)| ((p - m) / (2.0 * h)).norm_squared())
-            .sum()
-    } else {
-        0.0
-    };
-    if !(jtj > 1e-12) {
+    let sse: f64 = r.iter().flatten().map(|v| v.norm_squared()).sum();
+    let n = r.iter().flatten().count();
+    // Jacobian by central differences, over the poses covered at all three offsets.
+    let jtj: f64 = r
+        .iter()
+        .zip(rp.iter().zip(&rm))
+        .filter_map(|(c, (p, m))| c.and(p.zip(*m)))
+        .map(|(p, m)| ((p - m) / (2.0 * h)).norm_squared())
+        .sum();
+    if jtj.is_nan() || jtj <= 1e-12 {
         return Err(CompareError::Invalid(format!(
             "--estimate-offset: the truth hardly moves while {} is covered: no time offset can be seen",
             estimate.name

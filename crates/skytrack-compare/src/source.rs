@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use skytrack_bag::{BagReader, RawMessage};
+use skytrack_msgs::RosMessage;
 use skytrack_msgs::geometry_msgs::{Pose, PoseWithCovarianceStamped, TransformStamped};
 use skytrack_msgs::geometry_stamped::{PointStamped, PoseStamped};
 use skytrack_msgs::nav_msgs::Odometry;
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
-use skytrack_msgs::RosMessage;
 use tracing::warn;
 
 use crate::associate::interpolate_at;
@@ -35,9 +35,12 @@ pub enum Source {
     /// `BAG:TOPIC`: a PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped or
     /// PointStamped topic.
     Topic { bag: PathBuf, topic: String },
-    /// `BAG:/tf:PARENT.CHILD`: `parent_from_child` through /tf and /tf_static.
+    /// `BAG:/tf:PARENT.CHILD`: `parent_from_child` through /tf and /tf_static. Another
+    /// TFMessage topic may stand for /tf (`BAG:/ground_truth/tf:field.robot_1`, the synthetic
+    /// truth); /tf_static is always read beside it.
     Tf {
         bag: PathBuf,
+        topic: String,
         parent: String,
         child: String,
     },
@@ -57,7 +60,8 @@ impl Source {
                 continue;
             }
             let bag = PathBuf::from(bag);
-            if let Some(pair) = rest.strip_prefix("/tf:") {
+            // Topic names cannot hold ':', frame names can (`tag36h11:7`).
+            if let Some((topic, pair)) = rest.split_once(':') {
                 let Some((parent, child)) = pair.split_once('.') else {
                     return Err(CompareError::Invalid(format!(
                         "source {text:?}: expected BAG:/tf:PARENT.CHILD, e.g. out.mcap:/tf:field.robot_1"
@@ -70,6 +74,7 @@ impl Source {
                 }
                 return Ok(Self::Tf {
                     bag,
+                    topic: topic.to_owned(),
                     parent: parent.to_owned(),
                     child: child.to_owned(),
                 });
@@ -92,7 +97,12 @@ impl Source {
         let mut traj = match self {
             Self::Tum(path) => read_tum(path)?,
             Self::Topic { bag, topic } => read_topic(bag, topic)?,
-            Self::Tf { bag, parent, child } => read_tf_pair(bag, parent, child, name)?,
+            Self::Tf {
+                bag,
+                topic,
+                parent,
+                child,
+            } => read_tf_pair(bag, topic, parent, child, name)?,
         };
         traj.name = name.to_owned();
         if traj.is_empty() {
@@ -229,20 +239,21 @@ struct Edge {
 /// dynamic edge (counted from the child); other dynamic edges are interpolated there.
 pub fn read_tf_pair(
     path: &Path,
+    tf_topic: &str,
     parent: &str,
     child: &str,
     name: &str,
 ) -> Result<Trajectory, CompareError> {
     let reader = open(path)?;
     let topics = reader.topics();
-    let present: Vec<&str> = [TF_TOPIC, TF_STATIC_TOPIC]
+    let present: Vec<&str> = [tf_topic, TF_STATIC_TOPIC]
         .into_iter()
         .filter(|t| topics.iter().any(|x| x.name == *t))
         .collect();
-    if present.is_empty() {
+    if !present.contains(&tf_topic) {
         return Err(CompareError::MissingTopic {
             path: path.to_path_buf(),
-            topic: TF_TOPIC.into(),
+            topic: tf_topic.into(),
             topics: topics
                 .iter()
                 .map(|t| t.name.as_str())
@@ -296,7 +307,7 @@ pub fn read_tf_pair(
             frames.sort_unstable();
             frames.dedup();
             return Err(unresolved(format!(
-                "frame {f:?} is in neither {TF_TOPIC} nor {TF_STATIC_TOPIC} (frames: {})",
+                "frame {f:?} is in neither {tf_topic} nor {TF_STATIC_TOPIC} (frames: {})",
                 frames.join(", ")
             )));
         }
@@ -365,7 +376,10 @@ pub fn read_tf_pair(
         }
     }
     if dropped > 0 {
-        warn!(source = name, dropped, "stamps where another transform of the chain was not available");
+        warn!(
+            source = name,
+            dropped, "stamps where another transform of the chain was not available"
+        );
     }
     Ok(traj)
 }

@@ -71,7 +71,7 @@ mod tests {
         let s = Stats::of(&[1.0, 2.0, 3.0, 10.0]).unwrap();
         assert_eq!(s.median, 2.5);
         assert_eq!(s.mean, 4.0);
-        assert!((s.std - (((9.0 + 4.0 + 1.0 + 36.0) / 4.0) as f64).sqrt()).abs() < 1e-15);
+        assert!((s.std - ((9.0f64 + 4.0 + 1.0 + 36.0) / 4.0).sqrt()).abs() < 1e-15);
         assert_eq!(s.sse, 114.0);
         assert_eq!((s.min, s.max, s.n), (1.0, 10.0, 4));
         assert_eq!(Stats::of(&[3.0, 1.0, 2.0]).unwrap().median, 2.0);

@@ -83,7 +83,10 @@ mod tests {
     #[test]
     fn names_the_bad_line() {
         let e = parse_tum("1 2 3\n", Path::new("bad.txt")).unwrap_err();
-        assert!(e.to_string().starts_with("bad.txt:1: expected 8 columns"), "{e}");
+        assert!(
+            e.to_string().starts_with("bad.txt:1: expected 8 columns"),
+            "{e}"
+        );
         let e = parse_tum("1 0 0 0 0 0 0 1\n2 0 0 0 0 0 0 0\n", Path::new("q.txt")).unwrap_err();
         assert!(e.to_string().starts_with("q.txt:2:"), "{e}");
     }
@@ -93,6 +96,11 @@ mod tests {
         let t = parse_tum("0.1 0.3 -2 1e-3 0.1 0.2 0.3 0.9\n", Path::new("a")).unwrap();
         let back = parse_tum(&format_tum(&t), Path::new("b")).unwrap();
         assert_eq!(t.stamps, back.stamps);
-        assert!((t.frame_from_body[0].rotation.angle_to(&back.frame_from_body[0].rotation)) < 1e-15);
+        assert!(
+            (t.frame_from_body[0]
+                .rotation
+                .angle_to(&back.frame_from_body[0].rotation))
+                < 1e-15
+        );
     }
 }

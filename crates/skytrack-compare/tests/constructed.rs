@@ -140,7 +140,15 @@ fn a_half_turn_about_the_centre_is_counted_apart() {
     // what is left: the near-centre mirrored poses only
     assert!(s.max < 0.6, "max {}", s.max);
     // with detection off the flips are in the statistics
-    let off = compare(&truth, &estimate, &Options { flips: None, ..ape_only() }).unwrap();
+    let off = compare(
+        &truth,
+        &estimate,
+        &Options {
+            flips: None,
+            ..ape_only()
+        },
+    )
+    .unwrap();
     assert!(off.ape["trans_part"].max > 2.0);
 }
 
@@ -152,17 +160,31 @@ fn a_straight_line_cannot_be_aligned_in_se3() {
         ..ape_only()
     };
     let e = compare(&truth, &truth, &options).unwrap_err().to_string();
-    assert!(e.contains("degenerate alignment") && e.contains("line"), "{e}");
+    assert!(
+        e.contains("degenerate alignment") && e.contains("line"),
+        "{e}"
+    );
 }
 
 #[test]
 fn no_overlapping_time_names_both_spans() {
     let truth = sampled(30.0, 0.0, 30, robot);
     let estimate = sampled(30.0, 10.0, 30, robot);
-    for association in [Association::Evo { t_max_diff: 0.01 }, Association::Interpolate { max_gap: 0.1 }] {
-        let options = Options { association, ..ape_only() };
-        let e = compare(&truth, &estimate, &options).unwrap_err().to_string();
-        assert!(e.contains("no overlapping time") && e.contains("10.000"), "{e}");
+    for association in [
+        Association::Evo { t_max_diff: 0.01 },
+        Association::Interpolate { max_gap: 0.1 },
+    ] {
+        let options = Options {
+            association,
+            ..ape_only()
+        };
+        let e = compare(&truth, &estimate, &options)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no overlapping time") && e.contains("10.000"),
+            "{e}"
+        );
     }
 }
 
@@ -176,8 +198,17 @@ fn header(t: f64, frame: &str) -> Header {
 fn pose_msg(p: &Isometry3<f64>) -> Pose {
     let (v, q) = (p.translation.vector, p.rotation.quaternion());
     Pose {
-        position: Point { x: v.x, y: v.y, z: v.z },
-        orientation: Quaternion { x: q.i, y: q.j, z: q.k, w: q.w },
+        position: Point {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        },
+        orientation: Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
     }
 }
 
@@ -191,6 +222,7 @@ fn write_bag(path: &Path) {
         transforms: vec![
             transform_stamped(1.0, "field", "map", &field_from_map),
             transform_stamped(1.0, "map", "odom", &map_from_odom),
+            transform_stamped(1.0, "world", "elsewhere", &map_from_odom),
         ],
     };
     w.write("/tf_static", 1_000_000_000, &statics).unwrap();
@@ -200,17 +232,65 @@ fn write_bag(path: &Path) {
         let field_from_base = robot(t);
         let odom_from_base = (field_from_map * map_from_odom).inverse() * field_from_base;
         let pose = pose_msg(&field_from_base);
-        w.write("/pose", ns, &PoseStamped { header: header(t, "field"), pose }).unwrap();
-        let mut odom = Odometry { header: header(t, "field"), child_frame_id: "base".into(), ..Odometry::default() };
+        w.write(
+            "/pose",
+            ns,
+            &PoseStamped {
+                header: header(t, "field"),
+                pose,
+            },
+        )
+        .unwrap();
+        let mut odom = Odometry {
+            header: header(t, "field"),
+            child_frame_id: "base".into(),
+            ..Odometry::default()
+        };
         odom.pose.pose = pose;
         w.write("/odom", ns, &odom).unwrap();
-        w.write("/point", ns, &PointStamped { header: header(t, "field"), point: pose.position }).unwrap();
-        w.write("/tf", ns, &TFMessage { transforms: vec![transform_stamped(t, "odom", "base", &odom_from_base)] }).unwrap();
-        w.write("/camera/image_raw/compressed", ns, &CompressedImage::default()).unwrap();
+        w.write(
+            "/point",
+            ns,
+            &PointStamped {
+                header: header(t, "field"),
+                point: pose.position,
+            },
+        )
+        .unwrap();
+        w.write(
+            "/tf",
+            ns,
+            &TFMessage {
+                transforms: vec![transform_stamped(t, "odom", "base", &odom_from_base)],
+            },
+        )
+        .unwrap();
+        w.write(
+            "/camera/image_raw/compressed",
+            ns,
+            &CompressedImage::default(),
+        )
+        .unwrap();
     }
     // a topic with a schema and no message: write one on a throwaway topic name is not possible,
     // so the empty case is a PoseStamped topic whose messages are all invalid
-    w.write("/empty", 1_000_000_000, &PoseStamped { header: header(1.0, "field"), pose: Pose { orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.0 }, ..Pose::default() } }).unwrap();
+    w.write(
+        "/empty",
+        1_000_000_000,
+        &PoseStamped {
+            header: header(1.0, "field"),
+            pose: Pose {
+                orientation: Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    w: 0.0,
+                },
+                ..Pose::default()
+            },
+        },
+    )
+    .unwrap();
     w.finish().unwrap();
 }
 
@@ -237,22 +317,44 @@ fn bag_sources_agree_and_bad_ones_name_the_problem() {
     // points: positions only, orientation relations refused
     let points = read(&format!("{b}:/point")).unwrap();
     assert!(!points.has_orientation);
-    let e = compare(&pose, &points, &ape_only()).unwrap_err().to_string();
+    let e = compare(&pose, &points, &ape_only())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("yaw_deg") && e.contains("positions only"), "{e}");
-    let only_trans = Options { relations: vec![PoseRelation::TransPart], ..ape_only() };
+    let only_trans = Options {
+        relations: vec![PoseRelation::TransPart],
+        ..ape_only()
+    };
     assert!(compare(&pose, &points, &only_trans).unwrap().ape["trans_part"].max < 1e-9);
 
     let err = |s: String| read(&s).unwrap_err().to_string();
     let e = err(format!("{b}:/empty"));
     assert!(e.contains("/empty") && e.contains("no poses"), "{e}");
     let e = err(format!("{b}:/camera/image_raw/compressed"));
-    assert!(e.contains("/camera/image_raw/compressed") && e.contains("sensor_msgs/msg/CompressedImage"), "{e}");
+    assert!(
+        e.contains("/camera/image_raw/compressed") && e.contains("sensor_msgs/msg/CompressedImage"),
+        "{e}"
+    );
     let e = err(format!("{b}:/nothing"));
-    assert!(e.contains("no topic /nothing") && e.contains("/pose [geometry_msgs/msg/PoseStamped]"), "{e}");
+    assert!(
+        e.contains("no topic /nothing") && e.contains("/pose [geometry_msgs/msg/PoseStamped]"),
+        "{e}"
+    );
     let e = err(format!("{b}:/tf:field.robot_9"));
-    assert!(e.contains("field -> robot_9") && e.contains("\"robot_9\""), "{e}");
+    assert!(
+        e.contains("field -> robot_9") && e.contains("\"robot_9\""),
+        "{e}"
+    );
+    let e = err(format!("{b}:/tf:field.elsewhere"));
+    assert!(
+        e.contains("no common ancestor") && e.contains("elsewhere -> world"),
+        "{e}"
+    );
     let e = err(format!("{b}:/tf"));
-    assert!(e.contains("TFMessage") && e.contains("PARENT") || e.contains("frame pair"), "{e}");
+    assert!(
+        e.contains("TFMessage") && e.contains("PARENT") || e.contains("frame pair"),
+        "{e}"
+    );
     let e = err("/no/such/file.txt".into());
     assert!(e.contains("/no/such/file.txt"), "{e}");
 }

@@ -22,7 +22,8 @@ fn truth_pose(t: f64) -> Isometry3<f64> {
         2.0 * (0.5 * t).sin(),
         0.3 + 0.1 * t.sin(),
     );
-    let r = UnitQuaternion::from_euler_angles(0.1 * (0.7 * t).sin(), 0.05 * (0.3 * t).cos(), 0.4 * t);
+    let r =
+        UnitQuaternion::from_euler_angles(0.1 * (0.7 * t).sin(), 0.05 * (0.3 * t).cos(), 0.4 * t);
     Isometry3::from_parts(Translation3::from(p), r)
 }
 
@@ -65,7 +66,11 @@ fn write_inputs(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
     };
     let slow = estimate(25.0, 114.0..114.6, 480);
     let fast = estimate(45.0, 104.0..104.3, 880);
-    let paths = (dir.join("truth.txt"), dir.join("est25.txt"), dir.join("est45.txt"));
+    let paths = (
+        dir.join("truth.txt"),
+        dir.join("est25.txt"),
+        dir.join("est45.txt"),
+    );
     std::fs::write(&paths.0, tum::format_tum(&truth)).unwrap();
     std::fs::write(&paths.1, tum::format_tum(&slow)).unwrap();
     std::fs::write(&paths.2, tum::format_tum(&fast)).unwrap();
@@ -75,7 +80,11 @@ fn write_inputs(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
 /// Our options from evo's arguments, so each case states its evo command line once.
 fn options_from_evo_args(tool: &str, relation: PoseRelation, args: &[&str]) -> Options {
     let mut o = Options {
-        metric: if tool == "ape" { Metric::Ape } else { Metric::Rpe },
+        metric: if tool == "ape" {
+            Metric::Ape
+        } else {
+            Metric::Rpe
+        },
         relations: vec![relation],
         association: Association::Evo { t_max_diff: 0.01 },
         flips: None,
@@ -160,7 +169,12 @@ fn cases() -> Vec<Case> {
         add("ape", r, 1, &["-a", "--n_to_align", "120"]);
     }
     for r in [TransPart, RotPart] {
-        add("ape", r, 0, &["--t_offset", "0.004", "--t_max_diff", "0.02"]);
+        add(
+            "ape",
+            r,
+            0,
+            &["--t_offset", "0.004", "--t_max_diff", "0.02"],
+        );
         add("ape", r, 1, &["--t_offset", "-0.0061"]);
         add("ape", r, 1, &["--t_max_diff", "0.005"]);
     }
@@ -168,12 +182,27 @@ fn cases() -> Vec<Case> {
         add("rpe", r, 0, &["-d", "5", "-u", "f", "--all_pairs"]);
         add("rpe", r, 1, &["-d", "7", "-u", "f"]);
         add("rpe", r, 0, &["-d", "1.0", "-u", "m"]);
-        add("rpe", r, 1, &["-d", "0.5", "-u", "m", "--all_pairs", "-t", "0.05"]);
+        add(
+            "rpe",
+            r,
+            1,
+            &["-d", "0.5", "-u", "m", "--all_pairs", "-t", "0.05"],
+        );
         add("rpe", r, 0, &["-a", "-s", "-d", "0.8", "-u", "m"]);
-        add("rpe", r, 1, &["-d", "0.8", "-u", "m", "--pairs_from_reference"]);
+        add(
+            "rpe",
+            r,
+            1,
+            &["-d", "0.8", "-u", "m", "--pairs_from_reference"],
+        );
     }
     for r in [Full, PointDistance, AngleRad] {
-        add("rpe", r, 1, &["-a", "-s", "-d", "3", "--all_pairs", "--t_offset", "0.002"]);
+        add(
+            "rpe",
+            r,
+            1,
+            &["-a", "-s", "-d", "3", "--all_pairs", "--t_offset", "0.002"],
+        );
     }
     c
 }
@@ -188,7 +217,10 @@ fn ape_and_rpe_equal_evo() {
     let (truth_path, est25, est45) = write_inputs(dir.path());
     let estimates = [est25, est45];
     let truth = tum::read_tum(&truth_path).unwrap();
-    let ests: Vec<Trajectory> = estimates.iter().map(|p| tum::read_tum(p).unwrap()).collect();
+    let ests: Vec<Trajectory> = estimates
+        .iter()
+        .map(|p| tum::read_tum(p).unwrap())
+        .collect();
     let cases = cases();
     let mut zips = Vec::new();
     for (k, case) in cases.iter().enumerate() {
@@ -222,13 +254,24 @@ fn ape_and_rpe_equal_evo() {
         .args(&zips)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let results: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
 
     let mut failures = Vec::new();
     let mut compared = 0usize;
+    let mut worst = 0.0f64;
     for (case, evo) in cases.iter().zip(&results) {
-        let label = format!("evo_{} -r {} {:?} on estimate {}", case.tool, case.relation.name(), case.args, case.estimate);
+        let label = format!(
+            "evo_{} -r {} {:?} on estimate {}",
+            case.tool,
+            case.relation.name(),
+            case.args,
+            case.estimate
+        );
         let options = options_from_evo_args(case.tool, case.relation, &case.args);
         let report = match compare(&truth, &ests[case.estimate], &options) {
             Ok(r) => r,
@@ -244,7 +287,11 @@ fn ape_and_rpe_equal_evo() {
         };
         let ours = &errors[&case.relation];
         let s = stats[case.relation.name()];
-        let tol = if matches!(case.relation, PoseRelation::AngleDeg) { 1e-5 } else { 1e-6 };
+        let tol = if matches!(case.relation, PoseRelation::AngleDeg) {
+            1e-5
+        } else {
+            1e-6
+        };
         let theirs: Vec<f64> = evo["error_array"]
             .as_array()
             .unwrap()
@@ -252,8 +299,15 @@ fn ape_and_rpe_equal_evo() {
             .map(|v| v.as_f64().unwrap())
             .collect();
         if theirs.len() != ours.values.len() {
-            failures.push(format!("{label}: {} errors, evo {}", ours.values.len(), theirs.len()));
+            failures.push(format!(
+                "{label}: {} errors, evo {}",
+                ours.values.len(),
+                theirs.len()
+            ));
             continue;
+        }
+        for (a, b) in ours.values.iter().zip(&theirs) {
+            worst = worst.max((a - b).abs() / b.abs().max(1.0));
         }
         for (i, (a, b)) in ours.values.iter().zip(&theirs).enumerate() {
             if !close(*a, *b, tol) {
@@ -262,8 +316,20 @@ fn ape_and_rpe_equal_evo() {
             }
         }
         if case.tool == "ape" {
-            let stamps: Vec<f64> = evo["timestamps"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-            if stamps != ours.stamps {
+            let stamps: Vec<f64> = evo["timestamps"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            // evo's TUM reader parses decimals a few ulp off the correctly rounded value (which
+            // is what Rust's parser gives), so stamps are compared to 1 ns.
+            if stamps.len() != ours.stamps.len()
+                || stamps
+                    .iter()
+                    .zip(&ours.stamps)
+                    .any(|(a, b)| (a - b).abs() > 1e-9)
+            {
                 failures.push(format!(
                     "{label}: timestamps differ: ours {:?}.. evo {:?}..",
                     &ours.stamps[..3.min(ours.stamps.len())],
@@ -274,6 +340,7 @@ fn ape_and_rpe_equal_evo() {
         for key in ["rmse", "mean", "median", "std", "min", "max", "sse"] {
             let theirs = evo["stats"][key].as_f64().unwrap();
             let mine = s.get(key).unwrap();
+            worst = worst.max((mine - theirs).abs() / theirs.abs().max(1.0));
             if !close(mine, theirs, tol) {
                 failures.push(format!("{label}: {key} {mine} vs evo {theirs}"));
             }
@@ -281,6 +348,171 @@ fn ape_and_rpe_equal_evo() {
         }
         compared += theirs.len();
     }
-    eprintln!("{} evo cases, {compared} numbers compared", cases.len());
-    assert!(failures.is_empty(), "{} mismatches:\n{}", failures.len(), failures.join("\n"));
+    eprintln!(
+        "{} evo cases, {compared} numbers compared, largest difference {worst:.3e} (relative above 1)",
+        cases.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{} mismatches:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+/// evo reads rosbag2 (through rosbags) without ROS: the same poses as an Odometry truth topic and
+/// a PoseStamped estimate topic of a bag we write give evo's numbers through our bag reader too,
+/// which also shows rosbags accepts the new message schemas.
+#[test]
+fn bag_topics_equal_evo() {
+    use skytrack_bag::{BagWriter, WriterOptions};
+    use skytrack_msgs::builtin_interfaces::Time;
+    use skytrack_msgs::geometry_msgs::{Point, Pose, Quaternion};
+    use skytrack_msgs::geometry_stamped::PoseStamped;
+    use skytrack_msgs::nav_msgs::Odometry;
+    use skytrack_msgs::std_msgs::Header;
+
+    let dir = tempfile::tempdir().unwrap();
+    let (truth_path, est_path, _) = write_inputs(dir.path());
+    let truth = tum::read_tum(&truth_path).unwrap();
+    let est = tum::read_tum(&est_path).unwrap();
+    let bag = dir.path().join("robot_bag");
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    let msg = |t: f64, p: &Isometry3<f64>| {
+        let (v, q) = (p.translation.vector, p.rotation.quaternion());
+        let ns = (t * 1e9).round() as u64;
+        (
+            ns,
+            Header {
+                stamp: Time::from_nanos(ns),
+                frame_id: "field".into(),
+            },
+            Pose {
+                position: Point {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                },
+                orientation: Quaternion {
+                    x: q.i,
+                    y: q.j,
+                    z: q.k,
+                    w: q.w,
+                },
+            },
+        )
+    };
+    // log-time order across both topics, as a recorder writes them
+    let mut all: Vec<(f64, bool, Isometry3<f64>)> = truth
+        .stamps
+        .iter()
+        .zip(&truth.frame_from_body)
+        .map(|(&t, p)| (t, true, *p))
+        .chain(
+            est.stamps
+                .iter()
+                .zip(&est.frame_from_body)
+                .map(|(&t, p)| (t, false, *p)),
+        )
+        .collect();
+    all.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (t, is_truth, p) in &all {
+        let (ns, header, pose) = msg(*t, p);
+        if *is_truth {
+            let mut o = Odometry {
+                header,
+                child_frame_id: "robot_1".into(),
+                ..Odometry::default()
+            };
+            o.pose.pose = pose;
+            w.write("/truth", ns, &o).unwrap();
+        } else {
+            w.write("/estimate", ns, &PoseStamped { header, pose })
+                .unwrap();
+        }
+    }
+    w.finish().unwrap();
+
+    let b = bag.display().to_string();
+    let read = |s: String| {
+        skytrack_compare::Source::parse(&s)
+            .unwrap()
+            .read(&s)
+            .unwrap()
+    };
+    let (truth, est) = (read(format!("{b}:/truth")), read(format!("{b}:/estimate")));
+    let mut zips = Vec::new();
+    let cases: [(&str, PoseRelation, &[&str]); 3] = [
+        ("ape", PoseRelation::TransPart, &["-a"]),
+        ("ape", PoseRelation::AngleDeg, &["-a", "-s"]),
+        ("rpe", PoseRelation::Full, &["-d", "0.5", "-u", "m"]),
+    ];
+    for (k, (tool, relation, args)) in cases.iter().enumerate() {
+        let zip = dir.path().join(format!("bag{k}.zip"));
+        let out = Command::new(evo_bin(&format!("evo_{tool}")))
+            .arg("bag2")
+            .arg(&bag)
+            .args(["/truth", "/estimate", "-r", relation.name()])
+            .args(*args)
+            .arg("--save_results")
+            .arg(&zip)
+            .args(["--no_warnings", "--silent"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "evo_{tool} bag2: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        zips.push(zip);
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/evo_results.py");
+    let out = Command::new(skytrack_pypeer::python())
+        .arg(&script)
+        .args(&zips)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let results: Vec<serde_json::Value> = serde_json::from_slice(&out.stdout).unwrap();
+    for ((tool, relation, args), evo) in cases.iter().zip(&results) {
+        let report = compare(&truth, &est, &options_from_evo_args(tool, *relation, args)).unwrap();
+        let (stats, errors) = if *tool == "ape" {
+            (&report.ape, &report.ape_errors)
+        } else {
+            (&report.rpe, &report.rpe_errors)
+        };
+        let theirs: Vec<f64> = evo["error_array"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let ours = &errors[relation].values;
+        assert_eq!(
+            ours.len(),
+            theirs.len(),
+            "evo_{tool} bag2 {relation:?} {args:?}"
+        );
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!(
+                close(*a, *b, 1e-5),
+                "evo_{tool} bag2 {relation:?} {args:?}: {a} vs {b}"
+            );
+        }
+        for key in ["rmse", "mean", "median", "std", "min", "max", "sse"] {
+            let (mine, theirs) = (
+                stats[relation.name()].get(key).unwrap(),
+                evo["stats"][key].as_f64().unwrap(),
+            );
+            assert!(
+                close(mine, theirs, 1e-5),
+                "evo_{tool} bag2 {relation:?} {args:?} {key}: {mine} vs {theirs}"
+            );
+        }
+    }
 }
