@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+mod compare_cmd;
 mod eval_cmd;
 mod node_cmd;
 mod play_cmd;
@@ -37,6 +38,8 @@ enum Command {
     Replay(replay_cmd::ReplayArgs),
     /// Score an output bag's /tf against its ground truth: recall, false reports, pose errors.
     Eval(eval_cmd::EvalArgs),
+    /// Score trajectory estimates against a truth: APE/RPE as evo, interpolation, SE(2), offsets, flips.
+    Compare(compare_cmd::CompareArgs),
     /// Live ROS 2 node on DDS: camera topics in; /tf, /tf_static, /detections, /diagnostics out.
     Run(run_cmd::RunArgs),
     /// Publish a bag's messages onto DDS at recorded speed, like `ros2 bag play`.
@@ -85,6 +88,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Synth(args) => synth_cmd::run(args),
         Command::Replay(args) => replay_cmd::run(args),
         Command::Eval(args) => eval_cmd::run(args),
+        Command::Compare(args) => compare_cmd::run(args),
         Command::Run(args) => run_cmd::run(args),
         Command::Play(args) => play_cmd::run(args),
         Command::Node(args) => node_cmd::run(args),
