@@ -92,6 +92,75 @@ fn replay_errors_are_one_line_and_non_zero() {
     }
 }
 
+/// The bundled bag with every compressed image's bytes replaced by something that is no JPEG.
+fn bag_with_corrupt_images(dir: &std::path::Path) -> std::path::PathBuf {
+    use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage};
+    let input = skytrack_bag::BagReader::open(root().join("bags/thesis_short")).unwrap();
+    let out = dir.join("corrupt");
+    let mut writer =
+        skytrack_bag::BagWriter::create(&out, skytrack_bag::WriterOptions::default()).unwrap();
+    for m in input.messages(None).unwrap() {
+        let m = m.unwrap();
+        if m.type_name == "sensor_msgs/msg/CompressedImage" {
+            let mut image: CompressedImage = m.decode().unwrap();
+            image.data = b"not a jpeg".to_vec();
+            writer.write(&m.topic, m.log_time, &image).unwrap();
+        } else if m.type_name == "sensor_msgs/msg/CameraInfo" {
+            let info: CameraInfo = m.decode().unwrap();
+            writer.write(&m.topic, m.log_time, &info).unwrap();
+        }
+    }
+    writer.finish().unwrap();
+    out
+}
+
+#[test]
+fn each_cause_of_an_error_is_printed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = root().join("bags/thesis_short/config.yaml");
+    let bad_key = dir.path().join("bad_key.yaml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(&bad_key, text.replace("quad_decimate:", "quad_decimat:")).unwrap();
+    let bundled = root().join("bags/thesis_short").display().to_string();
+    let cases = [
+        (config.clone(), "/nonexistent/bag".to_string(), "no such bag"),
+        (bad_key, bundled, "`quad_decimat`"),
+        (
+            config,
+            bag_with_corrupt_images(dir.path()).display().to_string(),
+            "no usable image",
+        ),
+    ];
+    for (config, input, needle) in cases {
+        let out = skytrack()
+            .arg("replay")
+            .arg("--config")
+            .arg(&config)
+            .arg("--input")
+            .arg(&input)
+            .arg("--output")
+            .arg(dir.path().join("out.mcap"))
+            .env("RUST_LOG", "off")
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr).trim_end().to_string();
+        assert_eq!(err.lines().count(), 1, "not one line: {err}");
+        assert!(err.contains(needle), "{needle} not in: {err}");
+        // No cause twice: every ": "-separated part of the line at most once.
+        let parts: Vec<&str> = err.split(": ").collect();
+        for (k, part) in parts.iter().enumerate() {
+            let again = parts[k + 1..].iter().filter(|p| *p == part).count();
+            assert!(part.len() < 8 || again == 0, "{part:?} repeated in: {err}");
+        }
+        assert_eq!(
+            err.matches(needle).count(),
+            1,
+            "{needle} printed more than once: {err}"
+        );
+    }
+}
+
 #[test]
 fn replay_of_the_bundled_bag_tracks_every_robot() {
     let dir = tempfile::tempdir().unwrap();

@@ -11,6 +11,7 @@ mod eval_cmd;
 mod node_cmd;
 mod play_cmd;
 mod replay_cmd;
+mod report;
 mod run_cmd;
 mod synth_cmd;
 
@@ -65,8 +66,8 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // One line: the reason and its causes.
-            eprintln!("skytrack: {}", format!("{e:#}").replace('\n', " "));
+            // One line: the reason and its causes, each once.
+            eprintln!("skytrack: {}", report::one_line(&e));
             ExitCode::FAILURE
         }
     }
