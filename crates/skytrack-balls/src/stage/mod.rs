@@ -10,14 +10,15 @@
 //! is first followed through the frames kept since then (full-resolution crops, a few ms each)
 //! to where it is now.
 //!
-//! One frame ([`BallStage::process`]) in the order of its steps, one module each:
-//! - [`schedule`]: start a whole-frame pass on the [`worker`] thread when one is due, and take
+//! One frame ([`BallStage::process`]) in the order of its steps, one private module each:
+//! - `schedule.rs`: start a whole-frame pass on the `worker.rs` thread when one is due, and take
 //!   the one due now;
-//! - [`proposals`]: follow that pass's new balls through the kept frames to the current one;
-//! - [`crops`]: full-resolution crops around tracks, proposals and [`lost`] balls;
-//! - [`placing`]: score gate, [`flat`]-disc check, placement, size check, outline refinement;
+//! - `proposals.rs`: follow that pass's new balls through the kept frames to the current one;
+//! - `crops.rs`: full-resolution crops around tracks, proposals and lost balls (`lost.rs`);
+//! - `placing.rs`: score gate, flat-disc check (`flat.rs`), placement, size check, outline
+//!   refinement;
 //! - the [`crate::tracker`] update, then the lost balls and kept frames;
-//! - [`report`]: the reports, a still ball at its track's mean.
+//! - `report.rs`: the reports, a still ball at its track's mean.
 
 mod config;
 mod crops;
