@@ -2,6 +2,7 @@
 //! `tests/python/camera_opencv.py`): projectPoints, undistortPoints, initUndistortRectifyMap and
 //! getOptimalNewCameraMatrix, on a dense grid over the whole image, for each distortion model.
 //! Agreement is asserted within 1e-3 px; the worst difference is printed.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::fmt::Write as _;
 
