@@ -5,6 +5,7 @@
 //!
 //! Ours is single-threaded; OpenCV is timed with `setNumThreads(1)` ("1t") and with its default
 //! thread count ("all").
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::time::Instant;
 

@@ -11,6 +11,7 @@
 //!   little differently (about 1% of Y bytes and 1-8% of U/V bytes differ by 1).
 //! - JPEG decode: different decoders (zune-jpeg vs libjpeg-turbo) may round the IDCT and chroma
 //!   upsampling differently: mean difference under 1 level, maximum under 12.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_image::{
     BayerPattern, CompressedFormat, Image8, Target, decode_compressed, decode_image, encode_image,

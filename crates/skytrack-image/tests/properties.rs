@@ -1,5 +1,6 @@
 //! Property tests: no input makes the decoders panic, and encode -> decode round trips are exact
 //! where the format is lossless.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use proptest::prelude::*;
 use skytrack_image::{
