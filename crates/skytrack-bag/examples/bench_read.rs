@@ -9,6 +9,7 @@
 //! (1 MB = 1e6 bytes) and the ratio to the reference, best of 5 interleaved rounds.
 //!
 //! Run: `cargo run --release -p skytrack-bag --example bench_read [N]`
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};

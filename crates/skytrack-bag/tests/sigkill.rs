@@ -1,5 +1,6 @@
 //! A recording killed with SIGKILL keeps every message written more than a second before the
 //! kill, and nothing altered. The test runs itself as the child process that records.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};

@@ -2,6 +2,7 @@
 //! (negative ints, non-integral floats exactly representable in f32 where the field is f32,
 //! empty and non-empty strings and arrays).
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use serde_json::Value;
 use skytrack_bag::{BagWriter, RawMessage};
