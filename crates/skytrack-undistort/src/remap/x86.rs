@@ -166,7 +166,7 @@ unsafe fn for_each_block<const C: usize, const BLOCK: usize>(
     mut block: impl FnMut(&Setup, &Entries, &[u32; 8], &mut [u8; BLOCK]),
 ) {
     const { assert!(BLOCK == 8 * C) };
-    // SAFETY (every call below): AVX2 is available, as this fn requires.
+    // SAFETY: `Setup::new` is a safe fn that only needs AVX2, which this fn's caller guarantees.
     let Some(s) = (unsafe { Setup::new(table, src, src_stride, read) }) else {
         table.row_scalar::<C>(src, src_stride, xy, code, out);
         return;
@@ -175,11 +175,14 @@ unsafe fn for_each_block<const C: usize, const BLOCK: usize>(
     let (blocks_xy, rest_xy) = xy.as_chunks::<8>();
     let (blocks_code, rest_code) = code.as_chunks::<8>();
     for ((px, xy), code) in blocks_out.iter_mut().zip(blocks_xy).zip(blocks_code) {
+        // SAFETY: `entries` is a safe fn that only needs AVX2, which this fn's caller guarantees.
         let Some(e) = (unsafe { entries::<C>(&s, xy, code) }) else {
             table.row_scalar::<C>(s.src, s.stride, xy, code, px);
             continue;
         };
+        // SAFETY: `offsets` is a safe fn that only needs AVX2, which this fn's caller guarantees.
         let offsets = unsafe { offsets(&e) };
+        // SAFETY: as above for `prefetch` (AVX2 only; a prefetch of any address never faults).
         unsafe { prefetch(&s, offsets[0]) };
         block(&s, &e, &offsets, px);
     }
