@@ -1,4 +1,4 @@
-# Every key of the skytrack config, with its default where it has one (shared/CONTRACT.md, "Config").
+# Every key of the skytrack config, with its default where it has one (docs/CONTRACT.md, "Config").
 field: {length: 9.0, width: 6.0}            # metres
 camera:
   image_topic: /camera/image_raw           # also read: <image_topic>/compressed (CompressedImage)
@@ -30,8 +30,11 @@ tags:
   corner_sigma_px: 0.2                     # corner noise behind covariances and disambiguation
   normal_prior: {direction_in_field: [0.0, 0.0, 1.0], sigma_deg: 30.0}   # tags face up; null disables
   previous_pose_sigma_deg: 20.0
+  refine_corners: true                     # re-fit the border edges at full resolution (sub-pixel corners)
+  # the detector's keys above may instead go in a section with the backend's name (not both):
+  # detector: {backend: apriltag3, quad_decimate: 2.0, ...}   # apriltag3: the AprilTag 3 C library
   # tracking: decimate-1 windows around predicted tags each frame, a whole-frame scan every
-  # full_scan_interval frames (sooner after a lost track) on a second thread, whose result is used
+  # full_scan_interval frames (also read as full_frame_interval, the name balls: uses) (sooner after a lost track) on a second thread, whose result is used
   # exactly scan_lag_frames frames later (waiting for it if needed), so output does not depend on load;
   # in replay the frame after a lost track waits for a scan of itself (live: never waits)
   tracking: {enabled: false, full_scan_interval: 10, window_margin_px: 24.0, scan_lag_frames: 3}
@@ -40,7 +43,7 @@ robots:
   - name: robot_2
     tag_id: 5
     size: 0.16                             # overrides tags.size for this tag
-    tag_to_robot: {translation: [0.0, 0.0, -0.05], rotation: [0.0, 0.0, 0.0, 1.0]}
+    tag_to_robot: {translation: [0.0, 0.0, -0.05], rotation: [0.0, 0.0, 0.0, 1.0]}   # tag_from_robot: the robot frame in the tag frame (that key is read too)
   - name: goalie                           # several tags, pose solved jointly from all visible corners
     tags:
       - {id: 7, tag_to_robot: {translation: [0.0, 0.05, -0.6], rotation: [0.0, 0.0, 0.0, 1.0]}}

@@ -1,4 +1,5 @@
-//! The skytrack YAML configuration (see `shared/CONTRACT.md`, "Config").
+//! The skytrack YAML configuration (see `docs/CONTRACT.md`, "Config", the project's copy of
+//! `shared/CONTRACT.md`).
 //!
 //! One schema, deserialized with serde and `deny_unknown_fields`, then validated, so that a typo in a
 //! key or a meaningless value is reported at load time with the key's path, not discovered mid-match.
@@ -307,6 +308,29 @@ pub enum UndistortModeConfig {
 }
 
 /// Checks a pose from the file: finite numbers and a unit quaternion `[x, y, z, w]`.
+/// The file being checked, for the errors' origin.
+struct Check<'a> {
+    origin: &'a str,
+}
+
+impl Check<'_> {
+    fn invalid(&self, key: &str, message: String) -> ConfigError {
+        ConfigError::Invalid {
+            origin: self.origin.into(),
+            key: key.into(),
+            message,
+        }
+    }
+
+    fn positive(&self, key: &str, v: f64) -> Result<(), ConfigError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(key, format!("must be a positive number of metres, got {v}")))
+        }
+    }
+}
+
 fn validate_pose(pose: &PoseConfig, origin: &str, key: &str) -> Result<(), ConfigError> {
     let invalid = |message: String| ConfigError::Invalid {
         origin: origin.into(),
@@ -499,32 +523,35 @@ impl Config {
         serde_yaml::to_string(self).unwrap_or_default()
     }
 
+    /// Every check; each step below covers one section and names the key it rejects.
     fn validate(&self, origin: &str) -> Result<(), ConfigError> {
-        let invalid = |key: &str, message: String| ConfigError::Invalid {
-            origin: origin.into(),
-            key: key.into(),
-            message,
-        };
-        let positive = |key: &str, v: f64| -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(invalid(
-                    key,
-                    format!("must be a positive number of metres, got {v}"),
-                ))
-            }
-        };
-        positive("field.length", self.field.length)?;
-        positive("field.width", self.field.width)?;
-        positive("tags.size", self.tags.size)?;
-        positive("balls.radius", self.balls.radius)?;
+        let check = Check { origin };
+        self.validate_sizes(&check)?;
+        self.validate_cameras(&check)?;
+        self.validate_pipeline_and_fusion(&check)?;
+        self.tags
+            .validate()
+            .map_err(|e| check.invalid(&e.key, format!("{}, got {}", e.reason, e.value)))?;
+        self.validate_robots(&check)
+    }
+
+    /// Lengths in metres and the ball schedule.
+    fn validate_sizes(&self, check: &Check<'_>) -> Result<(), ConfigError> {
+        check.positive("field.length", self.field.length)?;
+        check.positive("field.width", self.field.width)?;
+        check.positive("tags.size", self.tags.size)?;
+        check.positive("balls.radius", self.balls.radius)?;
         if self.balls.full_frame_interval == 0 {
-            return Err(invalid(
+            return Err(check.invalid(
                 "balls.full_frame_interval",
                 "must be at least 1 (frames between whole-frame searches)".into(),
             ));
         }
+        Ok(())
+    }
+
+    /// Poses, topics and undistortion of every camera; names, topics and frames unique.
+    fn validate_cameras(&self, check: &Check<'_>) -> Result<(), ConfigError> {
         let single = [("camera".to_string(), &self.camera)];
         let listed: Vec<(String, &CameraConfig)> = self
             .cameras
@@ -536,7 +563,7 @@ impl Config {
         for (key, camera) in all {
             validate_pose(
                 &camera.pose_in_field,
-                origin,
+                check.origin,
                 &format!("{key}.pose_in_field"),
             )?;
             for topic in [
@@ -544,14 +571,14 @@ impl Config {
                 ("info_topic", &camera.info_topic),
             ] {
                 if !topic.1.starts_with('/') || topic.1.contains(char::is_whitespace) {
-                    return Err(invalid(
+                    return Err(check.invalid(
                         &format!("{key}.{}", topic.0),
                         format!("{:?} is not an absolute ROS topic name", topic.1),
                     ));
                 }
             }
             if !(0.0..=1.0).contains(&camera.undistort.alpha) {
-                return Err(invalid(
+                return Err(check.invalid(
                     &format!("{key}.undistort.alpha"),
                     format!("must be within 0..1, got {}", camera.undistort.alpha),
                 ));
@@ -560,7 +587,7 @@ impl Config {
         for (i, c) in self.cameras.iter().enumerate() {
             let key = format!("cameras[{i}]");
             if c.name.is_empty() || c.name.contains(char::is_whitespace) {
-                return Err(invalid(
+                return Err(check.invalid(
                     &format!("{key}.name"),
                     format!("{:?} is not a usable camera name", c.name),
                 ));
@@ -576,7 +603,7 @@ impl Config {
                     ("frame_id", &c.camera.frame_id, &earlier.camera.frame_id),
                 ] {
                     if a == b {
-                        return Err(invalid(
+                        return Err(check.invalid(
                             &format!("{key}.{what}"),
                             format!("{a:?} is already used by cameras[{j}]"),
                         ));
@@ -584,8 +611,13 @@ impl Config {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Queue depth, fusion and smoothing parameters.
+    fn validate_pipeline_and_fusion(&self, check: &Check<'_>) -> Result<(), ConfigError> {
         if self.pipeline.queue_depth == 0 || self.pipeline.queue_depth > 64 {
-            return Err(invalid(
+            return Err(check.invalid(
                 "pipeline.queue_depth",
                 format!("must be within 1..64, got {}", self.pipeline.queue_depth),
             ));
@@ -611,12 +643,14 @@ impl Config {
         ] {
             if !(v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0))) {
                 let want = if zero_ok { ">= 0" } else { "> 0" };
-                return Err(invalid(key, format!("must be a number {want}, got {v}")));
+                return Err(check.invalid(key, format!("must be a number {want}, got {v}")));
             }
         }
-        self.tags
-            .validate()
-            .map_err(|e| invalid(&e.key, format!("{}, got {}", e.reason, e.value)))?;
+        Ok(())
+    }
+
+    /// Names usable as frames and unique; one form of tag list; sizes, poses; each tag worn once.
+    fn validate_robots(&self, check: &Check<'_>) -> Result<(), ConfigError> {
         let mut worn: Vec<(u32, usize)> = Vec::new();
         for (i, robot) in self.robots.iter().enumerate() {
             let key = format!("robots[{i}]");
@@ -624,28 +658,28 @@ impl Config {
                 || robot.name.contains(char::is_whitespace)
                 || robot.name == skytrack_msgs::frames::FIELD_FRAME
             {
-                return Err(invalid(
+                return Err(check.invalid(
                     &format!("{key}.name"),
                     format!("{:?} is not a usable frame name", robot.name),
                 ));
             }
             if let Some(other) = self.robots[..i].iter().position(|r| r.name == robot.name) {
-                return Err(invalid(
+                return Err(check.invalid(
                     &format!("{key}.name"),
                     format!("{:?} is already used by robots[{other}]", robot.name),
                 ));
             }
             match (robot.tag_id.is_some(), robot.tags.is_empty()) {
                 (false, true) => {
-                    return Err(invalid(&key, "needs a tag_id (or a list of tags)".into()));
+                    return Err(check.invalid(&key, "needs a tag_id (or a list of tags)".into()));
                 }
                 (true, false) => {
-                    return Err(invalid(&key, "has both tag_id and tags; use one".into()));
+                    return Err(check.invalid(&key, "has both tag_id and tags; use one".into()));
                 }
                 _ => {}
             }
             if robot.tag_id.is_none() && (robot.size.is_some() || robot.tag_from_robot.is_some()) {
-                return Err(invalid(
+                return Err(check.invalid(
                     &key,
                     "size and tag_to_robot go with tag_id; with tags, give them per tag".into(),
                 ));
@@ -657,11 +691,11 @@ impl Config {
                     format!("{key}.tags[{j}]")
                 };
                 if let Some(size) = size {
-                    positive(&format!("{tag_key}.size"), size)?;
+                    check.positive(&format!("{tag_key}.size"), size)?;
                 }
-                validate_pose(&pose, origin, &format!("{tag_key}.tag_to_robot"))?;
+                validate_pose(&pose, check.origin, &format!("{tag_key}.tag_to_robot"))?;
                 if let Some(&(_, other)) = worn.iter().find(|(w, _)| *w == id) {
-                    return Err(invalid(
+                    return Err(check.invalid(
                         &format!("{tag_key}.tag_id"),
                         format!(
                             "tag {id} is already worn by robots[{other}] ({})",

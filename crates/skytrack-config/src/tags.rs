@@ -1,4 +1,5 @@
-//! The `tags:` section: the tag family, the detector's parameters and the pose solver's priors.
+//! The `tags:` section (`docs/CONTRACT.md`, "Config"): the tag family, the detector's parameters
+//! and the pose solver's priors.
 //!
 //! The schema lives here, not in the tag stage, so that reading a config never builds the
 //! AprilTag C library. The family's facts the schema needs (code count, minimum Hamming distance,

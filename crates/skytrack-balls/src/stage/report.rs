@@ -117,6 +117,6 @@ pub fn to_transforms(
 
 pub fn to_tf_message(reports: &[BallReport], stamp_ns: u64) -> TFMessage {
     TFMessage {
-        transforms: to_transforms(reports, stamp_ns, "field"),
+        transforms: to_transforms(reports, stamp_ns, skytrack_msgs::frames::FIELD_FRAME),
     }
 }
