@@ -1,4 +1,5 @@
 //! The whole stage on rendered ceiling-camera scenes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 mod common;
 

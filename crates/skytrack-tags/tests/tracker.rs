@@ -1,4 +1,5 @@
 //! Tracking mode with the background whole-frame scanner, on rendered scenes.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 mod common;
 
