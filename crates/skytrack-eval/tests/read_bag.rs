@@ -1,5 +1,6 @@
 //! `read_bag` / `evaluate_bag` on bags written by skytrack-bag: topics, parents, visibility
 //! and the errors that name what is wrong.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_eval::{EvalOptions, ObjectClass, evaluate_bag};
