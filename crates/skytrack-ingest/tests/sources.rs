@@ -1,4 +1,5 @@
 //! The file and bag sources on data written here: order, stamps, calibration, bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::Path;
 use std::time::{Duration, SystemTime};
