@@ -1,5 +1,6 @@
 //! The threaded runtime against the sequential `FrameProcessor` on the bundled bag, and its
 //! behaviour under failure and overload.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
