@@ -2,6 +2,7 @@
 //! child processes that are killed when the test ends, however it ends.
 
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::ffi::OsStr;
 use std::io::{BufRead, BufReader};

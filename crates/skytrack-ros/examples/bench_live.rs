@@ -18,6 +18,7 @@
 //! The camera writes frames it serialized once (see tests/python/ros_latency.py), as a driver
 //! writes its frame buffer: Python's serializer would otherwise take ~18 ms of CPU per JPEG
 //! from the node on a 2-core machine.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 #[path = "../../../tests/ros_netns.rs"]
 mod netns;
