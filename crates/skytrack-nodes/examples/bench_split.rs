@@ -9,6 +9,7 @@
 //!
 //! "p50/p99" is write to the /tf's DDS source timestamp (the pipeline's share, transport
 //! included); "stamp p50" is image stamp to /tf reception in the subscriber.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 #[path = "../../../tests/ros_netns.rs"]
 mod netns;

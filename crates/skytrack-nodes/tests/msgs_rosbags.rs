@@ -1,6 +1,7 @@
 //! The observation messages as an independent reader sees them: written to an MCAP bag with
 //! their `.msg` schemas, read back by Python `rosbags` (which builds the types from the stored
 //! definitions), field for field.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_msgs::builtin_interfaces::Time;
