@@ -1,5 +1,6 @@
 //! The command line as other tools use it: `bag info` on a bag written by an independent
 //! implementation (Python rosbags), and `replay` failing with a one-line reason and a non-zero exit.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::process::Command;
 

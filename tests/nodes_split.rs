@@ -4,6 +4,7 @@
 //! them along their topics, and a Cyclone DDS subscriber (an independent implementation)
 //! receives `/tf` and `/tf_static`. Same frames, same poses within 1e-6 m as replay, in both
 //! undistort modes and with tag tracking.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 #[path = "ros_common.rs"]
 mod common;

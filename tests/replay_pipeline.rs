@@ -1,5 +1,6 @@
 //! `skytrack replay` on the threaded runtime: deterministic output, and multi-camera fusion on
 //! the `fullfield` scene (two ceiling cameras) scored against `/ground_truth/tf`.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;

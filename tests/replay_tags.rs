@@ -1,6 +1,7 @@
 //! End to end: `skytrack synth` -> `skytrack replay` -> `skytrack-eval`, on short versions of
 //! the accuracy benchmark's scenes, asserting the accuracy the benchmark measured
 //! (docs/bench/tags-accuracy.md) with the margins noted at each bound.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -2,6 +2,7 @@
 //! start-up of a node and a Cyclone subscriber, the subscriber's JSON. Needs `ros_netns.rs` as `netns`.
 
 #![allow(dead_code)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -3,6 +3,7 @@
 //! node (the newest frames are processed, drops counted and reported, memory flat), a camera
 //! that stops and restarts, corrupt images, CameraInfo missing or changing mid-stream, and two
 //! cameras of one `cameras:` config, each on its own topics, fused as replay fuses them.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 #[path = "ros_common.rs"]
 mod common;

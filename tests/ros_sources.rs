@@ -1,6 +1,7 @@
 //! `skytrack run` on local sources (`--images`, `--bag`, `--v4l2`), publishing onto DDS inside
 //! a network namespace the test creates; a Cyclone DDS subscriber receives /tf, and the poses
 //! must be the ones `skytrack replay` computes for the same frames.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 #[path = "ros_common.rs"]
 mod common;
