@@ -139,6 +139,10 @@ pub struct Report {
     pub ape_errors: BTreeMap<PoseRelation, Errors>,
     #[serde(skip)]
     pub rpe_errors: BTreeMap<PoseRelation, Errors>,
+    /// The pairs scored: the truth at the estimate's stamps (flipped poses left out) and the
+    /// estimate after alignment, for `--export-tum` and plots.
+    #[serde(skip)]
+    pub paired: (Trajectory, Trajectory),
 }
 
 /// The truth rotated 180° about the field's z axis through its centre.
@@ -172,7 +176,8 @@ pub fn compare(
                 Association::Interpolate { max_gap } => max_gap,
                 Association::Evo { .. } => 0.1,
             };
-            let e = estimate_offset(truth, estimate, max_gap, max_abs)?;
+            let mirror = options.flips.map(|f| f.min_radius_m);
+            let e = estimate_offset(truth, estimate, max_gap, max_abs, mirror)?;
             (e.offset_s, Some(e))
         }
         None => (options.t_offset, None),
@@ -276,6 +281,11 @@ pub fn compare(
         rpe_pairs: 0,
         ape_errors: BTreeMap::new(),
         rpe_errors: BTreeMap::new(),
+        paired: (assoc.truth.clone(), {
+            let mut e = assoc.estimate.clone();
+            e.frame_from_body = est_poses.clone();
+            e
+        }),
     };
     if matches!(options.metric, Metric::Ape | Metric::Both) {
         for &r in &options.relations {

@@ -32,6 +32,7 @@ fn residuals(
     truth: &Trajectory,
     estimate: &Trajectory,
     max_gap: f64,
+    mirror: Option<f64>,
     offset: f64,
 ) -> Option<Vec<Option<Vector3<f64>>>> {
     let r: Vec<Option<Vector3<f64>>> = estimate
@@ -39,15 +40,30 @@ fn residuals(
         .iter()
         .zip(&estimate.frame_from_body)
         .map(|(&t, e)| {
-            interpolate_at(truth, t + offset, max_gap)
-                .map(|p| e.translation.vector - p.translation.vector)
+            let p = interpolate_at(truth, t + offset, max_gap)?
+                .translation
+                .vector;
+            let r = e.translation.vector - p;
+            // A pose mirrored about the field centre says nothing about time; it would drag
+            // the optimum and inflate the uncertainty.
+            let mirrored = nalgebra::Vector3::new(-p.x, -p.y, p.z);
+            let flipped = mirror.is_some_and(|min_radius| {
+                p.xy().norm() >= min_radius && (e.translation.vector - mirrored).norm() < r.norm()
+            });
+            (!flipped).then_some(r)
         })
         .collect();
     (r.iter().flatten().count() >= 3).then_some(r)
 }
 
-fn cost(truth: &Trajectory, estimate: &Trajectory, max_gap: f64, offset: f64) -> f64 {
-    residuals(truth, estimate, max_gap, offset)
+fn cost(
+    truth: &Trajectory,
+    estimate: &Trajectory,
+    max_gap: f64,
+    mirror: Option<f64>,
+    offset: f64,
+) -> f64 {
+    residuals(truth, estimate, max_gap, mirror, offset)
         .map(|r| {
             let covered: Vec<f64> = r.iter().flatten().map(|v| v.norm_squared()).collect();
             covered.iter().sum::<f64>() / covered.len() as f64
@@ -56,19 +72,21 @@ fn cost(truth: &Trajectory, estimate: &Trajectory, max_gap: f64, offset: f64) ->
 }
 
 /// Searches offsets in `[-max_abs, max_abs]` for the smallest mean squared position error
-/// (before any alignment: both must be in the same frame). Needs motion: a still robot has no
+/// (before any alignment: both must be in the same frame). With `mirror` (the flip detector's
+/// minimum radius) poses closer to the truth mirrored about the field centre are left out. Needs motion: a still robot has no
 /// latency to see, and that is an error rather than a guess.
 pub fn estimate_offset(
     truth: &Trajectory,
     estimate: &Trajectory,
     max_gap: f64,
     max_abs: f64,
+    mirror: Option<f64>,
 ) -> Result<OffsetEstimate, CompareError> {
     let steps = (max_abs / GRID_STEP_S).ceil() as i64;
     let mut best = (f64::INFINITY, 0.0);
     for k in -steps..=steps {
         let o = k as f64 * GRID_STEP_S;
-        let c = cost(truth, estimate, max_gap, o);
+        let c = cost(truth, estimate, max_gap, mirror, o);
         if c < best.0 {
             best = (c, o);
         }
@@ -85,8 +103,8 @@ pub fn estimate_offset(
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
     let (mut fc, mut fd) = (
-        cost(truth, estimate, max_gap, c),
-        cost(truth, estimate, max_gap, d),
+        cost(truth, estimate, max_gap, mirror, c),
+        cost(truth, estimate, max_gap, mirror, d),
     );
     while b - a > 1e-7 {
         if fc < fd {
@@ -94,25 +112,25 @@ pub fn estimate_offset(
             d = c;
             fd = fc;
             c = b - g * (b - a);
-            fc = cost(truth, estimate, max_gap, c);
+            fc = cost(truth, estimate, max_gap, mirror, c);
         } else {
             a = c;
             c = d;
             fc = fd;
             d = a + g * (b - a);
-            fd = cost(truth, estimate, max_gap, d);
+            fd = cost(truth, estimate, max_gap, mirror, d);
         }
     }
     let offset = 0.5 * (a + b);
-    let Some(r) = residuals(truth, estimate, max_gap, offset) else {
+    let Some(r) = residuals(truth, estimate, max_gap, mirror, offset) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage at the optimum".into(),
         ));
     };
     let h = 1e-3;
     let (Some(rp), Some(rm)) = (
-        residuals(truth, estimate, max_gap, offset + h),
-        residuals(truth, estimate, max_gap, offset - h),
+        residuals(truth, estimate, max_gap, mirror, offset + h),
+        residuals(truth, estimate, max_gap, mirror, offset - h),
     ) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage near the optimum".into(),

@@ -105,6 +105,10 @@ fn a_known_latency_is_estimated_within_a_millisecond() {
     };
     let r = compare(&truth, &estimate, &options).unwrap();
     let o = r.time_offset.unwrap();
+    eprintln!(
+        "latency {latency} s: estimated {:+.6} s ± {:.6} s",
+        o.offset_s, o.std_s
+    );
     assert!(
         (o.offset_s + latency).abs() < 1e-3,
         "estimated {} s, latency {latency} s",
@@ -115,6 +119,34 @@ fn a_known_latency_is_estimated_within_a_millisecond() {
     // without the offset the same data is centimetres off
     let plain = compare(&truth, &estimate, &ape_only()).unwrap();
     assert!(plain.ape["trans_part"].rmse > 0.05);
+}
+
+#[test]
+fn latency_is_found_past_flipped_poses() {
+    let latency = 0.045;
+    let truth = sampled(30.0, 0.0, 450, robot);
+    let half_turn = Isometry3::rotation(Vector3::new(0.0, 0.0, PI));
+    let mut estimate = sampled(30.0, 0.2 + 0.007, 400, |t| robot(t - latency));
+    for p in &mut estimate.frame_from_body[200..240] {
+        *p = half_turn * *p;
+    }
+    let options = Options {
+        estimate_offset: Some(0.5),
+        ..ape_only()
+    };
+    let r = compare(&truth, &estimate, &options).unwrap();
+    let o = r.time_offset.unwrap();
+    eprintln!(
+        "latency {latency} s with 40 flipped poses: estimated {:+.6} s ± {:.6} s",
+        o.offset_s, o.std_s
+    );
+    assert!(
+        (o.offset_s + latency).abs() < 1e-3,
+        "estimated {}",
+        o.offset_s
+    );
+    assert_eq!(r.flips.unwrap().count, 40);
+    assert!(o.std_s < 1e-3, "std {}", o.std_s);
 }
 
 #[test]

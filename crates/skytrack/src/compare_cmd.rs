@@ -104,6 +104,10 @@ pub struct CompareArgs {
     /// Write the results as JSON here (one object; a list for several estimates).
     #[arg(long)]
     json: Option<PathBuf>,
+    /// Write the scored pairs as TUM files here: <n>_truth.tum (the truth at the estimate's
+    /// stamps) and <n>_estimate.tum (after alignment), n counting the estimates from 0.
+    #[arg(long)]
+    export_tum: Option<PathBuf>,
     /// Exit non-zero when a threshold is broken, e.g. 'ape.trans_part.rmse > 0.10' (repeatable).
     #[arg(long)]
     fail_if: Vec<String>,
@@ -186,6 +190,16 @@ pub fn run(args: CompareArgs) -> Result<()> {
         }
         .context("cannot serialize the results")?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(dir) = &args.export_tum {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        for (k, r) in reports.iter().enumerate() {
+            for (which, traj) in [("truth", &r.paired.0), ("estimate", &r.paired.1)] {
+                let path = dir.join(format!("{k}_{which}.tum"));
+                std::fs::write(&path, skytrack_compare::tum::format_tum(traj))
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+        }
     }
     let mut broken = Vec::new();
     for r in &reports {
