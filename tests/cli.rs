@@ -53,6 +53,23 @@ fn bag_info_reads_a_bag_written_by_rosbags() {
     }
 }
 
+/// What `skytrack replay ARGS --output DIR/out.mcap` printed, after checking that it failed with
+/// one line.
+fn failed_replay(args: &[String], dir: &std::path::Path) -> String {
+    let out = skytrack()
+        .arg("replay")
+        .args(args)
+        .arg("--output")
+        .arg(dir.join("out.mcap"))
+        .env("RUST_LOG", "off")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr).trim_end().to_string();
+    assert_eq!(err.lines().count(), 1, "not one line: {err}");
+    err
+}
+
 #[test]
 fn replay_errors_are_one_line_and_non_zero() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,17 +95,7 @@ fn replay_errors_are_one_line_and_non_zero() {
         ),
     ];
     for (args, needle) in cases {
-        let out = skytrack()
-            .arg("replay")
-            .args(&args)
-            .arg("--output")
-            .arg(dir.path().join("out.mcap"))
-            .env("RUST_LOG", "off")
-            .output()
-            .unwrap();
-        assert!(!out.status.success());
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        let err = failed_replay(&args, dir.path());
         assert!(err.contains(needle), "{needle} not named in: {err}");
     }
 }
@@ -124,7 +131,11 @@ fn each_cause_of_an_error_is_printed_once() {
     std::fs::write(&bad_key, text.replace("quad_decimate:", "quad_decimat:")).unwrap();
     let bundled = root().join("bags/thesis_short").display().to_string();
     let cases = [
-        (config.clone(), "/nonexistent/bag".to_string(), "no such bag"),
+        (
+            config.clone(),
+            "/nonexistent/bag".to_string(),
+            "no such bag",
+        ),
         (bad_key, bundled, "`quad_decimat`"),
         (
             config,
@@ -133,20 +144,13 @@ fn each_cause_of_an_error_is_printed_once() {
         ),
     ];
     for (config, input, needle) in cases {
-        let out = skytrack()
-            .arg("replay")
-            .arg("--config")
-            .arg(&config)
-            .arg("--input")
-            .arg(&input)
-            .arg("--output")
-            .arg(dir.path().join("out.mcap"))
-            .env("RUST_LOG", "off")
-            .output()
-            .unwrap();
-        assert!(!out.status.success());
-        let err = String::from_utf8_lossy(&out.stderr).trim_end().to_string();
-        assert_eq!(err.lines().count(), 1, "not one line: {err}");
+        let args = [
+            "--config".to_string(),
+            config.display().to_string(),
+            "--input".to_string(),
+            input,
+        ];
+        let err = failed_replay(&args, dir.path());
         assert!(err.contains(needle), "{needle} not in: {err}");
         // No cause twice: every ": "-separated part of the line at most once.
         let parts: Vec<&str> = err.split(": ").collect();

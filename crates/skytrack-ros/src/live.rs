@@ -460,6 +460,70 @@ pub fn run_live_from(
     run_live_with_sinks(config, env, options, input, stop, FanOut::new())
 }
 
+fn new_node(context: &ros2_client::Context, name: &str) -> Result<Node, RosError> {
+    let node_err = |e: String| RosError::Node {
+        name: name.to_owned(),
+        reason: e,
+    };
+    let node_name = NodeName::new("/", name).map_err(|e| node_err(format!("{e:?}")))?;
+    context
+        .new_node(
+            node_name,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| node_err(format!("{e:?}")))
+}
+
+/// Each camera's image, compressed image and CameraInfo readers.
+fn subscribe_cameras(
+    node: &mut Node,
+    cameras: &[CameraTopics],
+    qos: &QosProfile,
+) -> Result<Vec<Readers>, RosError> {
+    let mut readers = Vec::with_capacity(cameras.len());
+    for (camera, t) in cameras.iter().enumerate() {
+        readers.push(Readers {
+            camera,
+            image: subscribe::<Image>(node, &t.image, qos)?,
+            compressed: subscribe::<CompressedImage>(node, &t.compressed, qos)?,
+            info: subscribe::<CameraInfo>(node, &t.info, qos)?,
+        });
+    }
+    Ok(readers)
+}
+
+fn log_start(env: &DdsEnv, options: &LiveOptions, from: &str, is_dds: bool) {
+    info!(
+        "node /{} on domain {}{}: {from}{} -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
+        options.node_name,
+        env.domain_id,
+        if env.localhost_only {
+            " (localhost only)"
+        } else {
+            ""
+        },
+        if is_dds {
+            format!(" ({} QoS)", options.input_qos)
+        } else {
+            String::new()
+        },
+    );
+}
+
+/// The last /tf and the final /diagnostics are written; lets reliable readers repair them before
+/// the writers go away (ros2-client has no acknowledgment wait).
+fn linger(stop: &AtomicBool) {
+    let until = Instant::now() + LINGER;
+    while Instant::now() < until && !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+// Over 100 lines: set-up, the scoped ingest thread and the diagnostics loop share a dozen borrows
+// of one stack frame (counters, pairers, the runtime); split apart they would become a struct of
+// references that reads no better.
 /// [`run_live_from`], with every output also handed to `extra` after the DDS publishers (on the
 /// fusion thread: wrap a slow consumer such as a web view in [`skytrack_pipeline::NonBlocking`]).
 pub fn run_live_with_sinks(
@@ -471,21 +535,7 @@ pub fn run_live_with_sinks(
     extra: FanOut,
 ) -> Result<LiveSummary, RosError> {
     let context = env.context()?;
-    let node_name = NodeName::new("/", &options.node_name).map_err(|e| RosError::Node {
-        name: options.node_name.clone(),
-        reason: format!("{e:?}"),
-    })?;
-    let mut node = context
-        .new_node(
-            node_name,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| RosError::Node {
-            name: options.node_name.clone(),
-            reason: format!("{e:?}"),
-        })?;
+    let mut node = new_node(&context, &options.node_name)?;
 
     let cameras = camera_topics(config);
     let input_qos = options.input_qos.profile();
@@ -499,18 +549,7 @@ pub fn run_live_with_sinks(
         }
     );
     let ingest_side = match input {
-        LiveInput::Dds => {
-            let mut readers = Vec::with_capacity(cameras.len());
-            for (camera, t) in cameras.iter().enumerate() {
-                readers.push(Readers {
-                    camera,
-                    image: subscribe::<Image>(&mut node, &t.image, &input_qos)?,
-                    compressed: subscribe::<CompressedImage>(&mut node, &t.compressed, &input_qos)?,
-                    info: subscribe::<CameraInfo>(&mut node, &t.info, &input_qos)?,
-                });
-            }
-            Ingest::Dds(readers)
-        }
+        LiveInput::Dds => Ingest::Dds(subscribe_cameras(&mut node, &cameras, &input_qos)?),
         LiveInput::Local { source, pace } => Ingest::Local { source, pace },
     };
     let outputs = Outputs {
@@ -530,21 +569,7 @@ pub fn run_live_with_sinks(
             }
         }
     }
-    info!(
-        "node /{} on domain {}{}: {from}{} -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {DETECTIONS_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
-        options.node_name,
-        env.domain_id,
-        if env.localhost_only {
-            " (localhost only)"
-        } else {
-            ""
-        },
-        if is_dds {
-            format!(" ({} QoS)", options.input_qos)
-        } else {
-            String::new()
-        },
-    );
+    log_start(env, options, &from, is_dds);
 
     let sink_counters = Arc::new(SinkCounters::default());
     let policy = if lossless {
@@ -639,11 +664,8 @@ pub fn run_live_with_sinks(
                 publish_diagnostics(&diagnostics, array);
                 log_period(&snapshot, &now, &reported, since);
                 watch.check(&participant);
-                if is_dds
-                    && now.images == 0
-                    && started.elapsed() > Duration::from_secs(5)
-                    && silence_log.ready().is_some()
-                {
+                let silent = is_dds && now.images == 0 && started.elapsed() > SILENCE_AFTER;
+                if silent && silence_log.ready().is_some() {
                     warn_silence(&node, &cameras);
                 }
                 reported = now;
@@ -678,12 +700,7 @@ pub fn run_live_with_sinks(
     );
     publish_diagnostics(&diagnostics, array);
     if ended {
-        // The last /tf and the final /diagnostics are written; let reliable readers repair them
-        // before the writers go away (ros2-client has no acknowledgment wait).
-        let until = Instant::now() + LINGER;
-        while Instant::now() < until && !stop.load(Ordering::Relaxed) {
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        linger(stop);
     }
     drop(sink);
     Ok(LiveSummary {
@@ -808,6 +825,9 @@ pub fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(),
 }
 
 const POLL_TIMEOUT: Duration = Duration::from_millis(100);
+
+/// How long a DDS input may be silent before the node says which topics it hears of.
+const SILENCE_AFTER: Duration = Duration::from_secs(5);
 
 /// How long the node stays up after a local source ended.
 const LINGER: Duration = Duration::from_secs(1);
