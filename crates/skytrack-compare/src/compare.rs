@@ -304,12 +304,12 @@ pub fn compare(
     }
     if matches!(options.metric, Metric::Rpe | Metric::Both) {
         let o = &options.rpe;
-        let positions: Vec<Vector3<f64>> = if o.pairs_from_reference {
-            truth_poses.iter().map(|p| p.translation.vector).collect()
+        let from = if o.pairs_from_reference {
+            truth_poses
         } else {
-            est_poses.iter().map(|p| p.translation.vector).collect()
+            &est_poses
         };
-        let pairs = metrics::rpe_pairs(&positions, o.delta, o.unit, o.tol, o.all_pairs)?;
+        let pairs = metrics::rpe_pairs(from, o.delta, o.unit, o.tol, o.all_pairs)?;
         report.rpe_pairs = pairs.len();
         for &r in &options.relations {
             let values = metrics::rpe(r, truth_poses, &est_poses, &pairs);

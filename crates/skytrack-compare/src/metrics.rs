@@ -162,6 +162,12 @@ pub enum DeltaUnit {
     /// Metres travelled.
     #[serde(rename = "m")]
     Meters,
+    /// Degrees turned (the rotation angle between consecutive poses, summed).
+    #[serde(rename = "d")]
+    Degrees,
+    /// Radians turned.
+    #[serde(rename = "r")]
+    Radians,
 }
 
 /// The RPE index pairs, as evo forms them from one trajectory's positions.
@@ -170,14 +176,17 @@ pub enum DeltaUnit {
 /// `all_pairs`, walk the path and start a new segment each time the distance accumulated since
 /// the last one reaches δ; with `all_pairs`, from every pose the later pose whose path distance
 /// from it is nearest δ, kept when within `tol · δ` of it (evo's `--delta_tol` is relative).
+/// Degrees/radians: as metres without `all_pairs`, with the angle turned between consecutive
+/// poses in place of the distance (all pairs by angle are not implemented yet).
 pub fn rpe_pairs(
-    positions: &[Vector3<f64>],
+    poses: &[Isometry3<f64>],
     delta: f64,
     unit: DeltaUnit,
     tol: f64,
     all_pairs: bool,
 ) -> Result<Vec<(usize, usize)>, CompareError> {
-    let n = positions.len();
+    let n = poses.len();
+    let positions: Vec<Vector3<f64>> = poses.iter().map(|p| p.translation.vector).collect();
     let pairs = match unit {
         DeltaUnit::Frames => {
             if delta < 1.0 || delta.fract() != 0.0 {
@@ -233,6 +242,33 @@ pub fn rpe_pairs(
                 ids.windows(2).map(|w| (w[0], w[1])).collect()
             }
         }
+        DeltaUnit::Degrees | DeltaUnit::Radians => {
+            if delta.is_nan() || delta <= 0.0 {
+                return Err(CompareError::Invalid(format!(
+                    "--delta {delta} with an angle unit: a positive angle is needed"
+                )));
+            }
+            if all_pairs {
+                return Err(CompareError::Invalid(
+                    "--all-pairs with --delta-unit d or r is not implemented yet".into(),
+                ));
+            }
+            let to_unit = if unit == DeltaUnit::Degrees {
+                f64::to_degrees
+            } else {
+                |a: f64| a
+            };
+            let mut ids = vec![0usize];
+            let mut turned = 0.0;
+            for i in 1..n {
+                turned += to_unit(angle_rad(&(poses[i - 1].inverse() * poses[i])));
+                if turned >= delta {
+                    ids.push(i);
+                    turned = 0.0;
+                }
+            }
+            ids.windows(2).map(|w| (w[0], w[1])).collect()
+        }
     };
     if pairs.is_empty() {
         return Err(CompareError::Invalid(format!(
@@ -240,6 +276,8 @@ pub fn rpe_pairs(
             match unit {
                 DeltaUnit::Frames => "frames",
                 DeltaUnit::Meters => "m",
+                DeltaUnit::Degrees => "deg",
+                DeltaUnit::Radians => "rad",
             }
         )));
     }
@@ -273,7 +311,7 @@ mod tests {
 
     #[test]
     fn frame_pairs() {
-        let p = vec![Vector3::zeros(); 7];
+        let p = vec![Isometry3::identity(); 7];
         assert_eq!(
             rpe_pairs(&p, 2.0, DeltaUnit::Frames, 0.0, false).unwrap(),
             vec![(0, 2), (2, 4), (4, 6)]

@@ -109,6 +109,8 @@ fn options_from_evo_args(tool: &str, relation: PoseRelation, args: &[&str]) -> O
                 o.rpe.unit = match *it.next().unwrap() {
                     "f" => DeltaUnit::Frames,
                     "m" => DeltaUnit::Meters,
+                    "d" => DeltaUnit::Degrees,
+                    "r" => DeltaUnit::Radians,
                     u => panic!("unit {u}"),
                 }
             }
@@ -195,6 +197,10 @@ fn cases() -> Vec<Case> {
             1,
             &["-d", "0.8", "-u", "m", "--pairs_from_reference"],
         );
+    }
+    for r in [TransPart, AngleDeg] {
+        add("rpe", r, 0, &["-d", "10", "-u", "d"]);
+        add("rpe", r, 1, &["-d", "0.3", "-u", "r", "-a"]);
     }
     for r in [Full, PointDistance, AngleRad] {
         add(

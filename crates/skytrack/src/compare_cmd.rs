@@ -38,6 +38,10 @@ enum DeltaUnitArg {
     F,
     /// Metres travelled.
     M,
+    /// Degrees turned.
+    D,
+    /// Radians turned.
+    R,
 }
 
 #[derive(Args)]
@@ -169,6 +173,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 unit: match args.delta_unit {
                     DeltaUnitArg::F => DeltaUnit::Frames,
                     DeltaUnitArg::M => DeltaUnit::Meters,
+                    DeltaUnitArg::D => DeltaUnit::Degrees,
+                    DeltaUnitArg::R => DeltaUnit::Radians,
                 },
                 tol: args.delta_tol,
                 all_pairs: args.all_pairs,
