@@ -192,7 +192,7 @@ pub struct BallDetector {
 impl BallDetector {
     /// Loads the model and its contract, and checks the graph's names and ranks against it.
     pub fn load(model: &Path, threads: usize) -> Result<Self, BallError> {
-        let (env, _) = crate::runtime::ensure_runtime()?;
+        let (env, _) = crate::onnx_runtime::ensure_runtime()?;
         let contract = ModelContract::load(&contract_path(model))?;
         let ort_err = |e: ort::Error| BallError::Model {
             path: model.to_path_buf(),

@@ -16,7 +16,7 @@
 pub mod detector;
 pub mod placement;
 pub mod refine;
-pub mod runtime;
+pub mod onnx_runtime;
 pub mod stage;
 pub mod tracker;
 

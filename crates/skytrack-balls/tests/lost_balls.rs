@@ -2,6 +2,7 @@
 //! the frame it re-emerges, because the stage keeps searching its last place
 //! (`BallStageConfig::lost_search_frames`), instead of at the next whole-frame pass; nothing is
 //! reported while it is hidden. With the memory off, the same ball stays lost.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_balls::{BallStage, BallStageConfig, default_model_path};
 use skytrack_image::Image8;

@@ -1,5 +1,6 @@
 //! Two of the goals on short renders: balls at rest are placed within 10 mm on average,
 //! and no ball is reported on a flat disc or sticker of a ball's colour lying beside real balls.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_balls::{
     BallDetector, BallReport, BallStage, BallStageConfig, DecodeOptions, Region, default_model_path,

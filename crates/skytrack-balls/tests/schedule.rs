@@ -1,6 +1,7 @@
 //! The whole-frame pass's schedule: started every `interval` frames on the worker thread, its
 //! proposals used exactly `lag` frames later (never earlier, whatever the load), the first frame
 //! waiting for its own pass. And bad input is an error.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion};
 use skytrack_balls::{BallStage, BallStageConfig, FullFrameTiming, default_model_path};

@@ -19,7 +19,7 @@ use skytrack_ros::{BALLS_TOPIC, DIAGNOSTICS_TOPIC, DdsEnv, TF_STATIC_TOPIC, TF_T
 use tracing::{info, warn};
 
 use crate::convert::camera_observations;
-use crate::runtime::{RosNode, Throttle, drain, more_note, send, wait};
+use crate::ros_node::{RosNode, Throttle, drain, more_note, send, wait};
 use crate::stages::{all_cameras, observations_profile};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError};
 use skytrack_fusion::CameraObservations;

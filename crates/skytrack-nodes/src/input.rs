@@ -14,7 +14,7 @@ use skytrack_ros::live::subscribe;
 use tracing::{debug, warn};
 
 use crate::NodesError;
-use crate::runtime::{RosNode, Throttle, drain, more_note};
+use crate::ros_node::{RosNode, Throttle, drain, more_note};
 
 /// An image as it came off DDS.
 pub(crate) type Frame = ImageMessage;

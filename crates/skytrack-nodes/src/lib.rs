@@ -39,7 +39,7 @@
 mod convert;
 mod fusion;
 mod input;
-mod runtime;
+mod ros_node;
 mod stages;
 mod topics;
 

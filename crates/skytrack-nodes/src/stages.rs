@@ -22,7 +22,7 @@ use skytrack_undistort::{UndistortMode, Undistorter};
 use tracing::{error, info, warn};
 
 use crate::input::{ImageInput, Ready, calibration};
-use crate::runtime::{Diagnostics, RosNode, Throttle, more_note, send, wait};
+use crate::ros_node::{Diagnostics, RosNode, Throttle, more_note, send, wait};
 use crate::{CameraTopics, NodeOptions, NodeSummary, NodesError, convert};
 
 /// The camera of `config` called `name`, with its topics. A single-camera config (`camera:`)
