@@ -49,7 +49,7 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
 use skytrack_balls::BallReport;
-use skytrack_config::Config;
+use skytrack_config::{CameraRef, Config};
 use skytrack_fusion::{FieldState, Fusion};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
@@ -246,32 +246,9 @@ impl<S: Sink + 'static> Runtime<S> {
             .unwrap_or(config.pipeline.queue_depth)
             .max(1);
         let list = config.camera_list();
-        let cameras: Vec<CameraSpec> = list
-            .iter()
-            .map(|c| CameraSpec {
-                name: c.name.to_string(),
-                image_topic: c.config.image_topic.clone(),
-                info_topic: c.config.info_topic.clone(),
-                frame_id: c.config.frame_id.clone(),
-                field_from_camera: c.config.pose_in_field.isometry(),
-            })
-            .collect();
-        let balls_enabled = config.balls.enabled;
-        // Live (frames may be dropped anyway): background scans use the idle CPU and never hold
-        // a frame up; replay: at fixed lags, so its output depends on the input alone.
-        let timing = match options.policy {
-            EntryPolicy::DropOldest => BackgroundTiming::WhenReady,
-            EntryPolicy::Block => BackgroundTiming::FixedLag,
-        };
+        let cameras = camera_specs(&list);
         // Build everything before starting a thread, so a bad config fails cleanly.
-        let mut built = Vec::new();
-        for (c, spec) in list.iter().zip(&cameras) {
-            built.push((
-                CameraChain::new(c.config, balls_enabled)?,
-                TagWorker::with_timing(config, spec.field_from_camera, timing)?,
-                BallWorker::with_timing(config, spec.field_from_camera, timing),
-            ));
-        }
+        let built = build_stages(config, options.policy, &list, &cameras)?;
         let entries: Vec<Arc<EntryQueue<Entry>>> = cameras
             .iter()
             .map(|_| Arc::new(EntryQueue::new(depth, options.policy)))
@@ -280,64 +257,31 @@ impl<S: Sink + 'static> Runtime<S> {
             failure: Mutex::new(None),
             entries: entries.clone(),
         });
-        let mut all_stats = Vec::new();
-        let mut entry_stats = Vec::new();
-        let mut decode_stats = Vec::new();
         let (fusion_tx, fusion_rx) = sync_channel::<ToFusion>(depth * 2 * cameras.len());
-        let fusion_depth = Arc::new(AtomicUsize::new(0));
-        let mut threads = Vec::new();
-        let mut fusion_inputs = Vec::new();
-        for (i, ((chain, tags, balls), spec)) in built.into_iter().zip(&cameras).enumerate() {
-            let name = &spec.name;
-            let decode = StageStats::new(format!("{name}/decode"), depth);
-            entry_stats.push((all_stats.len(), entries[i].clone()));
-            all_stats.push(decode.clone());
-            decode_stats.push(decode.clone());
-            let tag_stats = StageStats::new(format!("{name}/tags"), depth);
-            all_stats.push(tag_stats.clone());
-            let (tag_tx, tag_rx) = sync_channel::<TagJob>(depth);
-            let ball_chan = balls.map(|worker| {
-                let stats = StageStats::new(format!("{name}/balls"), depth);
-                all_stats.push(stats.clone());
-                let (tx, rx) = sync_channel::<Arc<FrameJob>>(depth);
-                (worker, stats, tx, rx)
-            });
-            let mut ball_tx = None;
-            if let Some((worker, stats, tx, rx)) = ball_chan {
-                ball_tx = Some((tx, stats.queue().clone()));
-                let out = fusion_tx.clone();
-                let fdepth = fusion_depth.clone();
-                threads.push(spawn(format!("{name}/balls"), &shared, move || {
-                    ball_loop(i, worker, rx, stats, out, fdepth)
-                })?);
-            }
-            fusion_inputs.push(if ball_tx.is_some() { 2 } else { 1 });
-            {
-                let out = fusion_tx.clone();
-                let fdepth = fusion_depth.clone();
-                let stats = tag_stats.clone();
-                threads.push(spawn(format!("{name}/tags"), &shared, move || {
-                    tag_loop(i, tags, tag_rx, stats, out, fdepth)
-                })?);
-            }
-            {
-                let entry = entries[i].clone();
-                let stats = decode.clone();
-                let tag_q = tag_stats.queue().clone();
-                let image_topic = spec.image_topic.clone();
-                threads.push(spawn(format!("{name}/decode"), &shared, move || {
-                    decode_loop(
-                        i,
-                        &image_topic,
-                        chain,
-                        &entry,
-                        stats,
-                        (tag_tx, tag_q),
-                        ball_tx,
-                    )
-                })?);
-            }
+        let mut wiring = Wiring {
+            depth,
+            shared: shared.clone(),
+            fusion_tx,
+            fusion_depth: Arc::new(AtomicUsize::new(0)),
+            threads: Vec::new(),
+            all_stats: Vec::new(),
+            entry_stats: Vec::new(),
+            decode_stats: Vec::new(),
+            fusion_inputs: Vec::new(),
+        };
+        for (i, (stages, spec)) in built.into_iter().zip(&cameras).enumerate() {
+            wiring.start_camera(i, spec, stages, &entries[i])?;
         }
+        let Wiring {
+            fusion_tx,
+            fusion_depth,
+            threads,
+            mut all_stats,
+            entry_stats,
+            decode_stats,
+            fusion_inputs,
+            ..
+        } = wiring;
         drop(fusion_tx);
         let fusion_stats = StageStats::new("fusion".into(), depth * 2 * cameras.len());
         let e2e = StageStats::new("end_to_end".into(), 0);
@@ -347,47 +291,16 @@ impl<S: Sink + 'static> Runtime<S> {
         if options.policy == EntryPolicy::Block {
             fusion.set_camera_timeout(None);
         }
-        let specs = cameras.clone();
-        let fusion_shared = shared.clone();
-        let fusion_thread = std::thread::Builder::new()
-            .name("fusion".into())
-            .spawn(move || {
-                let result = catch_unwind(AssertUnwindSafe(|| {
-                    fusion_loop(
-                        FusionLoop {
-                            fusion,
-                            specs,
-                            sink,
-                            inputs: fusion_inputs,
-                            stats: fusion_stats,
-                            e2e,
-                            depth: fusion_depth,
-                        },
-                        fusion_rx,
-                    )
-                }));
-                match result {
-                    Ok(Ok(sink)) => Some(sink),
-                    Ok(Err(e)) => {
-                        fusion_shared.fail(PipelineError::Stage {
-                            stage: "fusion".into(),
-                            source: Box::new(e),
-                        });
-                        None
-                    }
-                    Err(panic) => {
-                        fusion_shared.fail(PipelineError::StagePanic {
-                            stage: "fusion".into(),
-                            message: panic_message(&panic),
-                        });
-                        None
-                    }
-                }
-            })
-            .map_err(|e| PipelineError::Thread {
-                stage: "fusion".into(),
-                reason: e.to_string(),
-            })?;
+        let fusion_loop = FusionLoop {
+            fusion,
+            specs: cameras.clone(),
+            sink,
+            inputs: fusion_inputs,
+            stats: fusion_stats,
+            e2e,
+            depth: fusion_depth,
+        };
+        let fusion_thread = spawn_fusion(fusion_loop, fusion_rx, &shared)?;
         Ok(Self {
             cameras,
             shared,
@@ -610,6 +523,172 @@ fn spawn(
 }
 
 type Counted<T> = (SyncSender<T>, Arc<AtomicUsize>);
+
+/// The config's cameras, in its order: camera indices everywhere are positions in this list.
+fn camera_specs(list: &[CameraRef<'_>]) -> Vec<CameraSpec> {
+    list.iter()
+        .map(|c| CameraSpec {
+            name: c.name.to_string(),
+            image_topic: c.config.image_topic.clone(),
+            info_topic: c.config.info_topic.clone(),
+            frame_id: c.config.frame_id.clone(),
+            field_from_camera: c.config.pose_in_field.isometry(),
+        })
+        .collect()
+}
+
+/// One camera's stages: decode chain, tag worker, ball worker (none when balls are off).
+type CameraStages = (CameraChain, TagWorker, Option<BallWorker>);
+
+/// Every camera's stages, built before any thread starts so that a bad config, model or
+/// calibration fails without a half-started runtime to unwind.
+fn build_stages(
+    config: &Config,
+    policy: EntryPolicy,
+    list: &[CameraRef<'_>],
+    cameras: &[CameraSpec],
+) -> Result<Vec<CameraStages>, PipelineError> {
+    let balls_enabled = config.balls.enabled;
+    // Live (frames may be dropped anyway): background scans use the idle CPU and never hold
+    // a frame up; replay: at fixed lags, so its output depends on the input alone.
+    let timing = match policy {
+        EntryPolicy::DropOldest => BackgroundTiming::WhenReady,
+        EntryPolicy::Block => BackgroundTiming::FixedLag,
+    };
+    let mut built = Vec::new();
+    for (c, spec) in list.iter().zip(cameras) {
+        built.push((
+            CameraChain::new(c.config, balls_enabled)?,
+            TagWorker::with_timing(config, spec.field_from_camera, timing)?,
+            BallWorker::with_timing(config, spec.field_from_camera, timing),
+        ));
+    }
+    Ok(built)
+}
+
+/// What [`Runtime::start`] gathers while it starts the cameras' threads one camera after
+/// another; `all_stats` keeps the order the threads are started in, which is the order of the
+/// stages in the stats snapshot and `/diagnostics`.
+struct Wiring {
+    depth: usize,
+    shared: Arc<Shared>,
+    fusion_tx: SyncSender<ToFusion>,
+    fusion_depth: Arc<AtomicUsize>,
+    threads: Vec<(String, JoinHandle<()>)>,
+    all_stats: Vec<StageStats>,
+    entry_stats: Vec<(usize, Arc<EntryQueue<Entry>>)>,
+    decode_stats: Vec<StageStats>,
+    fusion_inputs: Vec<usize>,
+}
+
+impl Wiring {
+    /// Starts camera `i`'s ball (when enabled), tag and decode threads, in that order: the
+    /// decode thread takes the senders of the other two's queues, so it comes last.
+    fn start_camera(
+        &mut self,
+        i: usize,
+        spec: &CameraSpec,
+        (chain, tags, balls): CameraStages,
+        entry: &Arc<EntryQueue<Entry>>,
+    ) -> Result<(), PipelineError> {
+        let depth = self.depth;
+        let name = &spec.name;
+        let decode = StageStats::new(format!("{name}/decode"), depth);
+        self.entry_stats.push((self.all_stats.len(), entry.clone()));
+        self.all_stats.push(decode.clone());
+        self.decode_stats.push(decode.clone());
+        let tag_stats = StageStats::new(format!("{name}/tags"), depth);
+        self.all_stats.push(tag_stats.clone());
+        let (tag_tx, tag_rx) = sync_channel::<TagJob>(depth);
+        let ball_tx = match balls {
+            Some(worker) => Some(self.start_balls(i, name, worker)?),
+            None => None,
+        };
+        self.fusion_inputs
+            .push(if ball_tx.is_some() { 2 } else { 1 });
+        {
+            let out = self.fusion_tx.clone();
+            let fdepth = self.fusion_depth.clone();
+            let stats = tag_stats.clone();
+            self.threads
+                .push(spawn(format!("{name}/tags"), &self.shared, move || {
+                    tag_loop(i, tags, tag_rx, stats, out, fdepth)
+                })?);
+        }
+        let entry = entry.clone();
+        let tag_q = tag_stats.queue().clone();
+        let image_topic = spec.image_topic.clone();
+        self.threads
+            .push(spawn(format!("{name}/decode"), &self.shared, move || {
+                decode_loop(
+                    i,
+                    &image_topic,
+                    chain,
+                    &entry,
+                    decode,
+                    (tag_tx, tag_q),
+                    ball_tx,
+                )
+            })?);
+        Ok(())
+    }
+
+    /// Starts camera `i`'s ball thread; returns the decode thread's end of its queue.
+    fn start_balls(
+        &mut self,
+        i: usize,
+        name: &str,
+        worker: BallWorker,
+    ) -> Result<Counted<Arc<FrameJob>>, PipelineError> {
+        let stats = StageStats::new(format!("{name}/balls"), self.depth);
+        self.all_stats.push(stats.clone());
+        let (tx, rx) = sync_channel::<Arc<FrameJob>>(self.depth);
+        let ball_tx = (tx, stats.queue().clone());
+        let out = self.fusion_tx.clone();
+        let fdepth = self.fusion_depth.clone();
+        self.threads
+            .push(spawn(format!("{name}/balls"), &self.shared, move || {
+                ball_loop(i, worker, rx, stats, out, fdepth)
+            })?);
+        Ok(ball_tx)
+    }
+}
+
+/// Not a [`spawn`]ed stage because the fusion thread hands the sink back through its handle
+/// ([`Runtime::finish`] returns it); a failure or panic still ends the run as any stage's does.
+fn spawn_fusion<S: Sink + 'static>(
+    l: FusionLoop<S>,
+    input: Receiver<ToFusion>,
+    shared: &Arc<Shared>,
+) -> Result<JoinHandle<Option<S>>, PipelineError> {
+    let fusion_shared = shared.clone();
+    std::thread::Builder::new()
+        .name("fusion".into())
+        .spawn(move || {
+            let result = catch_unwind(AssertUnwindSafe(|| fusion_loop(l, input)));
+            match result {
+                Ok(Ok(sink)) => Some(sink),
+                Ok(Err(e)) => {
+                    fusion_shared.fail(PipelineError::Stage {
+                        stage: "fusion".into(),
+                        source: Box::new(e),
+                    });
+                    None
+                }
+                Err(panic) => {
+                    fusion_shared.fail(PipelineError::StagePanic {
+                        stage: "fusion".into(),
+                        message: panic_message(&panic),
+                    });
+                    None
+                }
+            }
+        })
+        .map_err(|e| PipelineError::Thread {
+            stage: "fusion".into(),
+            reason: e.to_string(),
+        })
+}
 
 fn send<T>(chan: &Counted<T>, item: T) -> bool {
     chan.1.fetch_add(1, Ordering::Relaxed);
