@@ -77,6 +77,8 @@ pub struct Options {
     pub rpe: RpeOptions,
     /// `None`: flips are neither detected nor excluded (what evo does).
     pub flips: Option<FlipOptions>,
+    /// evo's `--project_to_plane xy` after alignment: z dropped, orientation reduced to its yaw.
+    pub project_to_xy: bool,
 }
 
 impl Default for Options {
@@ -91,6 +93,7 @@ impl Default for Options {
             estimate_offset: None,
             rpe: RpeOptions::default(),
             flips: Some(FlipOptions::default()),
+            project_to_xy: false,
         }
     }
 }
@@ -152,6 +155,17 @@ fn mirrored(p: &Isometry3<f64>) -> Isometry3<f64> {
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI),
     );
     half_turn * p
+}
+
+/// The pose on the ground plane: z = 0, rotation about z only (its yaw).
+fn project_to_xy(p: &Isometry3<f64>) -> Isometry3<f64> {
+    let r = p.rotation.to_rotation_matrix();
+    let yaw = r[(1, 0)].atan2(r[(0, 0)]);
+    let v = p.translation.vector;
+    Isometry3::from_parts(
+        nalgebra::Translation3::new(v.x, v.y, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+    )
 }
 
 /// Scores `estimate` against `truth`.
@@ -249,7 +263,7 @@ pub fn compare(
             &assoc.estimate.frame_from_body[0],
         )),
     };
-    let est_poses: Vec<Isometry3<f64>> = match &alignment {
+    let mut est_poses: Vec<Isometry3<f64>> = match &alignment {
         Some(a) => assoc
             .estimate
             .frame_from_body
@@ -258,7 +272,13 @@ pub fn compare(
             .collect(),
         None => assoc.estimate.frame_from_body.clone(),
     };
-    let truth_poses = &assoc.truth.frame_from_body;
+    let mut truth_projected = assoc.truth.frame_from_body.clone();
+    if options.project_to_xy {
+        for p in truth_projected.iter_mut().chain(est_poses.iter_mut()) {
+            *p = project_to_xy(p);
+        }
+    }
+    let truth_poses = &truth_projected;
 
     let mut report = Report {
         truth: truth.name.clone(),

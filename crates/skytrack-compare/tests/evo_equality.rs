@@ -116,6 +116,10 @@ fn options_from_evo_args(tool: &str, relation: PoseRelation, args: &[&str]) -> O
             }
             "--all_pairs" => o.rpe.all_pairs = true,
             "--pairs_from_reference" => o.rpe.pairs_from_reference = true,
+            "--project_to_plane" => {
+                assert_eq!(*it.next().unwrap(), "xy");
+                o.project_to_xy = true;
+            }
             other => panic!("case uses an evo argument the test does not map: {other}"),
         }
     }
@@ -197,6 +201,10 @@ fn cases() -> Vec<Case> {
             1,
             &["-d", "0.8", "-u", "m", "--pairs_from_reference"],
         );
+    }
+    for r in [TransPart, AngleDeg, Full] {
+        add("ape", r, 0, &["-a", "--project_to_plane", "xy"]);
+        add("rpe", r, 1, &["--project_to_plane", "xy"]);
     }
     for r in [TransPart, AngleDeg] {
         add("rpe", r, 0, &["-d", "10", "-u", "d"]);

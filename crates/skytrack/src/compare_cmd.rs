@@ -33,6 +33,11 @@ enum AssociationArg {
 }
 
 #[derive(Clone, Copy, ValueEnum)]
+enum PlaneArg {
+    Xy,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
 enum DeltaUnitArg {
     /// Frames.
     F,
@@ -88,6 +93,9 @@ pub struct CompareArgs {
     /// --estimate-offset searches within ± this many seconds.
     #[arg(long, default_value_t = 0.5)]
     max_offset: f64,
+    /// Project both onto the ground after alignment (z dropped, yaw kept), as evo.
+    #[arg(long, value_enum)]
+    project_to_plane: Option<PlaneArg>,
     /// RPE: distance between the poses of a pair.
     #[arg(long, default_value_t = 1.0)]
     delta: f64,
@@ -180,6 +188,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
                 all_pairs: args.all_pairs,
                 pairs_from_reference: args.pairs_from_reference,
             },
+            project_to_xy: matches!(args.project_to_plane, Some(PlaneArg::Xy)),
             flips: (!args.no_flips && matches!(args.association, AssociationArg::Interpolate))
                 .then(FlipOptions::default),
         };
