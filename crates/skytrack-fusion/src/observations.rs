@@ -4,8 +4,8 @@
 use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3};
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::frames::{FIELD_FRAME, ball_frame_id};
-use skytrack_msgs::geometry_msgs::{Point, TransformStamped};
-use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
+use skytrack_msgs::geometry_msgs::TransformStamped;
+use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray};
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf::transform_stamped;
 use skytrack_msgs::tf2_msgs::TFMessage;
@@ -148,16 +148,7 @@ impl FieldState {
             balls: self
                 .balls
                 .iter()
-                .map(|b| Ball {
-                    center: Point {
-                        x: b.position_in_field.x,
-                        y: b.position_in_field.y,
-                        z: b.position_in_field.z,
-                    },
-                    confidence: Confidence {
-                        confidence: b.confidence,
-                    },
-                })
+                .map(|b| Ball::at(b.position_in_field.into(), b.confidence))
                 .collect(),
         }
     }

@@ -23,6 +23,17 @@ pub struct Ball {
     pub confidence: Confidence,
 }
 
+impl Ball {
+    /// A ball centred at `[x, y, z]` (metres, in the array's frame).
+    pub fn at(center: [f64; 3], confidence: f32) -> Self {
+        let [x, y, z] = center;
+        Self {
+            center: Point { x, y, z },
+            confidence: Confidence { confidence },
+        }
+    }
+}
+
 /// soccer_vision_3d_msgs/msg/BallArray.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BallArray {

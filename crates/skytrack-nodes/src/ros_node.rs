@@ -3,12 +3,12 @@
 use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::mio1::{Events, Poll};
-use ros2_client::{Context, Node, NodeName, NodeOptions, Publisher, Subscription};
+use ros2_client::{Context, Node, Publisher, Subscription};
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
 use skytrack_ros::diagnostics::{Totals, report};
 use skytrack_ros::live::{advertise, publish};
-use skytrack_ros::{DIAGNOSTICS_TOPIC, DdsEnv, RosError, qos};
+use skytrack_ros::{DIAGNOSTICS_TOPIC, DdsEnv, qos};
 use tracing::warn;
 
 use crate::{NodeSummary, NodesError};
@@ -24,21 +24,7 @@ pub(crate) struct RosNode {
 impl RosNode {
     pub fn new(env: &DdsEnv, name: &str) -> Result<Self, NodesError> {
         let context = env.context()?;
-        let node_name = NodeName::new("/", name).map_err(|e| RosError::Node {
-            name: name.to_owned(),
-            reason: format!("{e:?}"),
-        })?;
-        let node = context
-            .new_node(
-                node_name,
-                NodeOptions::new()
-                    .enable_rosout(false)
-                    .start_parameter_services(false),
-            )
-            .map_err(|e| RosError::Node {
-                name: name.to_owned(),
-                reason: format!("{e:?}"),
-            })?;
+        let node = skytrack_ros::live::new_node(&context, name)?;
         Ok(Self {
             _context: context,
             node,

@@ -7,9 +7,8 @@ use skytrack_config::{CameraConfig, Config};
 use skytrack_image::ImageMessage;
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::geometry_msgs::Point;
 use skytrack_msgs::sensor_msgs::CameraInfo;
-use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray, Confidence};
+use skytrack_msgs::soccer_vision_3d_msgs::{Ball, BallArray};
 use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_tags::TagFrame;
@@ -139,16 +138,7 @@ pub(crate) fn frame_output(
         },
         balls: balls
             .iter()
-            .map(|b| Ball {
-                center: Point {
-                    x: b.position_in_field.x,
-                    y: b.position_in_field.y,
-                    z: b.position_in_field.z,
-                },
-                confidence: Confidence {
-                    confidence: b.confidence,
-                },
-            })
+            .map(|b| Ball::at(b.position_in_field.into(), b.confidence))
             .collect(),
     };
     FrameOutput {

@@ -460,7 +460,9 @@ pub fn run_live_from(
     run_live_with_sinks(config, env, options, input, stop, FanOut::new())
 }
 
-fn new_node(context: &ros2_client::Context, name: &str) -> Result<Node, RosError> {
+/// A node named `name` without rosout or parameter services (skytrack publishes its own
+/// `/diagnostics`; nothing sets parameters on it).
+pub fn new_node(context: &ros2_client::Context, name: &str) -> Result<Node, RosError> {
     let node_err = |e: String| RosError::Node {
         name: name.to_owned(),
         reason: e,
