@@ -1,4 +1,5 @@
 //! Constructed cases with known answers, and bad inputs that must fail naming the culprit.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::f64::consts::PI;
 use std::path::Path;

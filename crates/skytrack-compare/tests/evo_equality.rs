@@ -3,6 +3,7 @@
 //! the error arrays compared, for every pose relation, each alignment, delta units f and m,
 //! `--all_pairs`, `--t_offset` and `--t_max_diff`, on trajectories with noise, gaps and
 //! unequal rates. A missing venv or evo fails the test; it never skips.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
