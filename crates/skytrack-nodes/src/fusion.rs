@@ -233,6 +233,52 @@ pub fn run_fusion(
         .clone()
         .unwrap_or_else(|| "skytrack_fusion".into());
     let mut node = RosNode::new(env, &name)?;
+    let cameras = subscribe_cameras(configs, &mut node)?;
+    let out = Outputs::advertise(&mut node)?;
+    let inputs: Vec<String> = cameras
+        .iter()
+        .flat_map(|c| {
+            std::iter::once(c.topics.tag_observations.clone())
+                .chain(c.balls.as_ref().map(|_| c.topics.ball_observations.clone()))
+        })
+        .collect();
+    info!(
+        "node /{name}: {} -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
+        inputs.join(", ")
+    );
+
+    let mut log = Throttle::default();
+    send_statics(&cameras, &out.tf_static, &mut log);
+    // Declared before the poll so that, as before the split, the poll is dropped before the
+    // publishers and subscriptions it holds.
+    let mut f = FusionNode::new(configs, options, cameras, out, log);
+    let mut poll = Poll::new().map_err(NodesError::Poll)?;
+    register(&poll, &mut f.cameras)?;
+    let mut events = Events::with_capacity(16);
+    let started = Instant::now();
+    let mut last_report = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        wait(&mut poll, &mut events)?;
+        f.receive();
+        f.pair_and_fuse(options.join_wait);
+        if last_report.elapsed() >= options.diagnostics_period {
+            f.report(&name, &inputs);
+            last_report = Instant::now();
+        }
+    }
+    let mut s = f.s;
+    s.failed += f.bad;
+    s.skipped = f.late;
+    s.seconds = started.elapsed().as_secs_f64();
+    Ok(s)
+}
+
+/// Every camera of every config, each with its observation subscriptions; two cameras on one
+/// tag topic would mix their observations, so that is refused.
+fn subscribe_cameras(
+    configs: &[Config],
+    node: &mut RosNode,
+) -> Result<Vec<CameraInput>, NodesError> {
     let mut cameras: Vec<CameraInput> = Vec::new();
     for (config, (cam, topics)) in configs
         .iter()
@@ -271,27 +317,35 @@ pub fn run_fusion(
             balls,
         });
     }
-    let tf_w: Publisher<TFMessage> = advertise(&mut node.node, TF_TOPIC, &qos::tf_profile())?;
-    let tf_static_w: Publisher<TFMessage> =
-        advertise(&mut node.node, TF_STATIC_TOPIC, &qos::tf_static_profile())?;
-    let balls_w: Publisher<BallArray> =
-        advertise(&mut node.node, BALLS_TOPIC, &qos::default_profile())?;
-    let diag_w: Publisher<DiagnosticArray> =
-        advertise(&mut node.node, DIAGNOSTICS_TOPIC, &qos::default_profile())?;
-    let inputs: Vec<String> = cameras
-        .iter()
-        .flat_map(|c| {
-            std::iter::once(c.topics.tag_observations.clone())
-                .chain(c.balls.as_ref().map(|_| c.topics.ball_observations.clone()))
-        })
-        .collect();
-    info!(
-        "node /{name}: {} -> {TF_TOPIC}, {TF_STATIC_TOPIC}, {BALLS_TOPIC}, {DIAGNOSTICS_TOPIC}",
-        inputs.join(", ")
-    );
+    Ok(cameras)
+}
 
-    let mut log = Throttle::default();
-    // One message with every camera, since /tf_static keeps only the last one per writer.
+/// The node's publishers. Fields drop in declaration order: this one is the reverse of the
+/// order they are advertised in, as the locals they replace dropped.
+struct Outputs {
+    diag: Publisher<DiagnosticArray>,
+    balls: Publisher<BallArray>,
+    tf_static: Publisher<TFMessage>,
+    tf: Publisher<TFMessage>,
+}
+
+impl Outputs {
+    fn advertise(node: &mut RosNode) -> Result<Self, NodesError> {
+        let tf = advertise(&mut node.node, TF_TOPIC, &qos::tf_profile())?;
+        let tf_static = advertise(&mut node.node, TF_STATIC_TOPIC, &qos::tf_static_profile())?;
+        let balls = advertise(&mut node.node, BALLS_TOPIC, &qos::default_profile())?;
+        let diag = advertise(&mut node.node, DIAGNOSTICS_TOPIC, &qos::default_profile())?;
+        Ok(Self {
+            diag,
+            balls,
+            tf_static,
+            tf,
+        })
+    }
+}
+
+/// One message with every camera, since /tf_static keeps only the last one per writer.
+fn send_statics(cameras: &[CameraInput], w: &Publisher<TFMessage>, log: &mut Throttle) {
     let now = Time::now();
     let statics = TFMessage {
         transforms: cameras
@@ -306,9 +360,11 @@ pub fn run_fusion(
             })
             .collect(),
     };
-    send(&tf_static_w, TF_STATIC_TOPIC, statics, &mut log);
+    send(w, TF_STATIC_TOPIC, statics, log);
+}
 
-    let mut poll = Poll::new().map_err(NodesError::Poll)?;
+/// Camera `i`'s tag reader is token `2i`, its ball reader `2i + 1`.
+fn register(poll: &Poll, cameras: &mut [CameraInput]) -> Result<(), NodesError> {
     for (i, c) in cameras.iter_mut().enumerate() {
         poll.registry()
             .register(&mut c.tags, Token(2 * i), Interest::READABLE)
@@ -319,136 +375,210 @@ pub fn run_fusion(
                 .map_err(NodesError::Poll)?;
         }
     }
-    let mut events = Events::with_capacity(16);
-    let mut pairers: Vec<Pairer> = cameras
-        .iter()
-        .map(|c| Pairer::new(c.balls.is_some(), options.startup_wait))
-        .collect();
-    // Joins the cameras by stamp and merges them; with one camera its output is the camera's.
-    let mut fusion = skytrack_fusion::Fusion::new(&configs[0].fusion, cameras.len());
-    let mut fusion_log = Throttle::default();
-    let mut startup = Startup::new(cameras.len(), options.startup_wait);
-    let camera_timeout = Duration::try_from_secs_f64(configs[0].fusion.camera_timeout_s)
-        .unwrap_or(Duration::from_millis(500));
-    let mut s = NodeSummary::default();
-    let (mut bad, mut bad_log, mut late_log, mut missing_log) = (
-        0u64,
-        Throttle::default(),
-        Throttle::default(),
-        Throttle::default(),
-    );
-    let mut late = 0u64;
-    let started = Instant::now();
-    let mut last_report = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        wait(&mut poll, &mut events)?;
-        for (i, c) in cameras.iter().enumerate() {
-            for m in drain(&c.tags, &c.topics.tag_observations, &mut bad, &mut bad_log) {
-                s.received += 1;
+    Ok(())
+}
+
+/// What the fusion node keeps between polls. Fields drop in declaration order, which keeps the
+/// order the locals they replace dropped in: the state, then the publishers, then the
+/// subscriptions.
+struct FusionNode {
+    pairers: Vec<Pairer>,
+    /// Joins the cameras by stamp and merges them; with one camera its output is the camera's.
+    fusion: skytrack_fusion::Fusion,
+    fusion_log: Throttle,
+    startup: Startup,
+    camera_timeout: Duration,
+    s: NodeSummary,
+    /// Undecodable samples.
+    bad: u64,
+    bad_log: Throttle,
+    late_log: Throttle,
+    missing_log: Throttle,
+    /// Observations of a stamp already published.
+    late: u64,
+    /// Shared by every publisher's send failures.
+    log: Throttle,
+    out: Outputs,
+    cameras: Vec<CameraInput>,
+}
+
+impl FusionNode {
+    fn new(
+        configs: &[Config],
+        options: &NodeOptions,
+        cameras: Vec<CameraInput>,
+        out: Outputs,
+        log: Throttle,
+    ) -> Self {
+        let pairers: Vec<Pairer> = cameras
+            .iter()
+            .map(|c| Pairer::new(c.balls.is_some(), options.startup_wait))
+            .collect();
+        let fusion = skytrack_fusion::Fusion::new(&configs[0].fusion, cameras.len());
+        let startup = Startup::new(cameras.len(), options.startup_wait);
+        let camera_timeout = Duration::try_from_secs_f64(configs[0].fusion.camera_timeout_s)
+            .unwrap_or(Duration::from_millis(500));
+        Self {
+            pairers,
+            fusion,
+            fusion_log: Throttle::default(),
+            startup,
+            camera_timeout,
+            s: NodeSummary::default(),
+            bad: 0,
+            bad_log: Throttle::default(),
+            late_log: Throttle::default(),
+            missing_log: Throttle::default(),
+            late: 0,
+            log,
+            out,
+            cameras,
+        }
+    }
+
+    /// Everything the readers hold, into each camera's pairer.
+    fn receive(&mut self) {
+        for (i, c) in self.cameras.iter().enumerate() {
+            for m in drain(
+                &c.tags,
+                &c.topics.tag_observations,
+                &mut self.bad,
+                &mut self.bad_log,
+            ) {
+                self.s.received += 1;
                 let stamp = m.header.stamp;
-                if !pairers[i].put_tags(m) {
-                    late += 1;
-                    if let Some(more) = late_log.ready() {
-                        warn!(
-                            "{} at {} s came after that stamp was published; dropped{}",
-                            c.topics.tag_observations,
-                            stamp,
-                            more_note(more)
-                        );
-                    }
+                if !self.pairers[i].put_tags(m) {
+                    note_late(
+                        &mut self.late,
+                        &mut self.late_log,
+                        &c.topics.tag_observations,
+                        stamp,
+                    );
                 }
             }
             if let Some(b) = &c.balls {
-                for m in drain(b, &c.topics.ball_observations, &mut bad, &mut bad_log) {
-                    s.received += 1;
+                for m in drain(
+                    b,
+                    &c.topics.ball_observations,
+                    &mut self.bad,
+                    &mut self.bad_log,
+                ) {
+                    self.s.received += 1;
                     let stamp = m.header.stamp;
-                    if !pairers[i].put_balls(m) {
-                        late += 1;
-                        if let Some(more) = late_log.ready() {
-                            warn!(
-                                "{} at {} s came after that stamp was published; dropped{}",
-                                c.topics.ball_observations,
-                                stamp,
-                                more_note(more)
-                            );
-                        }
+                    if !self.pairers[i].put_balls(m) {
+                        note_late(
+                            &mut self.late,
+                            &mut self.late_log,
+                            &c.topics.ball_observations,
+                            stamp,
+                        );
                     }
                 }
             }
         }
-        for (i, (c, pairer)) in cameras.iter().zip(pairers.iter_mut()).enumerate() {
-            while let Some(paired) = pairer.next(options.join_wait) {
-                let mut missing = Vec::new();
-                if paired.missing_tags {
-                    missing.push(c.topics.tag_observations.as_str());
-                }
-                if paired.missing_balls {
-                    missing.push(c.topics.ball_observations.as_str());
-                }
-                if !missing.is_empty() {
-                    s.dropped += 1;
-                    if let Some(more) = missing_log.ready() {
-                        warn!(
-                            "stamp {} s published without {} (not received in time){}",
-                            paired.stamp,
-                            missing.join(", "),
-                            more_note(more)
-                        );
-                    }
-                }
+    }
+
+    /// Every camera's stamps that may go out now, in camera order, into fusion.
+    fn pair_and_fuse(&mut self, join_wait: Duration) {
+        for i in 0..self.cameras.len() {
+            while let Some(paired) = self.pairers[i].next(join_wait) {
+                self.note_missing(i, &paired);
                 let obs = camera_observations(
                     i,
                     paired.stamp,
                     paired.tags.as_ref(),
                     paired.balls.as_ref(),
                 );
-                let (batch, opened) = startup.admit(obs);
-                // Live fusion treats a camera it has never heard from as lagging without end;
-                // the held first observations of every camera go in as one joined start.
-                if opened {
-                    fusion.set_camera_timeout(None);
-                }
-                for obs in batch {
-                    match fusion.push(obs) {
-                        Ok(states) => {
-                            for state in states {
-                                send(&tf_w, TF_TOPIC, state.to_tf_message(), &mut log);
-                                send(&balls_w, BALLS_TOPIC, state.ball_array(), &mut log);
-                                s.processed += 1;
-                            }
-                        }
-                        Err(e) => {
-                            s.failed += 1;
-                            if let Some(more) = fusion_log.ready() {
-                                warn!("{e}{}", more_note(more));
-                            }
-                        }
+                self.fuse(obs);
+            }
+        }
+    }
+
+    /// A stamp that goes out without one of its inputs counts as dropped.
+    fn note_missing(&mut self, i: usize, paired: &Paired) {
+        let c = &self.cameras[i];
+        let mut missing = Vec::new();
+        if paired.missing_tags {
+            missing.push(c.topics.tag_observations.as_str());
+        }
+        if paired.missing_balls {
+            missing.push(c.topics.ball_observations.as_str());
+        }
+        if !missing.is_empty() {
+            self.s.dropped += 1;
+            if let Some(more) = self.missing_log.ready() {
+                warn!(
+                    "stamp {} s published without {} (not received in time){}",
+                    paired.stamp,
+                    missing.join(", "),
+                    more_note(more)
+                );
+            }
+        }
+    }
+
+    /// Through the startup hold into fusion; every moment fusion completes goes out on /tf and
+    /// /balls. A fusion error drops that observation, not the node.
+    fn fuse(&mut self, obs: CameraObservations) {
+        let (batch, opened) = self.startup.admit(obs);
+        // Live fusion treats a camera it has never heard from as lagging without end;
+        // the held first observations of every camera go in as one joined start.
+        if opened {
+            self.fusion.set_camera_timeout(None);
+        }
+        for obs in batch {
+            match self.fusion.push(obs) {
+                Ok(states) => {
+                    for state in states {
+                        send(&self.out.tf, TF_TOPIC, state.to_tf_message(), &mut self.log);
+                        send(
+                            &self.out.balls,
+                            BALLS_TOPIC,
+                            state.ball_array(),
+                            &mut self.log,
+                        );
+                        self.s.processed += 1;
                     }
                 }
-                if opened {
-                    fusion.set_camera_timeout(Some(camera_timeout));
+                Err(e) => {
+                    self.s.failed += 1;
+                    if let Some(more) = self.fusion_log.ready() {
+                        warn!("{e}{}", more_note(more));
+                    }
                 }
             }
         }
-        if last_report.elapsed() >= options.diagnostics_period {
-            let status = fusion_status(
-                &name,
-                &inputs,
-                &s,
-                late,
-                bad,
-                pairers.iter().map(Pairer::waiting).sum::<usize>()
-                    + fusion.pending()
-                    + startup.held(),
-            );
-            send(&diag_w, DIAGNOSTICS_TOPIC, status, &mut log);
-            last_report = Instant::now();
+        if opened {
+            self.fusion.set_camera_timeout(Some(self.camera_timeout));
         }
     }
-    s.failed += bad;
-    s.skipped = late;
-    s.seconds = started.elapsed().as_secs_f64();
-    Ok(s)
+
+    fn report(&mut self, name: &str, inputs: &[String]) {
+        let status = fusion_status(
+            name,
+            inputs,
+            &self.s,
+            self.late,
+            self.bad,
+            self.pairers.iter().map(Pairer::waiting).sum::<usize>()
+                + self.fusion.pending()
+                + self.startup.held(),
+        );
+        send(&self.out.diag, DIAGNOSTICS_TOPIC, status, &mut self.log);
+    }
+}
+
+/// An observation of a stamp already published is counted and dropped: fusion has moved on.
+fn note_late(late: &mut u64, log: &mut Throttle, topic: &str, stamp: Time) {
+    *late += 1;
+    if let Some(more) = log.ready() {
+        warn!(
+            "{} at {} s came after that stamp was published; dropped{}",
+            topic,
+            stamp,
+            more_note(more)
+        );
+    }
 }
 
 fn fusion_status(

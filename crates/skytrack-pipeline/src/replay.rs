@@ -13,11 +13,13 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, channel};
+use std::sync::mpsc::{Receiver, Sender, channel};
 use std::time::{Duration, Instant};
 
-use skytrack_bag::{BagReader, BagWriter, Payload, WriterOptions};
-use skytrack_config::Config;
+use skytrack_bag::{
+    BagReader, BagWriter, MessageIter, Payload, RawMessage, TopicInfo, WriterOptions,
+};
+use skytrack_config::{CameraRef, Config};
 use skytrack_msgs::RosMessage;
 use skytrack_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use tracing::warn;
@@ -282,96 +284,14 @@ pub fn replay_with_sinks(
     })?;
     let topics = input.topics();
     let cameras = config.camera_list();
-    let count = |name: &str| -> u64 {
-        topics
-            .iter()
-            .filter(|t| t.name == name)
-            .map(|t| t.message_count)
-            .sum()
-    };
-    let mut frames_total = 0;
-    for c in &cameras {
-        let n = count(&c.config.image_topic) + count(&c.config.compressed_topic());
-        if n == 0 && cameras.len() > 1 {
-            warn!(
-                "input {in_path} has no images of camera {} on {}",
-                c.name, c.config.image_topic
-            );
-        }
-        frames_total += n;
-    }
-    if frames_total == 0 {
-        return Err(PipelineError::NoImages {
-            path: in_path,
-            image_topic: cameras
-                .iter()
-                .map(|c| c.config.image_topic.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-            compressed_topic: cameras
-                .iter()
-                .map(|c| c.config.compressed_topic())
-                .collect::<Vec<_>>()
-                .join(", "),
-            topics: topics
-                .iter()
-                .map(|t| format!("{} ({})", t.name, t.type_name))
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
-    }
-    let mut kept: Vec<String> = ALWAYS_KEPT
-        .iter()
-        .filter(|k| topics.iter().any(|t| t.name == **k))
-        .map(|k| k.to_string())
-        .collect();
-    for k in &options.keep {
-        if !topics.iter().any(|t| &t.name == k) {
-            warn!("--keep {k}: the input has no such topic");
-        } else if !kept.contains(k) {
-            kept.push(k.clone());
-        }
-    }
-    // (topic, camera, what): 0 image, 1 compressed, 2 camera_info.
-    let mut routes: Vec<(String, usize, u8)> = Vec::new();
-    for (i, c) in cameras.iter().enumerate() {
-        routes.push((c.config.image_topic.clone(), i, 0));
-        routes.push((c.config.compressed_topic(), i, 1));
-        routes.push((c.config.info_topic.clone(), i, 2));
-    }
+    let frames_total = count_frames(&in_path, &topics, &cameras)?;
+    let kept = kept_topics(&topics, &options.keep);
+    let routes = routes_of(&cameras);
     let mut wanted: Vec<&str> = routes.iter().map(|r| r.0.as_str()).collect();
     wanted.extend(kept.iter().map(String::as_str));
     wanted.retain(|w| topics.iter().any(|t| t.name == *w));
 
-    // Chunks are closed every FLUSH_EVERY outputs, never by wall time, so the file's bytes do
-    // not depend on how fast the machine is (a killed replay still keeps all but the last few).
-    let writer_options = WriterOptions {
-        flush_interval: Duration::from_secs(24 * 3600),
-        ..WriterOptions::default()
-    };
-    let writer = BagWriter::create(&options.output, writer_options).map_err(|source| {
-        PipelineError::Output {
-            path: out_path.clone(),
-            source,
-        }
-    })?;
-    let (kept_tx, kept_rx) = channel::<Kept>();
-    let done = Arc::new(AtomicU64::new(0));
-    let sink = ReplaySink {
-        writer,
-        out_path: out_path.clone(),
-        kept: kept_rx,
-        marks: BTreeMap::new(),
-        last_log_time: 0,
-        tf_static: crate::runtime::tf_static(config, Default::default()),
-        wrote_static: false,
-        outputs: 0,
-        done: done.clone(),
-        summary: ReplaySummary::default(),
-        last_skip_reason: String::new(),
-        first_output: None,
-        extra,
-    };
+    let (sink, kept_tx, done) = create_sink(config, options, out_path, extra)?;
     let start = Instant::now();
     let runtime = Runtime::start(config, RuntimeOptions::new(EntryPolicy::Block), sink)?;
     let messages = input
@@ -380,85 +300,21 @@ pub fn replay_with_sinks(
             path: in_path.clone(),
             source,
         })?;
-    let mut tag = 0u64;
-    let mut unreadable = 0u64;
-    let mut last_unreadable = String::new();
-    let mut pushed = Ok(());
-    for message in messages {
-        let message = match message {
-            Ok(m) => m,
-            Err(e) => {
-                // A damaged tail: what was read and written so far stays valid.
-                warn!("input {in_path}: {e}; stopping here, output keeps everything before");
-                break;
-            }
-        };
-        let route = routes.iter().find(|r| r.0 == message.topic);
-        let result = match route {
-            Some(&(_, camera, 2)) => match message.decode::<CameraInfo>() {
-                Ok(info) => runtime.push_camera_info(camera, info),
-                Err(e) => {
-                    warn!("skipping CameraInfo on {}: {e}", message.topic);
-                    Ok(())
-                }
-            },
-            Some(&(_, camera, kind)) => {
-                let decoded = if kind == 1
-                    || message.type_name == <CompressedImage as RosMessage>::TYPE_NAME
-                {
-                    message
-                        .decode::<CompressedImage>()
-                        .map(ImageMessage::Compressed)
-                } else {
-                    message.decode::<Image>().map(ImageMessage::Raw)
-                };
-                match decoded {
-                    Ok(image) => {
-                        let _ = kept_tx.send(Kept::Mark {
-                            tag,
-                            log_time: message.log_time,
-                        });
-                        let r = runtime.push_image(camera, image, tag);
-                        tag += 1;
-                        r
-                    }
-                    Err(e) => {
-                        warn!(
-                            "skipping image on {} at log time {}: {e}",
-                            message.topic, message.log_time
-                        );
-                        unreadable += 1;
-                        last_unreadable = e.to_string();
-                        Ok(())
-                    }
-                }
-            }
-            None => {
-                let schema = match input.schema_text(&message.type_name) {
-                    Some(text) if !text.is_empty() => text.to_string(),
-                    _ => skytrack_msgs::known_schema(&message.type_name).unwrap_or_default(),
-                };
-                let _ = kept_tx.send(Kept::Message {
-                    topic: message.topic.clone(),
-                    type_name: message.type_name.clone(),
-                    schema,
-                    log_time: message.log_time,
-                    publish_time: message.publish_time,
-                    data: message.data,
-                });
-                Ok(())
-            }
-        };
-        if let Err(e) = result {
-            pushed = Err(e);
-            break;
-        }
+    let feed = Feed {
+        runtime: &runtime,
+        input: &input,
+        routes: &routes,
+        kept: kept_tx,
+        tag: 0,
+        unreadable: 0,
+        last_unreadable: String::new(),
+    };
+    let (pushed, unreadable, last_unreadable) = feed.run(messages, &in_path, |frames_done| {
         progress(ReplayProgress {
-            frames_done: done.load(Ordering::Relaxed) + unreadable,
+            frames_done: done.load(Ordering::Relaxed) + frames_done,
             frames_total,
-        });
-    }
-    drop(kept_tx);
+        })
+    });
     let (sink, stats) = runtime.finish()?;
     pushed?;
     let (mut summary, last_skip_reason) = sink.finish()?;
@@ -483,4 +339,238 @@ pub fn replay_with_sinks(
         });
     }
     Ok(summary)
+}
+
+/// The images of every camera in the input (the progress total); none at all is an error that
+/// names what the input does have, since that is usually a topic name mismatch.
+fn count_frames(
+    in_path: &str,
+    topics: &[TopicInfo],
+    cameras: &[CameraRef<'_>],
+) -> Result<u64, PipelineError> {
+    let count = |name: &str| -> u64 {
+        topics
+            .iter()
+            .filter(|t| t.name == name)
+            .map(|t| t.message_count)
+            .sum()
+    };
+    let mut frames_total = 0;
+    for c in cameras {
+        let n = count(&c.config.image_topic) + count(&c.config.compressed_topic());
+        if n == 0 && cameras.len() > 1 {
+            warn!(
+                "input {in_path} has no images of camera {} on {}",
+                c.name, c.config.image_topic
+            );
+        }
+        frames_total += n;
+    }
+    if frames_total == 0 {
+        return Err(PipelineError::NoImages {
+            path: in_path.to_string(),
+            image_topic: cameras
+                .iter()
+                .map(|c| c.config.image_topic.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            compressed_topic: cameras
+                .iter()
+                .map(|c| c.config.compressed_topic())
+                .collect::<Vec<_>>()
+                .join(", "),
+            topics: topics
+                .iter()
+                .map(|t| format!("{} ({})", t.name, t.type_name))
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    Ok(frames_total)
+}
+
+/// The input topics copied into the output: the ground truth when present, then `--keep`'s in
+/// its order (a `--keep` topic the input lacks is warned about, not an error).
+fn kept_topics(topics: &[TopicInfo], keep: &[String]) -> Vec<String> {
+    let mut kept: Vec<String> = ALWAYS_KEPT
+        .iter()
+        .filter(|k| topics.iter().any(|t| t.name == **k))
+        .map(|k| k.to_string())
+        .collect();
+    for k in keep {
+        if !topics.iter().any(|t| &t.name == k) {
+            warn!("--keep {k}: the input has no such topic");
+        } else if !kept.contains(k) {
+            kept.push(k.clone());
+        }
+    }
+    kept
+}
+
+/// (topic, camera, what): 0 image, 1 compressed, 2 camera_info.
+type Route = (String, usize, u8);
+
+fn routes_of(cameras: &[CameraRef<'_>]) -> Vec<Route> {
+    let mut routes: Vec<Route> = Vec::new();
+    for (i, c) in cameras.iter().enumerate() {
+        routes.push((c.config.image_topic.clone(), i, 0));
+        routes.push((c.config.compressed_topic(), i, 1));
+        routes.push((c.config.info_topic.clone(), i, 2));
+    }
+    routes
+}
+
+/// The output bag's sink, with the reader's end of its kept-message channel and the count of
+/// images it has written (for progress).
+fn create_sink(
+    config: &Config,
+    options: &ReplayOptions,
+    out_path: String,
+    extra: FanOut,
+) -> Result<(ReplaySink, Sender<Kept>, Arc<AtomicU64>), PipelineError> {
+    // Chunks are closed every FLUSH_EVERY outputs, never by wall time, so the file's bytes do
+    // not depend on how fast the machine is (a killed replay still keeps all but the last few).
+    let writer_options = WriterOptions {
+        flush_interval: Duration::from_secs(24 * 3600),
+        ..WriterOptions::default()
+    };
+    let writer = BagWriter::create(&options.output, writer_options).map_err(|source| {
+        PipelineError::Output {
+            path: out_path.clone(),
+            source,
+        }
+    })?;
+    let (kept_tx, kept_rx) = channel::<Kept>();
+    let done = Arc::new(AtomicU64::new(0));
+    let sink = ReplaySink {
+        writer,
+        out_path,
+        kept: kept_rx,
+        marks: BTreeMap::new(),
+        last_log_time: 0,
+        tf_static: crate::runtime::tf_static(config, Default::default()),
+        wrote_static: false,
+        outputs: 0,
+        done: done.clone(),
+        summary: ReplaySummary::default(),
+        last_skip_reason: String::new(),
+        first_output: None,
+        extra,
+    };
+    Ok((sink, kept_tx, done))
+}
+
+/// The reading side of a replay: hands each input message to the runtime (images, calibration)
+/// or down the kept channel (everything else), on the caller's thread.
+struct Feed<'a> {
+    runtime: &'a Runtime<ReplaySink>,
+    input: &'a BagReader,
+    routes: &'a [Route],
+    /// Dropped when the input ends, so the sink learns there are no more kept messages.
+    kept: Sender<Kept>,
+    /// The next image's index.
+    tag: u64,
+    unreadable: u64,
+    last_unreadable: String,
+}
+
+impl Feed<'_> {
+    /// Reads to the end of the input or the first push the runtime refuses; `progress` gets the
+    /// unreadable images so far after each message. Returns that refusal (if any), the
+    /// unreadable images and the last one's reason.
+    fn run(
+        mut self,
+        messages: MessageIter,
+        in_path: &str,
+        mut progress: impl FnMut(u64),
+    ) -> (Result<(), PipelineError>, u64, String) {
+        let mut pushed = Ok(());
+        for message in messages {
+            let message = match message {
+                Ok(m) => m,
+                Err(e) => {
+                    // A damaged tail: what was read and written so far stays valid.
+                    warn!("input {in_path}: {e}; stopping here, output keeps everything before");
+                    break;
+                }
+            };
+            if let Err(e) = self.push(message) {
+                pushed = Err(e);
+                break;
+            }
+            progress(self.unreadable);
+        }
+        (pushed, self.unreadable, self.last_unreadable)
+    }
+
+    fn push(&mut self, message: RawMessage) -> Result<(), PipelineError> {
+        let route = self.routes.iter().find(|r| r.0 == message.topic);
+        match route {
+            Some(&(_, camera, 2)) => match message.decode::<CameraInfo>() {
+                Ok(info) => self.runtime.push_camera_info(camera, info),
+                Err(e) => {
+                    warn!("skipping CameraInfo on {}: {e}", message.topic);
+                    Ok(())
+                }
+            },
+            Some(&(_, camera, kind)) => self.push_image(camera, kind, message),
+            None => {
+                self.keep(message);
+                Ok(())
+            }
+        }
+    }
+
+    /// An undecodable image is counted and skipped (it has no stamp to report it under).
+    fn push_image(
+        &mut self,
+        camera: usize,
+        kind: u8,
+        message: RawMessage,
+    ) -> Result<(), PipelineError> {
+        let decoded =
+            if kind == 1 || message.type_name == <CompressedImage as RosMessage>::TYPE_NAME {
+                message
+                    .decode::<CompressedImage>()
+                    .map(ImageMessage::Compressed)
+            } else {
+                message.decode::<Image>().map(ImageMessage::Raw)
+            };
+        match decoded {
+            Ok(image) => {
+                let _ = self.kept.send(Kept::Mark {
+                    tag: self.tag,
+                    log_time: message.log_time,
+                });
+                let r = self.runtime.push_image(camera, image, self.tag);
+                self.tag += 1;
+                r
+            }
+            Err(e) => {
+                warn!(
+                    "skipping image on {} at log time {}: {e}",
+                    message.topic, message.log_time
+                );
+                self.unreadable += 1;
+                self.last_unreadable = e.to_string();
+                Ok(())
+            }
+        }
+    }
+
+    /// The input's own schema text when it has one, so the copy reads like the original.
+    fn keep(&self, message: RawMessage) {
+        let schema = match self.input.schema_text(&message.type_name) {
+            Some(text) if !text.is_empty() => text.to_string(),
+            _ => skytrack_msgs::known_schema(&message.type_name).unwrap_or_default(),
+        };
+        let _ = self.kept.send(Kept::Message {
+            topic: message.topic.clone(),
+            type_name: message.type_name.clone(),
+            schema,
+            log_time: message.log_time,
+            publish_time: message.publish_time,
+            data: message.data,
+        });
+    }
 }
