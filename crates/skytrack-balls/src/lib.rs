@@ -14,9 +14,9 @@
 //! which a generic edge or ellipse detector does not.
 
 pub mod detector;
+pub mod onnx_runtime;
 pub mod placement;
 pub mod refine;
-pub mod onnx_runtime;
 pub mod stage;
 pub mod tracker;
 

@@ -3,7 +3,7 @@
 use nalgebra::{Isometry3, Quaternion as NaQuaternion, Translation3, UnitQuaternion};
 
 use crate::builtin_interfaces::Time;
-use crate::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+use crate::geometry_msgs::{Point, Pose, Quaternion, Transform, TransformStamped, Vector3};
 use crate::std_msgs::Header;
 
 /// The message for `parent_from_child` (a point in `child` mapped into `parent`), stamped.
@@ -48,6 +48,32 @@ pub fn isometry(transform: &Transform) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(t.x, t.y, t.z),
         UnitQuaternion::from_quaternion(NaQuaternion::new(q.w, q.x, q.y, q.z)),
+    )
+}
+
+/// The pose message of `parent_from_child`: the same numbers as [`transform`], bit for bit.
+pub fn pose(parent_from_child: &Isometry3<f64>) -> Pose {
+    let Transform {
+        translation: t,
+        rotation,
+    } = transform(parent_from_child);
+    Pose {
+        position: Point {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
+        orientation: rotation,
+    }
+}
+
+/// The isometry of a pose, bit for bit: the quaternion is taken as sent (the sender's was unit),
+/// so a split pipeline composes exactly what the in-process one does.
+pub fn isometry_of_pose(pose: &Pose) -> Isometry3<f64> {
+    let q = &pose.orientation;
+    Isometry3::from_parts(
+        Translation3::new(pose.position.x, pose.position.y, pose.position.z),
+        UnitQuaternion::new_unchecked(NaQuaternion::new(q.w, q.x, q.y, q.z)),
     )
 }
 

@@ -3,45 +3,19 @@
 //! [`skytrack_pipeline::camera_observations`] in the composed run, so a split run's `/tf` equals the
 //! composed one's.
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Matrix6, Vector3};
 use skytrack_balls::{BallReport, Detection};
 use skytrack_fusion::{BallInput, CameraObservations, PoseInput, field_covariance_from_camera};
 use skytrack_msgs::builtin_interfaces::Time;
 use skytrack_msgs::frames::tag_frame_id;
-use skytrack_msgs::geometry_msgs::{self, Point, Pose, PoseWithCovariance};
+use skytrack_msgs::geometry_msgs::{Point, PoseWithCovariance};
 use skytrack_msgs::skytrack_msgs::{
     BallObservation, BallObservations, RobotObservation, TagObservation, TagObservations,
 };
 use skytrack_msgs::std_msgs::Header;
+use skytrack_msgs::tf;
 use skytrack_tags::TagFrame;
 use tracing::warn;
-
-pub(crate) fn pose_of(iso: &Isometry3<f64>) -> Pose {
-    let t = iso.translation.vector;
-    let q = iso.rotation.into_inner();
-    Pose {
-        position: Point {
-            x: t.x,
-            y: t.y,
-            z: t.z,
-        },
-        orientation: geometry_msgs::Quaternion {
-            x: q.i,
-            y: q.j,
-            z: q.k,
-            w: q.w,
-        },
-    }
-}
-
-/// The isometry of a pose, bit for bit: the quaternion is taken as sent (the sender's was unit).
-pub(crate) fn isometry_of(p: &Pose) -> Isometry3<f64> {
-    let q = &p.orientation;
-    Isometry3::from_parts(
-        Translation3::new(p.position.x, p.position.y, p.position.z),
-        UnitQuaternion::new_unchecked(Quaternion::new(q.w, q.x, q.y, q.z)),
-    )
-}
 
 fn with_covariance(iso: &Isometry3<f64>, cov: &Matrix6<f64>) -> PoseWithCovariance {
     let mut covariance = [0.0; 36];
@@ -51,7 +25,7 @@ fn with_covariance(iso: &Isometry3<f64>, cov: &Matrix6<f64>) -> PoseWithCovarian
         }
     }
     PoseWithCovariance {
-        pose: pose_of(iso),
+        pose: tf::pose(iso),
         covariance,
     }
 }
@@ -70,7 +44,7 @@ pub fn tag_observations(
             frame_id: camera_frame.to_owned(),
         },
         camera: camera.to_owned(),
-        field_from_camera: pose_of(field_from_camera),
+        field_from_camera: tf::pose(field_from_camera),
         full_scan: frame.full_scan,
         tags: frame
             .observations
@@ -179,10 +153,10 @@ pub fn camera_observations(
 ) -> CameraObservations {
     let mut out = CameraObservations::empty(camera, stamp);
     if let Some(t) = tags {
-        let field_from_camera = isometry_of(&t.field_from_camera);
+        let field_from_camera = tf::isometry_of_pose(&t.field_from_camera);
         let pose = |child: String, p: &PoseWithCovariance| PoseInput {
             child,
-            field_from_child: field_from_camera * isometry_of(&p.pose),
+            field_from_child: field_from_camera * tf::isometry_of_pose(&p.pose),
             covariance: field_covariance_from_camera(&field_from_camera, &matrix6(&p.covariance)),
         };
         out.robots = t
@@ -230,7 +204,7 @@ mod tests {
     #[test]
     fn poses_survive_the_message_bit_for_bit() {
         for a in [iso(0.3, 0.7), iso(-1.25, 3.0), Isometry3::identity()] {
-            let back = isometry_of(&pose_of(&a));
+            let back = tf::isometry_of_pose(&tf::pose(&a));
             assert_eq!(back, a);
         }
     }

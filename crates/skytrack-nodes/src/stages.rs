@@ -223,14 +223,20 @@ fn merge(work: &Totals, input: &Totals) -> Totals {
     }
 }
 
-/// A decoded image must have its calibration's size.
-fn check_size(
-    image: &skytrack_image::Image8,
-    model: &CameraModel,
+/// The frame decoded to `target`; an undecodable image, or one whose size is not its
+/// calibration's, is a reason to skip the frame.
+fn decode_checked(
+    ready: &Ready,
+    target: Target,
     info_topic: &str,
-) -> Result<(), String> {
+) -> Result<skytrack_image::Image8, String> {
+    let image = ready
+        .frame
+        .decode(&ready.topic, target)
+        .map_err(|e| e.to_string())?;
+    let model = &ready.model;
     if (image.width(), image.height()) == (model.width(), model.height()) {
-        Ok(())
+        Ok(image)
     } else {
         Err(format!(
             "image is {}x{} but its CameraInfo on {info_topic} says {}x{}",
@@ -289,13 +295,10 @@ pub fn run_undistort(
     let mut log = Throttle::default();
     let outputs = [topics.image_rect.as_str()];
     image_node.run(&outputs, stop, |ready| {
-        let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
-            Ok(g) => g,
-            Err(e) => return Ok(Err(e.to_string())),
+        let gray = match decode_checked(&ready, Target::Gray, &topics.info) {
+            Ok(image) => image,
+            Err(reason) => return Ok(Err(reason)),
         };
-        if let Err(reason) = check_size(&gray, &ready.model, &topics.info) {
-            return Ok(Err(reason));
-        }
         if undistorter
             .as_ref()
             .is_none_or(|u| u.raw_camera() != &ready.model)
@@ -372,13 +375,10 @@ pub fn run_tags(
     let mut log = Throttle::default();
     let outputs = [topics.tag_observations.as_str()];
     image_node.run(&outputs, stop, |ready| {
-        let gray = match ready.frame.decode(&ready.topic, Target::Gray) {
-            Ok(g) => g,
-            Err(e) => return Ok(Err(e.to_string())),
+        let gray = match decode_checked(&ready, Target::Gray, info_topic) {
+            Ok(image) => image,
+            Err(reason) => return Ok(Err(reason)),
         };
-        if let Err(reason) = check_size(&gray, &ready.model, info_topic) {
-            return Ok(Err(reason));
-        }
         if model.as_ref().is_some_and(|m| m != &ready.model) {
             info!(
                 "camera calibration changed at {} s; resetting the tag stage",
@@ -450,13 +450,10 @@ pub fn run_balls(
     let mut log = Throttle::default();
     let outputs = [topics.ball_observations.as_str()];
     image_node.run(&outputs, stop, |ready| {
-        let bgr = match ready.frame.decode(&ready.topic, Target::Bgr) {
-            Ok(g) => g,
-            Err(e) => return Ok(Err(e.to_string())),
+        let bgr = match decode_checked(&ready, Target::Bgr, &topics.info) {
+            Ok(image) => image,
+            Err(reason) => return Ok(Err(reason)),
         };
-        if let Err(reason) = check_size(&bgr, &ready.model, &topics.info) {
-            return Ok(Err(reason));
-        }
         if stage.as_ref().is_none_or(|(m, _)| m != &ready.model) {
             let s = BallStage::new(stage_config.clone(), &ready.model, field_from_camera)?;
             stage = Some((ready.model.clone(), s));

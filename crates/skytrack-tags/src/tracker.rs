@@ -330,26 +330,6 @@ impl Drop for TagTracker {
     }
 }
 
-/// nice +10 for the calling thread only (on Linux the nice value is per thread): the scanner
-/// then yields to the per-frame threads of every stage when the cores are busy. Failing to lower
-/// one's own priority changes only speed, so it is logged, not returned.
-fn lower_this_threads_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        // SAFETY: plain system calls on the calling thread's id, no memory is passed.
-        let rc = unsafe {
-            let tid = libc::gettid();
-            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10)
-        };
-        if rc != 0 {
-            warn!(
-                "cannot lower the tag scanner's priority: {}",
-                std::io::Error::last_os_error()
-            );
-        }
-    }
-}
-
 fn scanner_gone() -> TagError {
     TagError::Scanner {
         reason: "the scanner thread has stopped".into(),
@@ -367,7 +347,7 @@ fn scan_loop(
     let mut scans = 0u64;
     while let Ok(req) = requests.recv() {
         if background && scans == 1 {
-            lower_this_threads_priority();
+            skytrack_priority::lower_this_threads_priority("tag scanner");
         }
         scans += 1;
         let t0 = Instant::now();

@@ -45,7 +45,7 @@ impl FullFrameWorker {
                     // The first pass is waited for (frame 0): it runs at normal priority, or a
                     // busy machine would stall the first frame for seconds.
                     if background && k == 1 {
-                        lower_this_threads_priority();
+                        skytrack_priority::lower_this_threads_priority("whole-frame thread");
                     }
                     let t = Instant::now();
                     let region = Region::whole(&job.image, shrink);
@@ -105,25 +105,6 @@ impl FullFrameWorker {
             )));
         }
         Ok(result)
-    }
-}
-
-/// nice +10 for the calling thread only (on Linux the nice value is per thread). Failing to lower
-/// one's own priority changes only speed, so it is logged, not returned.
-fn lower_this_threads_priority() {
-    #[cfg(target_os = "linux")]
-    {
-        // SAFETY: plain system calls on the calling thread's id, no memory is passed.
-        let rc = unsafe {
-            let tid = libc::gettid();
-            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10)
-        };
-        if rc != 0 {
-            tracing::warn!(
-                "cannot lower the whole-frame thread's priority: {}",
-                std::io::Error::last_os_error()
-            );
-        }
     }
 }
 
