@@ -4,27 +4,15 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
-use std::process::Command;
 
+#[path = "cli_common.rs"]
+mod cli_common;
+use cli_common::skytrack;
 use skytrack_bag::BagReader;
 use skytrack_config::Config;
 use skytrack_eval::{EvalOptions, ObjectClass, evaluate_bag};
 use skytrack_msgs::apriltag_msgs::AprilTagDetectionArray;
 use skytrack_msgs::tf2_msgs::TFMessage;
-
-fn skytrack(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_skytrack"))
-        .args(args)
-        .output()
-        .expect("cannot start skytrack");
-    assert!(
-        out.status.success(),
-        "skytrack {args:?} failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn replay(config: &Path, input: &Path, output: &Path) -> String {
     skytrack(&[

@@ -4,23 +4,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-use skytrack_eval::{EvalOptions, Evaluation, ObjectClass, evaluate_bag};
-
-fn skytrack(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_skytrack"))
-        .args(args)
-        .output()
-        .expect("cannot start skytrack");
-    assert!(
-        out.status.success(),
-        "skytrack {args:?} failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
+#[path = "cli_common.rs"]
+mod cli_common;
+use cli_common::skytrack;
+use skytrack_eval::{ClassScore, EvalOptions, Evaluation, ObjectClass, evaluate_bag};
 
 /// Renders `scene` with `frames` frames, replays it with the config synth wrote, and scores it.
 fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluation) {
@@ -55,6 +43,17 @@ fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluati
     (out, e)
 }
 
+/// The score's 3D error (mean, max) in mm and orientation error (mean, max) in degrees are
+/// within the bounds.
+fn assert_errors_within(s: &ClassScore, scene: &str, mm: (f64, f64), deg: (f64, f64)) {
+    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    assert!(p.mean <= mm.0 && p.max <= mm.1, "{scene} 3D error {p:?}");
+    assert!(
+        o.mean <= deg.0 && o.max <= deg.1,
+        "{scene} orientation error {o:?}"
+    );
+}
+
 #[test]
 fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     let dir = tempfile::tempdir().unwrap();
@@ -64,12 +63,7 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     let (out, e) = synth_replay_eval(dir.path(), "grid", 15);
     let s = e.score(ObjectClass::FreeTag).unwrap();
     assert_eq!(s.recall(), Some(1.0), "grid recall {s:?}");
-    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
-    assert!(p.mean <= 1.0 && p.max <= 2.0, "grid 3D error {p:?}");
-    assert!(
-        o.mean <= 0.1 && o.max <= 0.6,
-        "grid orientation error {o:?}"
-    );
+    assert_errors_within(s, "grid", (1.0, 2.0), (0.1, 0.6));
 
     // The CLI prints the same numbers.
     let text = skytrack(&["eval", "--input", out.to_str().unwrap()]);
@@ -94,24 +88,14 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     let max_tilt = centre.iter().map(|r| r.tilt_deg).fold(0.0, f64::max);
     assert!((max_tilt - 70.0).abs() < 1e-6, "{max_tilt}");
     let s = e.score(ObjectClass::FreeTag).unwrap();
-    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
-    assert!(p.mean <= 1.0 && p.max <= 4.5, "tilt 3D error {p:?}");
-    assert!(
-        o.mean <= 0.45 && o.max <= 4.0,
-        "tilt orientation error {o:?}"
-    );
+    assert_errors_within(s, "tilt", (1.0, 4.5), (0.45, 4.0));
 
     // thesis: 4 walking robots, realistic sensor, 4 frames. Benchmark (40 frames): mean 1.41 mm,
     // max 6.5 mm, orientation mean 0.088 deg, max 0.51 deg.
     let (_, e) = synth_replay_eval(dir.path(), "thesis", 4);
     let s = e.score(ObjectClass::Robot).unwrap();
     assert_eq!(s.recall(), Some(1.0), "thesis recall {s:?}");
-    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
-    assert!(p.mean <= 2.0 && p.max <= 7.0, "thesis 3D error {p:?}");
-    assert!(
-        o.mean <= 0.15 && o.max <= 0.6,
-        "thesis orientation error {o:?}"
-    );
+    assert_errors_within(s, "thesis", (2.0, 7.0), (0.15, 0.6));
 }
 
 /// The same `grid` frames through the `remap` undistort mode (detection on rectified images):
@@ -142,10 +126,5 @@ fn grid_in_remap_mode_reaches_the_goals() {
     assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
     let s = e.score(ObjectClass::FreeTag).unwrap();
     assert_eq!(s.recall(), Some(1.0), "remap recall {s:?}");
-    let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
-    assert!(p.mean <= 1.0 && p.max <= 2.0, "remap 3D error {p:?}");
-    assert!(
-        o.mean <= 0.1 && o.max <= 0.6,
-        "remap orientation error {o:?}"
-    );
+    assert_errors_within(s, "remap", (1.0, 2.0), (0.1, 0.6));
 }

@@ -8,10 +8,10 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_compare::source::transform_stamped;
 use skytrack_compare::{
-    AlignMode, Association, Metric, Options, PoseRelation, Source, Trajectory, compare,
+    AlignMode, Association, Metric, Options, PoseRelation, Report, Source, Trajectory, compare,
 };
 use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::geometry_msgs::{Point, Pose, Quaternion};
+use skytrack_msgs::geometry_msgs::{Pose, Quaternion};
 use skytrack_msgs::geometry_stamped::{PointStamped, PoseStamped};
 use skytrack_msgs::nav_msgs::Odometry;
 use skytrack_msgs::sensor_msgs::CompressedImage;
@@ -94,20 +94,22 @@ fn se2_alignment_recovers_a_planar_offset() {
     assert!(r.ape["yaw_deg"].max < 1e-7);
 }
 
-#[test]
-fn a_known_latency_is_estimated_within_a_millisecond() {
-    let latency = 0.0731;
-    let truth = sampled(30.0, 0.0, 450, robot);
-    // The robot's estimate of where it was, stamped `latency` late, on its own 30 Hz clock.
-    let estimate = sampled(30.0, 0.2 + 0.013, 400, |t| robot(t - latency));
+/// Compares with the time offset estimated (searching ±0.5 s) and asserts that the estimate is
+/// `-latency` within a millisecond, with an uncertainty under a millisecond.
+fn latency_found_within_a_millisecond(
+    truth: &Trajectory,
+    estimate: &Trajectory,
+    latency: f64,
+    case: &str,
+) -> Report {
     let options = Options {
         estimate_offset: Some(0.5),
         ..ape_only()
     };
-    let r = compare(&truth, &estimate, &options).unwrap();
+    let r = compare(truth, estimate, &options).unwrap();
     let o = r.time_offset.unwrap();
     eprintln!(
-        "latency {latency} s: estimated {:+.6} s ± {:.6} s",
+        "latency {latency} s{case}: estimated {:+.6} s ± {:.6} s",
         o.offset_s, o.std_s
     );
     assert!(
@@ -116,6 +118,16 @@ fn a_known_latency_is_estimated_within_a_millisecond() {
         o.offset_s
     );
     assert!(o.std_s < 1e-3, "std {}", o.std_s);
+    r
+}
+
+#[test]
+fn a_known_latency_is_estimated_within_a_millisecond() {
+    let latency = 0.0731;
+    let truth = sampled(30.0, 0.0, 450, robot);
+    // The robot's estimate of where it was, stamped `latency` late, on its own 30 Hz clock.
+    let estimate = sampled(30.0, 0.2 + 0.013, 400, |t| robot(t - latency));
+    let r = latency_found_within_a_millisecond(&truth, &estimate, latency, "");
     assert!(r.ape["trans_part"].rmse < 3e-3);
     // without the offset the same data is centimetres off
     let plain = compare(&truth, &estimate, &ape_only()).unwrap();
@@ -131,23 +143,9 @@ fn latency_is_found_past_flipped_poses() {
     for p in &mut estimate.frame_from_body[200..240] {
         *p = half_turn * *p;
     }
-    let options = Options {
-        estimate_offset: Some(0.5),
-        ..ape_only()
-    };
-    let r = compare(&truth, &estimate, &options).unwrap();
-    let o = r.time_offset.unwrap();
-    eprintln!(
-        "latency {latency} s with 40 flipped poses: estimated {:+.6} s ± {:.6} s",
-        o.offset_s, o.std_s
-    );
-    assert!(
-        (o.offset_s + latency).abs() < 1e-3,
-        "estimated {}",
-        o.offset_s
-    );
+    let r =
+        latency_found_within_a_millisecond(&truth, &estimate, latency, " with 40 flipped poses");
     assert_eq!(r.flips.unwrap().count, 40);
-    assert!(o.std_s < 1e-3, "std {}", o.std_s);
 }
 
 #[test]
@@ -229,20 +227,7 @@ fn header(t: f64, frame: &str) -> Header {
 }
 
 fn pose_msg(p: &Isometry3<f64>) -> Pose {
-    let (v, q) = (p.translation.vector, p.rotation.quaternion());
-    Pose {
-        position: Point {
-            x: v.x,
-            y: v.y,
-            z: v.z,
-        },
-        orientation: Quaternion {
-            x: q.i,
-            y: q.j,
-            z: q.k,
-            w: q.w,
-        },
-    }
+    skytrack_msgs::tf::pose(p)
 }
 
 /// A bag holding the same robot motion as every supported message type, a TF tree

@@ -382,7 +382,6 @@ fn ape_and_rpe_equal_evo() {
 fn bag_topics_equal_evo() {
     use skytrack_bag::{BagWriter, WriterOptions};
     use skytrack_msgs::builtin_interfaces::Time;
-    use skytrack_msgs::geometry_msgs::{Point, Pose, Quaternion};
     use skytrack_msgs::geometry_stamped::PoseStamped;
     use skytrack_msgs::nav_msgs::Odometry;
     use skytrack_msgs::std_msgs::Header;
@@ -394,7 +393,6 @@ fn bag_topics_equal_evo() {
     let bag = dir.path().join("robot_bag");
     let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
     let msg = |t: f64, p: &Isometry3<f64>| {
-        let (v, q) = (p.translation.vector, p.rotation.quaternion());
         let ns = (t * 1e9).round() as u64;
         (
             ns,
@@ -402,19 +400,7 @@ fn bag_topics_equal_evo() {
                 stamp: Time::from_nanos(ns),
                 frame_id: "field".into(),
             },
-            Pose {
-                position: Point {
-                    x: v.x,
-                    y: v.y,
-                    z: v.z,
-                },
-                orientation: Quaternion {
-                    x: q.i,
-                    y: q.j,
-                    z: q.k,
-                    w: q.w,
-                },
-            },
+            skytrack_msgs::tf::pose(p),
         )
     };
     // log-time order across both topics, as a recorder writes them

@@ -443,6 +443,10 @@ fn fixed(m: f32) -> Option<i32> {
 }
 
 #[cfg(test)]
+#[path = "../tests/support/splitmix.rs"]
+mod splitmix;
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -552,28 +556,7 @@ mod tests {
         assert!(identity.is_identity());
     }
 
-    /// splitmix64: a few lines of deterministic test randomness, rather than new
-    /// dev-dependencies in the shared lock file.
-    struct Rng(u64);
-
-    impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-
-        fn below(&mut self, n: u64) -> u64 {
-            self.next() % n
-        }
-
-        /// Uniform in `lo..hi`.
-        fn float(&mut self, lo: f32, hi: f32) -> f32 {
-            lo + (hi - lo) * (self.next() >> 40) as f32 / (1u64 << 24) as f32
-        }
-    }
+    use super::splitmix::Rng;
 
     /// Every kernel this CPU runs; on x86-64 that must include AVX2, so the vector kernel
     /// cannot go untested unnoticed.
