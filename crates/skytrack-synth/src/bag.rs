@@ -17,7 +17,7 @@ use skytrack_msgs::tf2_msgs::TFMessage;
 use skytrack_msgs::tf::transform_stamped;
 
 use crate::SynthError;
-use crate::render::{CameraRays, TagTextures, render_with};
+use crate::render::{CameraRays, ObjectVisibility, TagTextures, render_with};
 use crate::scene::{Scene, SceneCamera};
 use crate::scenes::build_scene;
 
@@ -50,16 +50,7 @@ pub fn write_scene(
     mut progress: impl FnMut(u32, u32),
 ) -> Result<SynthSummary, SynthError> {
     let scene = build_scene(&options.scene, options.seed, options.frames)?;
-    if !skytrack_image::SUPPORTED_ENCODINGS.contains(&options.encoding.as_str()) {
-        return Err(SynthError::Scene {
-            scene: scene.name.clone(),
-            message: format!(
-                "unsupported --encoding {:?}; supported: {}",
-                options.encoding,
-                skytrack_image::SUPPORTED_ENCODINGS.join(", ")
-            ),
-        });
-    }
+    check_encoding(&scene, &options.encoding)?;
     let mut writer = BagWriter::create(&options.out_dir, WriterOptions::default())?;
     let textures = TagTextures::new(&scene)?;
     let rays: Vec<CameraRays> = scene
@@ -80,60 +71,16 @@ pub fn write_scene(
         };
         for (c, cam) in scene.cameras.iter().enumerate() {
             let mut render = render_with(&scene, &rays[c], &textures, frame);
-            let seed = options
-                .seed
-                .wrapping_mul(0x9E37_79B9)
-                .wrapping_add(frame as u64 * 131 + c as u64);
-            let image = scene
-                .effects
-                .apply(render.width, render.height, &mut render.rgb, seed)?;
-            let header = Header {
-                stamp,
-                frame_id: cam.frame_id.clone(),
-            };
-            writer.write(
-                &cam.info_topic,
-                stamp_ns,
-                &cam.model.to_camera_info(header.clone()),
+            let image = scene.effects.apply(
+                render.width,
+                render.height,
+                &mut render.rgb,
+                sensor_seed(options.seed, frame, c),
             )?;
-            match options.compressed {
-                Some(format) => {
-                    let mut msg = skytrack_image::encode_compressed(&image, format)?;
-                    msg.header = header;
-                    writer.write(
-                        &skytrack_msgs::frames::topics::compressed(&cam.image_topic),
-                        stamp_ns,
-                        &msg,
-                    )?;
-                }
-                None => {
-                    let mut msg = skytrack_image::encode_image(&image, &options.encoding)?;
-                    msg.header = header;
-                    writer.write(&cam.image_topic, stamp_ns, &msg)?;
-                }
-            }
+            write_camera_frame(&mut writer, options, cam, stamp_ns, &image)?;
             images += 1;
             for v in render.visibility {
-                visibility.status.push(DiagnosticStatus {
-                    level: DiagnosticStatus::LEVEL_OK,
-                    name: v.frame_name.clone(),
-                    message: format!("{:.3} visible", v.visible_fraction()),
-                    hardware_id: cam.name.clone(),
-                    values: vec![
-                        KeyValue {
-                            key: "visible_pixels".into(),
-                            value: v.visible_pixels.to_string(),
-                        },
-                        KeyValue {
-                            key: "unoccluded_pixels".into(),
-                            value: v.unoccluded_pixels.to_string(),
-                        },
-                        KeyValue {
-                            key: "visible_fraction".into(),
-                            value: format!("{:.6}", v.visible_fraction()),
-                        },
-                    ],
-                });
+                visibility.status.push(visibility_status(cam, &v));
             }
         }
         writer.write(GROUND_TRUTH_TOPIC, stamp_ns, &ground_truth(&scene, frame))?;
@@ -147,6 +94,88 @@ pub fn write_scene(
         images,
         config_paths,
     })
+}
+
+/// Refuses an encoding skytrack cannot write before any rendering starts.
+fn check_encoding(scene: &Scene, encoding: &str) -> Result<(), SynthError> {
+    if !skytrack_image::SUPPORTED_ENCODINGS.contains(&encoding) {
+        return Err(SynthError::Scene {
+            scene: scene.name.clone(),
+            message: format!(
+                "unsupported --encoding {:?}; supported: {}",
+                encoding,
+                skytrack_image::SUPPORTED_ENCODINGS.join(", ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The sensor noise seed of one camera's frame: different for every image, and the same on
+/// every run with the same `--seed`.
+fn sensor_seed(seed: u64, frame: u32, camera: usize) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9)
+        .wrapping_add(frame as u64 * 131 + camera as u64)
+}
+
+/// Writes the camera's CameraInfo and its image (raw, or compressed when asked) at `stamp_ns`.
+fn write_camera_frame(
+    writer: &mut BagWriter,
+    options: &SynthOptions,
+    cam: &SceneCamera,
+    stamp_ns: u64,
+    image: &skytrack_image::Image8,
+) -> Result<(), SynthError> {
+    let header = Header {
+        stamp: Time::from_nanos(stamp_ns),
+        frame_id: cam.frame_id.clone(),
+    };
+    writer.write(
+        &cam.info_topic,
+        stamp_ns,
+        &cam.model.to_camera_info(header.clone()),
+    )?;
+    match options.compressed {
+        Some(format) => {
+            let mut msg = skytrack_image::encode_compressed(image, format)?;
+            msg.header = header;
+            writer.write(
+                &skytrack_msgs::frames::topics::compressed(&cam.image_topic),
+                stamp_ns,
+                &msg,
+            )?;
+        }
+        None => {
+            let mut msg = skytrack_image::encode_image(image, &options.encoding)?;
+            msg.header = header;
+            writer.write(&cam.image_topic, stamp_ns, &msg)?;
+        }
+    }
+    Ok(())
+}
+
+/// One tracked object's visibility in one camera, as a diagnostic status of that camera.
+fn visibility_status(cam: &SceneCamera, v: &ObjectVisibility) -> DiagnosticStatus {
+    DiagnosticStatus {
+        level: DiagnosticStatus::LEVEL_OK,
+        name: v.frame_name.clone(),
+        message: format!("{:.3} visible", v.visible_fraction()),
+        hardware_id: cam.name.clone(),
+        values: vec![
+            KeyValue {
+                key: "visible_pixels".into(),
+                value: v.visible_pixels.to_string(),
+            },
+            KeyValue {
+                key: "unoccluded_pixels".into(),
+                value: v.unoccluded_pixels.to_string(),
+            },
+            KeyValue {
+                key: "visible_fraction".into(),
+                value: format!("{:.6}", v.visible_fraction()),
+            },
+        ],
+    }
 }
 
 /// Exact poses at the frame's stamp (mid-exposure), named as skytrack names its output.

@@ -254,7 +254,23 @@ struct Shader<'a> {
 
 const AMBIENT: f32 = 0.5;
 
-impl Shader<'_> {
+impl<'a> Shader<'a> {
+    /// Decoys lie on the floor, so only the other objects of `mid` can cast shadows.
+    fn new(scene: &'a Scene, mid: &[Instance]) -> Self {
+        let light = scene.light_direction.normalize();
+        let casters = mid
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.role != Role::Decoy)
+            .map(|(i, _)| i)
+            .collect();
+        Shader {
+            scene,
+            light,
+            casters,
+        }
+    }
+
     fn lambert(&self, normal: &V3) -> f32 {
         AMBIENT + (1.0 - AMBIENT) * normal.dot(&self.light).abs().min(1.0) as f32
     }
@@ -495,14 +511,45 @@ pub(crate) fn render_with(
     textures: &TagTextures,
     frame: u32,
 ) -> FrameRender {
-    let t = scene.frame_time(frame);
+    let objs_per_subframe = instances_during_exposure(scene, textures, scene.frame_time(frame));
+    let mid = &objs_per_subframe[objs_per_subframe.len() / 2];
+    let (tiles_x, tiles) = tile_candidates(rays, &objs_per_subframe);
+    let exposure = Exposure {
+        rays,
+        shader: Shader::new(scene, mid),
+        objs_per_subframe: &objs_per_subframe,
+        mid,
+        moving: moving_objects(&objs_per_subframe),
+        tiles_x,
+        tiles,
+    };
+    let corner_keys = exposure.corner_keys();
+    let names = tracked_names(scene);
+    let (w, h) = (rays.width, rays.height);
+    let mut rgb = vec![0f32; w * h * 3];
+    let counts: Vec<(u32, u32)> = rgb
+        .par_chunks_mut(w * 3)
+        .enumerate()
+        .map(|(py, row)| exposure.shade_row(py, row, &corner_keys, names.len()))
+        .reduce(|| vec![(0, 0); names.len()], add_counts);
+    FrameRender {
+        width: w as u32,
+        height: h as u32,
+        rgb,
+        visibility: visibility_of(names, counts),
+    }
+}
+
+/// The scene at each sub-frame time of the exposure (one sub-frame without motion blur), so
+/// moving objects can be averaged over their sweep.
+fn instances_during_exposure(scene: &Scene, textures: &TagTextures, t: f64) -> Vec<Vec<Instance>> {
     let effects = &scene.effects;
     let subframes = if effects.exposure_s > 0.0 {
         effects.subframes.max(1)
     } else {
         1
     };
-    let objs_per_subframe: Vec<Vec<Instance>> = (0..subframes)
+    (0..subframes)
         .map(|k| {
             let offset = if subframes == 1 {
                 0.0
@@ -511,130 +558,34 @@ pub(crate) fn render_with(
             };
             instances(scene, textures, t + offset)
         })
-        .collect();
+        .collect()
+}
+
+/// Which objects move during the exposure: only pixels near those need the costly sub-frame
+/// samples.
+fn moving_objects(objs_per_subframe: &[Vec<Instance>]) -> Vec<bool> {
     let mid = &objs_per_subframe[objs_per_subframe.len() / 2];
-    let moving: Vec<bool> = (0..mid.len())
+    (0..mid.len())
         .map(|i| {
             objs_per_subframe
                 .iter()
                 .any(|objs| (objs[i].shape.bounds().0 - mid[i].shape.bounds().0).norm() > 1e-7)
         })
-        .collect();
-    let light = scene.light_direction.normalize();
-    let casters = mid
-        .iter()
-        .enumerate()
-        .filter(|(_, o)| o.role != Role::Decoy)
-        .map(|(i, _)| i)
-        .collect();
-    let shader = Shader {
-        scene,
-        light,
-        casters,
-    };
-    let (tiles_x, tiles) = tile_candidates(rays, &objs_per_subframe);
-    let (w, h) = (rays.width, rays.height);
-    let o = rays.origin;
-    let tile_of = |x: usize, y: usize| &tiles[(y / TILE) * tiles_x + x / TILE];
+        .collect()
+}
 
-    // Region keys at every pixel corner, at mid-exposure.
-    let corner_keys: Vec<u64> = (0..=h)
-        .into_par_iter()
-        .flat_map_iter(|gy| {
-            let (shader, rays) = (&shader, rays);
-            (0..=w).map(move |gx| {
-                let d = rays.corner(gx, gy).normalize();
-                let cands = tile_of(gx.min(w - 1), gy.min(h - 1));
-                shader.trace(mid, cands, &o, &d).1
-            })
-        })
-        .collect();
+/// Per-object (visible, unoccluded) pixel counts of two image parts, summed.
+fn add_counts(mut a: Vec<(u32, u32)>, b: Vec<(u32, u32)>) -> Vec<(u32, u32)> {
+    a.iter_mut().zip(b).for_each(|(a, b)| {
+        a.0 += b.0;
+        a.1 += b.1;
+    });
+    a
+}
 
-    let names = tracked_names(scene);
-    let mut rgb = vec![0f32; w * h * 3];
-    let counts: Vec<(u32, u32)> = rgb
-        .par_chunks_mut(w * 3)
-        .enumerate()
-        .map(|(py, row)| {
-            let mut counts = vec![(0u32, 0u32); names.len()];
-            for px in 0..w {
-                let cands = tile_of(px, py);
-                let centre = rays.ray(px, py, 0.5, 0.5);
-                let k = |gx: usize, gy: usize| corner_keys[gy * (w + 1) + gx];
-                let uniform = k(px, py) == k(px + 1, py)
-                    && k(px, py) == k(px, py + 1)
-                    && k(px, py) == k(px + 1, py + 1);
-                let in_motion = cands.iter().any(|&i| {
-                    let i = i as usize;
-                    moving[i] && {
-                        let (c, r) = mid[i].shape.bounds();
-                        let sweep = objs_per_subframe
-                            .iter()
-                            .map(|objs| (objs[i].shape.bounds().0 - c).norm())
-                            .fold(0.0, f64::max);
-                        ray_near_sphere(&o, &centre, &c, r + sweep + 0.01)
-                    }
-                });
-                let (colour, hit) = if in_motion {
-                    let mut acc = [0f32; 3];
-                    let mut n = 0;
-                    for objs in &objs_per_subframe {
-                        for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
-                            let c = shader.trace(objs, cands, &o, &rays.ray(px, py, sx, sy)).0;
-                            acc.iter_mut().zip(c).for_each(|(a, c)| *a += c);
-                            n += 1;
-                        }
-                    }
-                    let hit = shader.trace(mid, cands, &o, &centre).2;
-                    (acc.map(|a| a / n as f32), hit)
-                } else if uniform {
-                    let (c, _, hit) = shader.trace(mid, cands, &o, &centre);
-                    (c, hit)
-                } else {
-                    let mut acc = [0f32; 3];
-                    for sy in 0..EDGE_SAMPLES {
-                        for sx in 0..EDGE_SAMPLES {
-                            let s = |i: usize| (i as f64 + 0.5) / EDGE_SAMPLES as f64;
-                            let c = shader
-                                .trace(mid, cands, &o, &rays.ray(px, py, s(sx), s(sy)))
-                                .0;
-                            acc.iter_mut().zip(c).for_each(|(a, c)| *a += c);
-                        }
-                    }
-                    let hit = shader.trace(mid, cands, &o, &centre).2;
-                    (acc.map(|a| a / (EDGE_SAMPLES * EDGE_SAMPLES) as f32), hit)
-                };
-                row[px * 3..px * 3 + 3].copy_from_slice(&colour);
-                // Only a tag's printed face counts as seeing it.
-                if let Some((i, true)) = hit
-                    && let Role::Tracked(n) = mid[i].role
-                {
-                    counts[n].0 += 1;
-                }
-                for &i in cands {
-                    if let Role::Tracked(n) = mid[i as usize].role
-                        && mid[i as usize]
-                            .shape
-                            .intersect(&o, &centre)
-                            .is_some_and(|h| h.front)
-                    {
-                        counts[n].1 += 1;
-                    }
-                }
-            }
-            counts
-        })
-        .reduce(
-            || vec![(0, 0); names.len()],
-            |mut a, b| {
-                a.iter_mut().zip(b).for_each(|(a, b)| {
-                    a.0 += b.0;
-                    a.1 += b.1;
-                });
-                a
-            },
-        );
-    let visibility = names
+/// `counts` are in the order of `names` ([`tracked_names`]), as `Role::Tracked` numbers them.
+fn visibility_of(names: Vec<String>, counts: Vec<(u32, u32)>) -> Vec<ObjectVisibility> {
+    names
         .into_iter()
         .zip(counts)
         .map(
@@ -644,12 +595,168 @@ pub(crate) fn render_with(
                 unoccluded_pixels,
             },
         )
-        .collect();
-    FrameRender {
-        width: w as u32,
-        height: h as u32,
-        rgb,
-        visibility,
+        .collect()
+}
+
+/// One frame's exposure as the pixel loop sees it: shared read-only by the row workers.
+struct Exposure<'a> {
+    rays: &'a CameraRays,
+    shader: Shader<'a>,
+    objs_per_subframe: &'a [Vec<Instance>],
+    /// The objects at mid-exposure, the frame's stamp.
+    mid: &'a [Instance],
+    moving: Vec<bool>,
+    tiles_x: usize,
+    tiles: Vec<Vec<u16>>,
+}
+
+impl Exposure<'_> {
+    fn tile_of(&self, x: usize, y: usize) -> &[u16] {
+        &self.tiles[(y / TILE) * self.tiles_x + x / TILE]
+    }
+
+    /// Region keys at every pixel corner, at mid-exposure: a pixel whose four corners agree
+    /// needs only one sample.
+    fn corner_keys(&self) -> Vec<u64> {
+        let (w, h) = (self.rays.width, self.rays.height);
+        let o = self.rays.origin;
+        (0..=h)
+            .into_par_iter()
+            .flat_map_iter(|gy| {
+                (0..=w).map(move |gx| {
+                    let d = self.rays.corner(gx, gy).normalize();
+                    let cands = self.tile_of(gx.min(w - 1), gy.min(h - 1));
+                    self.shader.trace(self.mid, cands, &o, &d).1
+                })
+            })
+            .collect()
+    }
+
+    /// Shades image row `py` into `row` and returns its per-object visibility counts.
+    fn shade_row(
+        &self,
+        py: usize,
+        row: &mut [f32],
+        corner_keys: &[u64],
+        objects: usize,
+    ) -> Vec<(u32, u32)> {
+        let w = self.rays.width;
+        let mut counts = vec![(0u32, 0u32); objects];
+        for px in 0..w {
+            let cands = self.tile_of(px, py);
+            let centre = self.rays.ray(px, py, 0.5, 0.5);
+            let k = |gx: usize, gy: usize| corner_keys[gy * (w + 1) + gx];
+            let uniform = k(px, py) == k(px + 1, py)
+                && k(px, py) == k(px, py + 1)
+                && k(px, py) == k(px + 1, py + 1);
+            let (colour, hit) = if self.in_motion(cands, &centre) {
+                self.motion_blurred(px, py, cands, &centre)
+            } else if uniform {
+                let (c, _, hit) = self
+                    .shader
+                    .trace(self.mid, cands, &self.rays.origin, &centre);
+                (c, hit)
+            } else {
+                self.edge_supersampled(px, py, cands, &centre)
+            };
+            row[px * 3..px * 3 + 3].copy_from_slice(&colour);
+            self.count_visibility(&mut counts, hit, cands, &centre);
+        }
+        counts
+    }
+
+    /// Whether the pixel's centre ray passes near something that moves during the exposure.
+    fn in_motion(&self, cands: &[u16], centre: &V3) -> bool {
+        let o = self.rays.origin;
+        cands.iter().any(|&i| {
+            let i = i as usize;
+            self.moving[i] && {
+                let (c, r) = self.mid[i].shape.bounds();
+                let sweep = self
+                    .objs_per_subframe
+                    .iter()
+                    .map(|objs| (objs[i].shape.bounds().0 - c).norm())
+                    .fold(0.0, f64::max);
+                ray_near_sphere(&o, centre, &c, r + sweep + 0.01)
+            }
+        })
+    }
+
+    /// 2 x 2 samples in every sub-frame: the blur of a moving object.
+    fn motion_blurred(
+        &self,
+        px: usize,
+        py: usize,
+        cands: &[u16],
+        centre: &V3,
+    ) -> ([f32; 3], Option<(usize, bool)>) {
+        let o = self.rays.origin;
+        let mut acc = [0f32; 3];
+        let mut n = 0;
+        for objs in self.objs_per_subframe {
+            for (sx, sy) in [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75), (0.75, 0.75)] {
+                let c = self
+                    .shader
+                    .trace(objs, cands, &o, &self.rays.ray(px, py, sx, sy))
+                    .0;
+                acc.iter_mut().zip(c).for_each(|(a, c)| *a += c);
+                n += 1;
+            }
+        }
+        let hit = self.shader.trace(self.mid, cands, &o, centre).2;
+        (acc.map(|a| a / n as f32), hit)
+    }
+
+    /// N x N samples at mid-exposure: an antialiased edge.
+    fn edge_supersampled(
+        &self,
+        px: usize,
+        py: usize,
+        cands: &[u16],
+        centre: &V3,
+    ) -> ([f32; 3], Option<(usize, bool)>) {
+        let o = self.rays.origin;
+        let mut acc = [0f32; 3];
+        for sy in 0..EDGE_SAMPLES {
+            for sx in 0..EDGE_SAMPLES {
+                let s = |i: usize| (i as f64 + 0.5) / EDGE_SAMPLES as f64;
+                let c = self
+                    .shader
+                    .trace(self.mid, cands, &o, &self.rays.ray(px, py, s(sx), s(sy)))
+                    .0;
+                acc.iter_mut().zip(c).for_each(|(a, c)| *a += c);
+            }
+        }
+        let hit = self.shader.trace(self.mid, cands, &o, centre).2;
+        (acc.map(|a| a / (EDGE_SAMPLES * EDGE_SAMPLES) as f32), hit)
+    }
+
+    /// Counts the pixel for the tracked object its centre ray sees, and for every tracked
+    /// object that ray would see were nothing in front.
+    fn count_visibility(
+        &self,
+        counts: &mut [(u32, u32)],
+        hit: Option<(usize, bool)>,
+        cands: &[u16],
+        centre: &V3,
+    ) {
+        let mid = self.mid;
+        // Only a tag's printed face counts as seeing it.
+        if let Some((i, true)) = hit
+            && let Role::Tracked(n) = mid[i].role
+        {
+            counts[n].0 += 1;
+        }
+        for &i in cands {
+            if let Role::Tracked(n) = mid[i as usize].role
+                && mid[i as usize]
+                    .shape
+                    .intersect(&self.rays.origin, centre)
+                    .is_some_and(|h| h.front)
+            {
+                counts[n].1 += 1;
+            }
+        }
     }
 }
 

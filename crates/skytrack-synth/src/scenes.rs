@@ -105,124 +105,14 @@ fn base_scene(name: &str, frames: u32) -> Scene {
 pub fn build_scene(name: &str, seed: u64, frames: Option<u32>) -> Result<Scene, SynthError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let scene = match name {
-        "thesis" => {
-            let n = frames.unwrap_or(40);
-            let mut s = base_scene(name, n);
-            s.robots = walking_robots(&mut rng, &s, 4, 0.5, n);
-            s.balls = rolling_balls(&mut rng, &s, 1, 1.5, n);
-            s
-        }
-        "grid" => {
-            let n = frames.unwrap_or(15);
-            let mut s = base_scene(name, n);
-            s.effects = SensorEffects::clean();
-            let mut keys = Vec::new();
-            for f in 0..n {
-                let i = f % 15;
-                let (gx, gy) = ((i % 5) as f64, (i / 5) as f64);
-                let pose = Isometry3::from_parts(
-                    Translation3::new(-2.2 + 1.1 * gx, 1.4 - 1.4 * gy, 0.6),
-                    face_up(0.3 * i as f64),
-                );
-                let t = s.frame_time(f);
-                keys.push((t - 0.25 / s.fps, pose));
-                keys.push((t + 0.25 / s.fps, pose));
-            }
-            s.tags = vec![FreeTag {
-                id: 0,
-                size: s.default_tag_size,
-                field_from_tag: Trajectory::Keyframes(keys),
-            }];
-            s
-        }
-        "tilt" => {
-            let n = frames.unwrap_or(29);
-            let mut s = base_scene(name, n);
-            s.effects = SensorEffects::clean();
-            let sites = [Vector3::new(0.0, 0.0, 0.6), Vector3::new(2.2, 1.5, 0.6)];
-            s.tags = sites
-                .iter()
-                .enumerate()
-                .map(|(id, site)| {
-                    // Tilt the normal away from the camera (for the centre site, toward +x).
-                    let away = Vector3::new(site.x, site.y, 0.0)
-                        .try_normalize(1e-9)
-                        .unwrap_or(Vector3::x());
-                    let axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&away));
-                    let mut keys = Vec::new();
-                    for f in 0..n {
-                        let angle = (2.5 * (f % 29) as f64).to_radians();
-                        let pose = Isometry3::from_parts(
-                            Translation3::from(*site),
-                            UnitQuaternion::from_axis_angle(&axis, angle) * face_up(0.0),
-                        );
-                        let t = s.frame_time(f);
-                        keys.push((t - 0.25 / s.fps, pose));
-                        keys.push((t + 0.25 / s.fps, pose));
-                    }
-                    FreeTag {
-                        id: id as u32,
-                        size: s.default_tag_size,
-                        field_from_tag: Trajectory::Keyframes(keys),
-                    }
-                })
-                .collect();
-            s
-        }
-        "match" => {
-            let n = frames.unwrap_or(200);
-            let mut s = base_scene(name, n);
-            let robots = rng.random_range(6..=10);
-            s.robots = walking_robots(&mut rng, &s, robots, 1.0, n);
-            let balls = rng.random_range(1..=3);
-            s.balls = rolling_balls(&mut rng, &s, balls, 4.0, n);
-            s
-        }
-        "decoys" => {
-            let n = frames.unwrap_or(10);
-            let mut s = base_scene(name, n);
-            s.family = TagFamily::Tag16h5;
-            s.robots = walking_robots(&mut rng, &s, 4, 0.3, n);
-            s.decoys = decoys(&mut rng, &s)?;
-            s
-        }
-        "fullfield" => {
-            let n = frames.unwrap_or(40);
-            let mut s = base_scene(name, n);
-            s.field = FieldSpec::robocup();
-            s.cameras = vec![
-                camera(
-                    "ceiling_camera_left",
-                    "/camera_left",
-                    thesis_camera(),
-                    looking_down(-2.25, 0.0, 4.0),
-                ),
-                camera(
-                    "ceiling_camera_right",
-                    "/camera_right",
-                    thesis_camera(),
-                    looking_down(2.25, 0.0, 4.0),
-                ),
-            ];
-            s.robots = walking_robots(&mut rng, &s, 8, 1.0, n);
-            s.balls = rolling_balls(&mut rng, &s, 2, 3.0, n);
-            s
-        }
-        "balls_rest" => {
-            let n = frames.unwrap_or(30);
-            let mut s = base_scene(name, n);
-            s.robots = walking_robots(&mut rng, &s, 4, 0.5, n);
-            s.balls = resting_balls(&mut rng, &s, 4);
-            s
-        }
-        "balls_discs" => {
-            let n = frames.unwrap_or(30);
-            let mut s = base_scene(name, n);
-            s.robots = walking_robots(&mut rng, &s, 3, 0.5, n);
-            s.balls = rolling_balls(&mut rng, &s, 2, 2.0, n);
-            s.decoys = ball_discs(&mut rng, &s, n);
-            s
-        }
+        "thesis" => thesis_scene(&mut rng, frames.unwrap_or(40)),
+        "grid" => grid_scene(frames.unwrap_or(15)),
+        "tilt" => tilt_scene(frames.unwrap_or(29)),
+        "match" => match_scene(&mut rng, frames.unwrap_or(200)),
+        "decoys" => decoys_scene(&mut rng, frames.unwrap_or(10))?,
+        "fullfield" => fullfield_scene(&mut rng, frames.unwrap_or(40)),
+        "balls_rest" => balls_rest_scene(&mut rng, frames.unwrap_or(30)),
+        "balls_discs" => balls_discs_scene(&mut rng, frames.unwrap_or(30)),
         other => {
             return Err(SynthError::UnknownScene {
                 name: other.into(),
@@ -231,6 +121,140 @@ pub fn build_scene(name: &str, seed: u64, frames: Option<u32>) -> Result<Scene, 
         }
     };
     Ok(scene)
+}
+
+fn thesis_scene(rng: &mut ChaCha8Rng, n: u32) -> Scene {
+    let mut s = base_scene("thesis", n);
+    s.robots = walking_robots(rng, &s, 4, 0.5, n);
+    s.balls = rolling_balls(rng, &s, 1, 1.5, n);
+    s
+}
+
+/// The thesis' position experiment: one tag at the 15 points of a 5 x 3 grid, one per frame,
+/// for accuracy across the image.
+fn grid_scene(n: u32) -> Scene {
+    let mut s = base_scene("grid", n);
+    s.effects = SensorEffects::clean();
+    let mut keys = Vec::new();
+    for f in 0..n {
+        let i = f % 15;
+        let (gx, gy) = ((i % 5) as f64, (i / 5) as f64);
+        let pose = Isometry3::from_parts(
+            Translation3::new(-2.2 + 1.1 * gx, 1.4 - 1.4 * gy, 0.6),
+            face_up(0.3 * i as f64),
+        );
+        hold_during_frame(&s, f, pose, &mut keys);
+    }
+    s.tags = vec![FreeTag {
+        id: 0,
+        size: s.default_tag_size,
+        field_from_tag: Trajectory::Keyframes(keys),
+    }];
+    s
+}
+
+/// The thesis' orientation experiment: a tag at the centre and one near the field corner,
+/// tilted away from the camera 0-70 degrees in 2.5-degree steps, one step per frame.
+fn tilt_scene(n: u32) -> Scene {
+    let mut s = base_scene("tilt", n);
+    s.effects = SensorEffects::clean();
+    let sites = [Vector3::new(0.0, 0.0, 0.6), Vector3::new(2.2, 1.5, 0.6)];
+    s.tags = sites
+        .iter()
+        .enumerate()
+        .map(|(id, site)| FreeTag {
+            id: id as u32,
+            size: s.default_tag_size,
+            field_from_tag: Trajectory::Keyframes(tilting_away(&s, site, n)),
+        })
+        .collect();
+    s
+}
+
+/// Keyframes of a tag at `site` tilting away from the camera (for the centre site, toward +x).
+fn tilting_away(s: &Scene, site: &Vector3<f64>, n: u32) -> Vec<(f64, Isometry3<f64>)> {
+    let away = Vector3::new(site.x, site.y, 0.0)
+        .try_normalize(1e-9)
+        .unwrap_or(Vector3::x());
+    let axis = nalgebra::Unit::new_normalize(Vector3::z().cross(&away));
+    let mut keys = Vec::new();
+    for f in 0..n {
+        let angle = (2.5 * (f % 29) as f64).to_radians();
+        let pose = Isometry3::from_parts(
+            Translation3::from(*site),
+            UnitQuaternion::from_axis_angle(&axis, angle) * face_up(0.0),
+        );
+        hold_during_frame(s, f, pose, &mut keys);
+    }
+    keys
+}
+
+/// Keyframes that hold `pose` from a quarter frame before frame `f`'s stamp to a quarter
+/// after, so the tag stands still during the exposure and jumps between frames.
+fn hold_during_frame(
+    s: &Scene,
+    f: u32,
+    pose: Isometry3<f64>,
+    keys: &mut Vec<(f64, Isometry3<f64>)>,
+) {
+    let t = s.frame_time(f);
+    keys.push((t - 0.25 / s.fps, pose));
+    keys.push((t + 0.25 / s.fps, pose));
+}
+
+fn match_scene(rng: &mut ChaCha8Rng, n: u32) -> Scene {
+    let mut s = base_scene("match", n);
+    let robots = rng.random_range(6..=10);
+    s.robots = walking_robots(rng, &s, robots, 1.0, n);
+    let balls = rng.random_range(1..=3);
+    s.balls = rolling_balls(rng, &s, balls, 4.0, n);
+    s
+}
+
+fn decoys_scene(rng: &mut ChaCha8Rng, n: u32) -> Result<Scene, SynthError> {
+    let mut s = base_scene("decoys", n);
+    s.family = TagFamily::Tag16h5;
+    s.robots = walking_robots(rng, &s, 4, 0.3, n);
+    s.decoys = decoys(rng, &s)?;
+    Ok(s)
+}
+
+/// A RoboCup field seen by two cameras with overlapping views: multi-camera work.
+fn fullfield_scene(rng: &mut ChaCha8Rng, n: u32) -> Scene {
+    let mut s = base_scene("fullfield", n);
+    s.field = FieldSpec::robocup();
+    s.cameras = vec![
+        camera(
+            "ceiling_camera_left",
+            "/camera_left",
+            thesis_camera(),
+            looking_down(-2.25, 0.0, 4.0),
+        ),
+        camera(
+            "ceiling_camera_right",
+            "/camera_right",
+            thesis_camera(),
+            looking_down(2.25, 0.0, 4.0),
+        ),
+    ];
+    s.robots = walking_robots(rng, &s, 8, 1.0, n);
+    s.balls = rolling_balls(rng, &s, 2, 3.0, n);
+    s
+}
+
+fn balls_rest_scene(rng: &mut ChaCha8Rng, n: u32) -> Scene {
+    let mut s = base_scene("balls_rest", n);
+    s.robots = walking_robots(rng, &s, 4, 0.5, n);
+    s.balls = resting_balls(rng, &s, 4);
+    s
+}
+
+fn balls_discs_scene(rng: &mut ChaCha8Rng, n: u32) -> Scene {
+    let mut s = base_scene("balls_discs", n);
+    s.robots = walking_robots(rng, &s, 3, 0.5, n);
+    s.balls = rolling_balls(rng, &s, 2, 2.0, n);
+    s.decoys = ball_discs(rng, &s, n);
+    s
 }
 
 fn duration(scene: &Scene, frames: u32) -> f64 {
