@@ -66,6 +66,36 @@ fn build(
     origin: &str,
     names: &Names,
 ) -> Result<CameraModel, CameraError> {
+    check_size_and_finite(raw, origin, names)?;
+    let k = intrinsics_from(raw, origin, names)?;
+    let distortion = distortion_from(raw.model, raw.d, origin, names)?;
+    let r = rectification_from(raw, origin, names)?;
+    let p = projection_from(raw, &k, origin, names)?;
+    let mut geometry = ImageGeometry {
+        width: raw.width,
+        height: raw.height,
+        k,
+        p,
+    };
+    geometry.crop_to_roi(raw.roi, origin)?;
+    geometry.bin(raw.binning_x, raw.binning_y, origin)?;
+    let ImageGeometry {
+        width,
+        height,
+        k,
+        p,
+    } = geometry;
+    Ok(CameraModel::with_rectification(
+        width, height, k, distortion, r, p,
+    ))
+}
+
+/// A zero size or a NaN anywhere would only surface later as a meaningless projection.
+fn check_size_and_finite(
+    raw: &RawCalibration<'_>,
+    origin: &str,
+    names: &Names,
+) -> Result<(), CameraError> {
     if raw.width == 0 {
         return Err(invalid(origin, names.width, "must be positive, got 0"));
     }
@@ -86,6 +116,16 @@ fn build(
             ));
         }
     }
+    Ok(())
+}
+
+/// K, refused unless it is a calibrated upper-triangular camera matrix (an all-zero K is what an
+/// uncalibrated driver publishes).
+fn intrinsics_from(
+    raw: &RawCalibration<'_>,
+    origin: &str,
+    names: &Names,
+) -> Result<Matrix3<f64>, CameraError> {
     if raw.k.iter().all(|v| *v == 0.0) {
         return Err(invalid(
             origin,
@@ -112,52 +152,78 @@ fn build(
             format!("must be [fx s cx; 0 fy cy; 0 0 1], got {:?}", raw.k),
         ));
     }
-    let distortion = distortion_from(raw.model, raw.d, origin, names)?;
-    let r = if raw.r.iter().all(|v| *v == 0.0) {
+    Ok(k)
+}
+
+/// R, the identity when left unset; anything else must be a rotation.
+fn rectification_from(
+    raw: &RawCalibration<'_>,
+    origin: &str,
+    names: &Names,
+) -> Result<Matrix3<f64>, CameraError> {
+    if raw.r.iter().all(|v| *v == 0.0) {
         // some drivers leave R unset; for a single camera it is the identity
         tracing::warn!("{origin}: {} is all zero; taking the identity", names.r);
-        Matrix3::identity()
-    } else {
-        let r = Matrix3::from_row_slice(&raw.r);
-        let orthogonality = (r * r.transpose() - Matrix3::identity()).abs().max();
-        if orthogonality > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
-            return Err(invalid(
-                origin,
-                names.r,
-                format!("is not a rotation matrix: {:?}", raw.r),
-            ));
-        }
-        r
-    };
-    let mut p = if raw.p.iter().all(|v| *v == 0.0) {
-        let mut p = Matrix3x4::zeros();
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&k);
-        p
-    } else {
-        let p = Matrix3x4::from_row_slice(&raw.p);
-        if !(p[(0, 0)] > 0.0 && p[(1, 1)] > 0.0)
-            || p[(2, 0)] != 0.0
-            || p[(2, 1)] != 0.0
-            || p[(2, 2)] != 1.0
-        {
-            return Err(invalid(
-                origin,
-                names.p,
-                format!(
-                    "must be [fx' s cx' Tx; 0 fy' cy' Ty; 0 0 1 0] with positive focal lengths, got {:?}",
-                    raw.p
-                ),
-            ));
-        }
-        p
-    };
-    let mut k = k;
-    let (mut width, mut height) = (raw.width, raw.height);
+        return Ok(Matrix3::identity());
+    }
+    let r = Matrix3::from_row_slice(&raw.r);
+    let orthogonality = (r * r.transpose() - Matrix3::identity()).abs().max();
+    if orthogonality > 1e-6 || (r.determinant() - 1.0).abs() > 1e-6 {
+        return Err(invalid(
+            origin,
+            names.r,
+            format!("is not a rotation matrix: {:?}", raw.r),
+        ));
+    }
+    Ok(r)
+}
 
-    // Region of interest, in full-resolution (unbinned) pixels; all zero means the full image.
-    let roi = raw.roi;
-    let roi_set = roi.x_offset != 0 || roi.y_offset != 0 || roi.width != 0 || roi.height != 0;
-    if roi_set {
+/// P, or `[K | 0]` when left unset.
+fn projection_from(
+    raw: &RawCalibration<'_>,
+    k: &Matrix3<f64>,
+    origin: &str,
+    names: &Names,
+) -> Result<Matrix3x4<f64>, CameraError> {
+    if raw.p.iter().all(|v| *v == 0.0) {
+        let mut p = Matrix3x4::zeros();
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(k);
+        return Ok(p);
+    }
+    let p = Matrix3x4::from_row_slice(&raw.p);
+    if !(p[(0, 0)] > 0.0 && p[(1, 1)] > 0.0)
+        || p[(2, 0)] != 0.0
+        || p[(2, 1)] != 0.0
+        || p[(2, 2)] != 1.0
+    {
+        return Err(invalid(
+            origin,
+            names.p,
+            format!(
+                "must be [fx' s cx' Tx; 0 fy' cy' Ty; 0 0 1 0] with positive focal lengths, got {:?}",
+                raw.p
+            ),
+        ));
+    }
+    Ok(p)
+}
+
+/// The image size with K and P: region of interest and binning change them together.
+struct ImageGeometry {
+    width: u32,
+    height: u32,
+    k: Matrix3<f64>,
+    p: Matrix3x4<f64>,
+}
+
+impl ImageGeometry {
+    /// Crops to the region of interest, in full-resolution (unbinned) pixels; all zero means the
+    /// full image.
+    fn crop_to_roi(&mut self, roi: RegionOfInterest, origin: &str) -> Result<(), CameraError> {
+        let roi_set = roi.x_offset != 0 || roi.y_offset != 0 || roi.width != 0 || roi.height != 0;
+        if !roi_set {
+            return Ok(());
+        }
         if roi.width == 0 || roi.height == 0 {
             return Err(invalid(
                 origin,
@@ -168,6 +234,7 @@ fn build(
                 ),
             ));
         }
+        let (width, height) = (self.width, self.height);
         let x_end = u64::from(roi.x_offset) + u64::from(roi.width);
         let y_end = u64::from(roi.y_offset) + u64::from(roi.height);
         if x_end > u64::from(width) || y_end > u64::from(height) {
@@ -180,43 +247,45 @@ fn build(
                 ),
             ));
         }
-        for m in [&mut k as &mut dyn ShiftPrincipalPoint, &mut p] {
+        for m in [&mut self.k as &mut dyn ShiftPrincipalPoint, &mut self.p] {
             m.shift(f64::from(roi.x_offset), f64::from(roi.y_offset));
         }
-        width = roi.width;
-        height = roi.height;
+        self.width = roi.width;
+        self.height = roi.height;
+        Ok(())
     }
 
-    // Binning: binned pixel j averages raw pixels b*j .. b*j+b-1, so its centre is at raw
-    // b*j + (b-1)/2. (image_geometry leaves out the (b-1)/2, a quarter pixel off at 2x2.)
-    let bx = raw.binning_x.max(1);
-    let by = raw.binning_y.max(1);
-    if bx > width {
-        return Err(invalid(
-            origin,
-            "binning_x",
-            format!("{bx} exceeds the image width {width}"),
-        ));
-    }
-    if by > height {
-        return Err(invalid(
-            origin,
-            "binning_y",
-            format!("{by} exceeds the image height {height}"),
-        ));
-    }
-    if bx > 1 || by > 1 {
-        let (bxf, byf) = (f64::from(bx), f64::from(by));
-        for m in [&mut k as &mut dyn ShiftPrincipalPoint, &mut p] {
-            m.shift((bxf - 1.0) / 2.0, (byf - 1.0) / 2.0);
-            m.scale(1.0 / bxf, 1.0 / byf);
+    /// Bins: binned pixel j averages raw pixels b*j .. b*j+b-1, so its centre is at raw
+    /// b*j + (b-1)/2. (image_geometry leaves out the (b-1)/2, a quarter pixel off at 2x2.)
+    fn bin(&mut self, binning_x: u32, binning_y: u32, origin: &str) -> Result<(), CameraError> {
+        let (width, height) = (self.width, self.height);
+        let bx = binning_x.max(1);
+        let by = binning_y.max(1);
+        if bx > width {
+            return Err(invalid(
+                origin,
+                "binning_x",
+                format!("{bx} exceeds the image width {width}"),
+            ));
         }
-        width /= bx;
-        height /= by;
+        if by > height {
+            return Err(invalid(
+                origin,
+                "binning_y",
+                format!("{by} exceeds the image height {height}"),
+            ));
+        }
+        if bx > 1 || by > 1 {
+            let (bxf, byf) = (f64::from(bx), f64::from(by));
+            for m in [&mut self.k as &mut dyn ShiftPrincipalPoint, &mut self.p] {
+                m.shift((bxf - 1.0) / 2.0, (byf - 1.0) / 2.0);
+                m.scale(1.0 / bxf, 1.0 / byf);
+            }
+            self.width /= bx;
+            self.height /= by;
+        }
+        Ok(())
     }
-    Ok(CameraModel::with_rectification(
-        width, height, k, distortion, r, p,
-    ))
 }
 
 /// K and P change the same way under ROI and binning.
