@@ -7,8 +7,11 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use ros2_client::dds::rustdds::{QosPolicies, RepresentationIdentifier, bytes::Bytes, no_key};
-use skytrack_bag::BagReader;
+use ros2_client::Context;
+use ros2_client::dds::rustdds::{
+    DomainParticipant, Publisher, QosPolicies, RepresentationIdentifier, bytes::Bytes, no_key,
+};
+use skytrack_bag::{BagReader, TopicInfo};
 use tracing::{info, warn};
 
 use crate::env::DdsEnv;
@@ -73,6 +76,18 @@ fn strip_encapsulation(data: &[u8]) -> Option<&[u8]> {
     }
 }
 
+/// A DDS writer of recorded payloads, as they are.
+type RawWriter = no_key::DataWriter<RawPayload, RawCdrLe>;
+
+/// The writers of every played topic, by topic name, with the DDS entities that must outlive
+/// them (fields drop in order: writers first, the context last).
+struct Writers {
+    by_topic: BTreeMap<String, RawWriter>,
+    _publisher: Publisher,
+    _participant: DomainParticipant,
+    _context: Context,
+}
+
 /// Plays `bag` until it ends (or forever with `repeat`), or until `stop` is set.
 pub fn play(
     bag: &Path,
@@ -89,6 +104,46 @@ pub fn play(
         source,
     };
     let reader = BagReader::open(bag).map_err(bag_err)?;
+    let topics = played_topics(&reader, options, &path);
+    let writers = create_writers(env, &topics)?;
+    info!(
+        "playing {} topics of {path} at rate {} on domain {}{}",
+        writers.by_topic.len(),
+        options.rate,
+        env.domain_id,
+        if env.localhost_only {
+            " (localhost only)"
+        } else {
+            ""
+        }
+    );
+    sleep_unless_stopped(options.delay, stop);
+
+    let started = Instant::now();
+    let mut summary = PlaySummary::default();
+    let filter: Vec<&str> = writers.by_topic.keys().map(String::as_str).collect();
+    loop {
+        play_once(
+            &reader,
+            &filter,
+            &writers.by_topic,
+            options,
+            stop,
+            &path,
+            &mut summary,
+        )?;
+        if !options.repeat || stop.load(Ordering::Relaxed) {
+            break;
+        }
+    }
+    wait_for_acknowledgments(&writers.by_topic);
+    summary.seconds = started.elapsed().as_secs_f64();
+    Ok(summary)
+}
+
+/// The bag's topics that `options` asks for; a wanted topic the bag lacks is only warned about,
+/// so one misspelt name does not stop the others playing.
+fn played_topics(reader: &BagReader, options: &PlayOptions, path: &str) -> Vec<TopicInfo> {
     let topics: Vec<_> = reader
         .topics()
         .into_iter()
@@ -98,10 +153,16 @@ pub fn play(
         if !topics.iter().any(|t| &t.name == wanted) {
             warn!(
                 "topic {wanted} is not in {path}; its topics: {}",
-                names(&reader)
+                names(reader)
             );
         }
     }
+    topics
+}
+
+/// One writer per played topic, all created before the first message so that readers can
+/// discover them during the delay.
+fn create_writers(env: &DdsEnv, topics: &[TopicInfo]) -> Result<Writers, RosError> {
     let context = env.context()?;
     let participant = context.domain_participant();
     let publisher = participant
@@ -110,8 +171,8 @@ pub fn play(
             domain_id: env.domain_id,
             reason: format!("{e:?}"),
         })?;
-    let mut writers: BTreeMap<String, no_key::DataWriter<RawPayload, RawCdrLe>> = BTreeMap::new();
-    for t in &topics {
+    let mut writers = BTreeMap::new();
+    for t in topics {
         let profile = if t.name == TF_STATIC_TOPIC {
             // Several static broadcasters may have been recorded; keep them all for late joiners.
             qos::tf_static_profile().history(ros2_client::qos::History::KeepLast { depth: 100 })
@@ -137,65 +198,71 @@ pub fn play(
             .map_err(|e| endpoint_err(format!("{e:?}")))?;
         writers.insert(t.name.clone(), writer);
     }
-    info!(
-        "playing {} topics of {path} at rate {} on domain {}{}",
-        writers.len(),
-        options.rate,
-        env.domain_id,
-        if env.localhost_only {
-            " (localhost only)"
-        } else {
-            ""
-        }
-    );
-    sleep_unless_stopped(options.delay, stop);
+    Ok(Writers {
+        by_topic: writers,
+        _publisher: publisher,
+        _participant: participant,
+        _context: context,
+    })
+}
 
-    let started = Instant::now();
-    let mut summary = PlaySummary::default();
-    let filter: Vec<&str> = writers.keys().map(String::as_str).collect();
-    loop {
-        let round_start = Instant::now();
-        let mut first_log_time = None;
-        for m in reader.messages(Some(&filter)).map_err(bag_err)? {
-            if stop.load(Ordering::Relaxed) {
-                break;
-            }
-            let m = m.map_err(bag_err)?;
-            let t0 = *first_log_time.get_or_insert(m.log_time);
-            let offset = Duration::from_nanos(m.log_time.saturating_sub(t0)).div_f64(options.rate);
-            let due = round_start + offset;
-            let now = Instant::now();
-            if due > now {
-                sleep_unless_stopped(due - now, stop);
-            } else {
-                summary.max_lag = summary.max_lag.max((now - due).as_secs_f64());
-            }
-            let Some(writer) = writers.get(&m.topic) else {
-                continue;
-            };
-            let payload = strip_encapsulation(&m.data).ok_or_else(|| RosError::Encapsulation {
-                path: path.clone(),
-                topic: m.topic.clone(),
-                log_time: m.log_time,
-                header: m.data.iter().take(4).copied().collect(),
-            })?;
-            writer
-                .write(RawPayload(Bytes::copy_from_slice(payload)), None)
-                .map_err(|e| RosError::Publish {
-                    topic: m.topic.clone(),
-                    reason: e.to_string(),
-                })?;
-            summary.messages += 1;
-            *summary.per_topic.entry(m.topic).or_default() += 1;
-        }
-        if !options.repeat || stop.load(Ordering::Relaxed) {
+/// One pass over the bag, each message at its recorded offset from the first (divided by the
+/// rate); a message already late goes out at once and counts toward `max_lag`.
+fn play_once(
+    reader: &BagReader,
+    filter: &[&str],
+    writers: &BTreeMap<String, RawWriter>,
+    options: &PlayOptions,
+    stop: &AtomicBool,
+    path: &str,
+    summary: &mut PlaySummary,
+) -> Result<(), RosError> {
+    let bag_err = |source| RosError::Bag {
+        path: path.to_owned(),
+        source,
+    };
+    let round_start = Instant::now();
+    let mut first_log_time = None;
+    for m in reader.messages(Some(filter)).map_err(bag_err)? {
+        if stop.load(Ordering::Relaxed) {
             break;
         }
+        let m = m.map_err(bag_err)?;
+        let t0 = *first_log_time.get_or_insert(m.log_time);
+        let offset = Duration::from_nanos(m.log_time.saturating_sub(t0)).div_f64(options.rate);
+        let due = round_start + offset;
+        let now = Instant::now();
+        if due > now {
+            sleep_unless_stopped(due - now, stop);
+        } else {
+            summary.max_lag = summary.max_lag.max((now - due).as_secs_f64());
+        }
+        let Some(writer) = writers.get(&m.topic) else {
+            continue;
+        };
+        let payload = strip_encapsulation(&m.data).ok_or_else(|| RosError::Encapsulation {
+            path: path.to_owned(),
+            topic: m.topic.clone(),
+            log_time: m.log_time,
+            header: m.data.iter().take(4).copied().collect(),
+        })?;
+        writer
+            .write(RawPayload(Bytes::copy_from_slice(payload)), None)
+            .map_err(|e| RosError::Publish {
+                topic: m.topic.clone(),
+                reason: e.to_string(),
+            })?;
+        summary.messages += 1;
+        *summary.per_topic.entry(m.topic).or_default() += 1;
     }
-    // Reliable readers may still be repairing the last samples: keep the writers until they
-    // acknowledged, within a bound.
+    Ok(())
+}
+
+/// Reliable readers may still be repairing the last samples: keep the writers until they
+/// acknowledged, within a bound.
+fn wait_for_acknowledgments(writers: &BTreeMap<String, RawWriter>) {
     let deadline = Instant::now() + ACK_WAIT;
-    for (topic, writer) in &writers {
+    for (topic, writer) in writers {
         let left = deadline.saturating_duration_since(Instant::now());
         if !matches!(writer.wait_for_acknowledgments(left), Ok(true)) {
             warn!(
@@ -204,8 +271,6 @@ pub fn play(
             );
         }
     }
-    summary.seconds = started.elapsed().as_secs_f64();
-    Ok(summary)
 }
 
 fn names(reader: &BagReader) -> String {
