@@ -46,61 +46,21 @@ const WAIT: Duration = Duration::from_millis(100);
 impl V4l2Camera {
     pub fn open(options: V4l2Options) -> Result<Self, IngestError> {
         let name = options.device.display().to_string();
-        let device_error = |what: &str, e: std::io::Error| IngestError::Device {
-            device: name.clone(),
-            reason: if e.kind() == std::io::ErrorKind::NotFound {
-                format!("{what}: no such device (is the camera plugged in? see `ls /dev/video*`)")
-            } else {
-                format!("{what}: {e}")
-            },
-        };
+        let device_err = |what: &str, e: std::io::Error| device_error(&name, what, e);
         let info = match &options.calibration {
             Some(path) => Some(CameraModel::load_calibration_file(path)?),
             None => None,
         };
-        let device = Device::open(&options.device).map_err(|e| device_error("cannot open", e))?;
-        let offered: Vec<[u8; 4]> = device
-            .formats(BufType::VIDEO_CAPTURE)
-            .filter_map(Result::ok)
-            .map(|f| f.pixel_format().as_fourcc())
-            .collect();
-        let Some(pixels) = V4l2Pixels::PREFERENCE.into_iter().find(|p| {
-            offered
-                .iter()
-                .any(|o| V4l2Pixels::from_fourcc(*o) == Some(*p))
-        }) else {
-            return Err(IngestError::PixelFormat {
-                device: name,
-                fourcc: if offered.is_empty() {
-                    "no capture".into()
-                } else {
-                    offered
-                        .iter()
-                        .map(|f| fourcc_text(*f))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                },
-            });
-        };
+        let device = Device::open(&options.device).map_err(|e| device_err("cannot open", e))?;
+        let pixels = preferred_pixels(&device, &name)?;
         let (width, height) = match options.size {
             Some(size) => size,
-            None => match device
-                .format(BufType::VIDEO_CAPTURE)
-                .map_err(|e| device_error("cannot read the capture format", e))?
-            {
-                Format::VideoCapture(f) => (f.width(), f.height()),
-                _ => {
-                    return Err(IngestError::Device {
-                        device: name,
-                        reason: "not a video capture device".into(),
-                    });
-                }
-            },
+            None => current_size(&device, &name)?,
         };
         let pixel_format = linuxvideo::format::PixelFormat::from_fourcc(pixels.fourcc());
         let capture = device
             .video_capture(PixFormat::new(width, height, pixel_format))
-            .map_err(|e| device_error("cannot set the capture format", e))?;
+            .map_err(|e| device_err("cannot set the capture format", e))?;
         let negotiated = capture.format();
         let (got, bytes_per_line) = (
             negotiated.pixel_format().as_fourcc(),
@@ -114,25 +74,18 @@ impl V4l2Camera {
         };
         let (width, height) = (negotiated.width(), negotiated.height());
         let info = match info {
-            Some(model) if (model.width(), model.height()) != (width, height) => {
-                return Err(IngestError::Device {
-                    device: name,
-                    reason: format!(
-                        "captures {width}x{height} but the calibration is for {}x{}",
-                        model.width(),
-                        model.height()
-                    ),
-                });
-            }
-            Some(model) => Some(model.to_camera_info(Header {
-                stamp: Time::default(),
-                frame_id: options.frame_id.clone(),
-            })),
+            Some(model) => Some(camera_info_at(
+                &model,
+                width,
+                height,
+                &options.frame_id,
+                &name,
+            )?),
             None => None,
         };
         let stream = capture
             .into_stream()
-            .map_err(|e| device_error("cannot start streaming", e))?;
+            .map_err(|e| device_err("cannot start streaming", e))?;
         info!(
             "V4L2 {name}: {width}x{height} {} ({} bytes per line)",
             fourcc_text(pixels.fourcc()),
@@ -179,6 +132,86 @@ impl V4l2Camera {
         }
         Ok(n > 0)
     }
+}
+
+/// A device call that failed; a missing device gets a hint, as it is the usual cause.
+fn device_error(device: &str, what: &str, e: std::io::Error) -> IngestError {
+    IngestError::Device {
+        device: device.to_owned(),
+        reason: if e.kind() == std::io::ErrorKind::NotFound {
+            format!("{what}: no such device (is the camera plugged in? see `ls /dev/video*`)")
+        } else {
+            format!("{what}: {e}")
+        },
+    }
+}
+
+/// The first pixel format of [`V4l2Pixels::PREFERENCE`] that the device offers; without one the
+/// error lists what it does offer.
+fn preferred_pixels(device: &Device, name: &str) -> Result<V4l2Pixels, IngestError> {
+    let offered: Vec<[u8; 4]> = device
+        .formats(BufType::VIDEO_CAPTURE)
+        .filter_map(Result::ok)
+        .map(|f| f.pixel_format().as_fourcc())
+        .collect();
+    V4l2Pixels::PREFERENCE
+        .into_iter()
+        .find(|p| {
+            offered
+                .iter()
+                .any(|o| V4l2Pixels::from_fourcc(*o) == Some(*p))
+        })
+        .ok_or_else(|| IngestError::PixelFormat {
+            device: name.to_owned(),
+            fourcc: if offered.is_empty() {
+                "no capture".into()
+            } else {
+                offered
+                    .iter()
+                    .map(|f| fourcc_text(*f))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
+        })
+}
+
+/// The driver's current capture size, kept when no size is asked for.
+fn current_size(device: &Device, name: &str) -> Result<(u32, u32), IngestError> {
+    match device
+        .format(BufType::VIDEO_CAPTURE)
+        .map_err(|e| device_error(name, "cannot read the capture format", e))?
+    {
+        Format::VideoCapture(f) => Ok((f.width(), f.height())),
+        _ => Err(IngestError::Device {
+            device: name.to_owned(),
+            reason: "not a video capture device".into(),
+        }),
+    }
+}
+
+/// The calibration's CameraInfo, refused unless it was made at the negotiated size: a driver may
+/// have picked another size than the one asked for.
+fn camera_info_at(
+    model: &CameraModel,
+    width: u32,
+    height: u32,
+    frame_id: &str,
+    name: &str,
+) -> Result<CameraInfo, IngestError> {
+    if (model.width(), model.height()) != (width, height) {
+        return Err(IngestError::Device {
+            device: name.to_owned(),
+            reason: format!(
+                "captures {width}x{height} but the calibration is for {}x{}",
+                model.width(),
+                model.height()
+            ),
+        });
+    }
+    Ok(model.to_camera_info(Header {
+        stamp: Time::default(),
+        frame_id: frame_id.to_owned(),
+    }))
 }
 
 impl FrameSource for V4l2Camera {
