@@ -8,7 +8,7 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::align::{self, AlignMode, Alignment};
-use crate::associate::{Association, associate};
+use crate::associate::{Associated, Association, associate};
 use crate::error::CompareError;
 use crate::metrics::{self, DeltaUnit, PoseRelation, yaw_error};
 use crate::offset::{OffsetEstimate, estimate_offset};
@@ -174,72 +174,15 @@ pub fn compare(
     estimate: &Trajectory,
     options: &Options,
 ) -> Result<Report, CompareError> {
-    for &r in &options.relations {
-        for t in [truth, estimate] {
-            if r.needs_orientation() && !t.has_orientation {
-                return Err(CompareError::NoOrientation {
-                    relation: r.name(),
-                    source_name: t.name.clone(),
-                });
-            }
-        }
-    }
-    let (t_offset, offset_estimate) = match options.estimate_offset {
-        Some(max_abs) => {
-            let max_gap = match options.association {
-                Association::Interpolate { max_gap } => max_gap,
-                Association::Evo { .. } => 0.1,
-            };
-            let mirror = options.flips.map(|f| f.min_radius_m);
-            let e = estimate_offset(truth, estimate, max_gap, max_abs, mirror)?;
-            (e.offset_s, Some(e))
-        }
-        None => (options.t_offset, None),
-    };
+    check_orientation(truth, estimate, &options.relations)?;
+    let (t_offset, offset_estimate) = time_offset(truth, estimate, options)?;
     let mut assoc = associate(truth, estimate, options.association, t_offset)?;
     let paired = assoc.estimate.len();
 
-    let flips = match options.flips {
-        None => None,
-        Some(f) => {
-            let mut keep = Vec::new();
-            let mut stamps = Vec::new();
-            let mut to_mirror = Vec::new();
-            let orient = truth.has_orientation && estimate.has_orientation;
-            for (i, (t, e)) in assoc
-                .truth
-                .frame_from_body
-                .iter()
-                .zip(&assoc.estimate.frame_from_body)
-                .enumerate()
-            {
-                let m = mirrored(t);
-                let (pe, pt, pm) = (
-                    e.translation.vector,
-                    t.translation.vector,
-                    m.translation.vector,
-                );
-                let closer = (pe - pm).norm() < (pe - pt).norm();
-                let heading = !orient || yaw_error(&m, e) < yaw_error(t, e);
-                if pt.xy().norm() >= f.min_radius_m && closer && heading {
-                    stamps.push(assoc.estimate.stamps[i]);
-                    to_mirror.push((pe - pm).norm());
-                } else {
-                    keep.push(i);
-                }
-            }
-            if keep.len() < assoc.truth.len() {
-                assoc.truth = assoc.truth.select(&keep);
-                assoc.estimate = assoc.estimate.select(&keep);
-                assoc.estimate_ids = keep.iter().map(|&i| assoc.estimate_ids[i]).collect();
-            }
-            Some(Flips {
-                count: stamps.len(),
-                stamps,
-                trans_part_to_mirror: Stats::of(&to_mirror),
-            })
-        }
-    };
+    let flips = options.flips.map(|f| {
+        let orient = truth.has_orientation && estimate.has_orientation;
+        exclude_flips(&mut assoc, f, orient)
+    });
     if assoc.truth.is_empty() {
         return Err(CompareError::Invalid(format!(
             "{}: every associated pose is mirrored about the field centre; nothing left to score",
@@ -247,38 +190,8 @@ pub fn compare(
         )));
     }
 
-    let n_fit = options
-        .n_to_align
-        .map_or(assoc.truth.len(), |n| n.min(assoc.truth.len()));
-    let x = &assoc.estimate.positions()[..n_fit];
-    let y = &assoc.truth.positions()[..n_fit];
-    let alignment = match options.align {
-        AlignMode::None => None,
-        AlignMode::Se3 => Some(align::umeyama(x, y, false)?),
-        AlignMode::Sim3 => Some(align::umeyama(x, y, true)?),
-        AlignMode::Scale => Some(align::scale_only(x, y)?),
-        AlignMode::Se2 => Some(align::se2(x, y)?),
-        AlignMode::Origin => Some(align::origin(
-            &assoc.truth.frame_from_body[0],
-            &assoc.estimate.frame_from_body[0],
-        )),
-    };
-    let mut est_poses: Vec<Isometry3<f64>> = match &alignment {
-        Some(a) => assoc
-            .estimate
-            .frame_from_body
-            .iter()
-            .map(|p| a.apply(p))
-            .collect(),
-        None => assoc.estimate.frame_from_body.clone(),
-    };
-    let mut truth_projected = assoc.truth.frame_from_body.clone();
-    if options.project_to_xy {
-        for p in truth_projected.iter_mut().chain(est_poses.iter_mut()) {
-            *p = project_to_xy(p);
-        }
-    }
-    let truth_poses = &truth_projected;
+    let alignment = fit_alignment(&assoc, options.align, options.n_to_align)?;
+    let (truth_poses, est_poses) = scored_poses(&assoc, alignment.as_ref(), options.project_to_xy);
 
     let mut report = Report {
         truth: truth.name.clone(),
@@ -307,48 +220,204 @@ pub fn compare(
             e
         }),
     };
+    let stamps = &assoc.estimate.stamps;
     if matches!(options.metric, Metric::Ape | Metric::Both) {
-        for &r in &options.relations {
-            let values = metrics::ape(r, truth_poses, &est_poses);
-            if let Some(s) = Stats::of(&values) {
-                report.ape.insert(r.name(), s);
-            }
-            report.ape_errors.insert(
-                r,
-                Errors {
-                    stamps: assoc.estimate.stamps.clone(),
-                    values,
-                },
-            );
-        }
+        score_ape(
+            &mut report,
+            &options.relations,
+            &truth_poses,
+            &est_poses,
+            stamps,
+        );
     }
     if matches!(options.metric, Metric::Rpe | Metric::Both) {
-        let o = &options.rpe;
-        let from = if o.pairs_from_reference {
-            truth_poses
-        } else {
-            &est_poses
-        };
-        let pairs = metrics::rpe_pairs(from, o.delta, o.unit, o.tol, o.all_pairs)?;
-        report.rpe_pairs = pairs.len();
-        for &r in &options.relations {
-            let values = metrics::rpe(r, truth_poses, &est_poses, &pairs);
-            if let Some(s) = Stats::of(&values) {
-                report.rpe.insert(r.name(), s);
-            }
-            report.rpe_errors.insert(
-                r,
-                Errors {
-                    stamps: pairs
-                        .iter()
-                        .map(|&(i, _)| assoc.estimate.stamps[i])
-                        .collect(),
-                    values,
-                },
-            );
-        }
+        score_rpe(&mut report, options, &truth_poses, &est_poses, stamps)?;
     }
     Ok(report)
+}
+
+/// An orientation relation on a position-only source would score garbage; refuse up front.
+fn check_orientation(
+    truth: &Trajectory,
+    estimate: &Trajectory,
+    relations: &[PoseRelation],
+) -> Result<(), CompareError> {
+    for &r in relations {
+        for t in [truth, estimate] {
+            if r.needs_orientation() && !t.has_orientation {
+                return Err(CompareError::NoOrientation {
+                    relation: r.name(),
+                    source_name: t.name.clone(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The offset added to the estimate's stamps, and the estimate behind it when the data chose
+/// it; the search interpolates within the comparison's own gap (0.1 s under evo association).
+fn time_offset(
+    truth: &Trajectory,
+    estimate: &Trajectory,
+    options: &Options,
+) -> Result<(f64, Option<OffsetEstimate>), CompareError> {
+    Ok(match options.estimate_offset {
+        Some(max_abs) => {
+            let max_gap = match options.association {
+                Association::Interpolate { max_gap } => max_gap,
+                Association::Evo { .. } => 0.1,
+            };
+            let mirror = options.flips.map(|f| f.min_radius_m);
+            let e = estimate_offset(truth, estimate, max_gap, max_abs, mirror)?;
+            (e.offset_s, Some(e))
+        }
+        None => (options.t_offset, None),
+    })
+}
+
+/// Removes the pairs whose estimate fits the mirrored truth better (position, and heading when
+/// both sides have one) so one flipped belief does not swamp the ordinary error.
+fn exclude_flips(assoc: &mut Associated, f: FlipOptions, orient: bool) -> Flips {
+    let mut keep = Vec::new();
+    let mut stamps = Vec::new();
+    let mut to_mirror = Vec::new();
+    for (i, (t, e)) in assoc
+        .truth
+        .frame_from_body
+        .iter()
+        .zip(&assoc.estimate.frame_from_body)
+        .enumerate()
+    {
+        let m = mirrored(t);
+        let (pe, pt, pm) = (
+            e.translation.vector,
+            t.translation.vector,
+            m.translation.vector,
+        );
+        let closer = (pe - pm).norm() < (pe - pt).norm();
+        let heading = !orient || yaw_error(&m, e) < yaw_error(t, e);
+        if pt.xy().norm() >= f.min_radius_m && closer && heading {
+            stamps.push(assoc.estimate.stamps[i]);
+            to_mirror.push((pe - pm).norm());
+        } else {
+            keep.push(i);
+        }
+    }
+    if keep.len() < assoc.truth.len() {
+        assoc.truth = assoc.truth.select(&keep);
+        assoc.estimate = assoc.estimate.select(&keep);
+        assoc.estimate_ids = keep.iter().map(|&i| assoc.estimate_ids[i]).collect();
+    }
+    Flips {
+        count: stamps.len(),
+        stamps,
+        trans_part_to_mirror: Stats::of(&to_mirror),
+    }
+}
+
+/// `truth_from_estimate`, fitted on the first `n_to_align` pairs only (evo's `--n_to_align`).
+fn fit_alignment(
+    assoc: &Associated,
+    mode: AlignMode,
+    n_to_align: Option<usize>,
+) -> Result<Option<Alignment>, CompareError> {
+    let n_fit = n_to_align.map_or(assoc.truth.len(), |n| n.min(assoc.truth.len()));
+    let x = &assoc.estimate.positions()[..n_fit];
+    let y = &assoc.truth.positions()[..n_fit];
+    Ok(match mode {
+        AlignMode::None => None,
+        AlignMode::Se3 => Some(align::umeyama(x, y, false)?),
+        AlignMode::Sim3 => Some(align::umeyama(x, y, true)?),
+        AlignMode::Scale => Some(align::scale_only(x, y)?),
+        AlignMode::Se2 => Some(align::se2(x, y)?),
+        AlignMode::Origin => Some(align::origin(
+            &assoc.truth.frame_from_body[0],
+            &assoc.estimate.frame_from_body[0],
+        )),
+    })
+}
+
+/// The poses the metrics see: the estimate moved into the truth's frame by the alignment, and
+/// both projected onto the ground plane afterwards when asked (evo projects after aligning).
+fn scored_poses(
+    assoc: &Associated,
+    alignment: Option<&Alignment>,
+    project: bool,
+) -> (Vec<Isometry3<f64>>, Vec<Isometry3<f64>>) {
+    let mut est_poses: Vec<Isometry3<f64>> = match alignment {
+        Some(a) => assoc
+            .estimate
+            .frame_from_body
+            .iter()
+            .map(|p| a.apply(p))
+            .collect(),
+        None => assoc.estimate.frame_from_body.clone(),
+    };
+    let mut truth_projected = assoc.truth.frame_from_body.clone();
+    if project {
+        for p in truth_projected.iter_mut().chain(est_poses.iter_mut()) {
+            *p = project_to_xy(p);
+        }
+    }
+    (truth_projected, est_poses)
+}
+
+/// APE per relation; the errors are kept with their stamps for plots and exports, the
+/// statistics only when there is at least one value.
+fn score_ape(
+    report: &mut Report,
+    relations: &[PoseRelation],
+    truth_poses: &[Isometry3<f64>],
+    est_poses: &[Isometry3<f64>],
+    stamps: &[f64],
+) {
+    for &r in relations {
+        let values = metrics::ape(r, truth_poses, est_poses);
+        if let Some(s) = Stats::of(&values) {
+            report.ape.insert(r.name(), s);
+        }
+        report.ape_errors.insert(
+            r,
+            Errors {
+                stamps: stamps.to_vec(),
+                values,
+            },
+        );
+    }
+}
+
+/// RPE per relation over one set of index pairs, formed from the truth or the estimate as
+/// evo's `--pairs_from_reference` says; each error is stamped with its first pose.
+fn score_rpe(
+    report: &mut Report,
+    options: &Options,
+    truth_poses: &[Isometry3<f64>],
+    est_poses: &[Isometry3<f64>],
+    stamps: &[f64],
+) -> Result<(), CompareError> {
+    let o = &options.rpe;
+    let from = if o.pairs_from_reference {
+        truth_poses
+    } else {
+        est_poses
+    };
+    let pairs = metrics::rpe_pairs(from, o.delta, o.unit, o.tol, o.all_pairs)?;
+    report.rpe_pairs = pairs.len();
+    for &r in &options.relations {
+        let values = metrics::rpe(r, truth_poses, est_poses, &pairs);
+        if let Some(s) = Stats::of(&values) {
+            report.rpe.insert(r.name(), s);
+        }
+        report.rpe_errors.insert(
+            r,
+            Errors {
+                stamps: pairs.iter().map(|&(i, _)| stamps[i]).collect(),
+                values,
+            },
+        );
+    }
+    Ok(())
 }
 
 /// The table printed on stdout: one block per estimate.

@@ -186,60 +186,19 @@ pub fn rpe_pairs(
     all_pairs: bool,
 ) -> Result<Vec<(usize, usize)>, CompareError> {
     let n = poses.len();
-    let positions: Vec<Vector3<f64>> = poses.iter().map(|p| p.translation.vector).collect();
     let pairs = match unit {
-        DeltaUnit::Frames => {
-            if delta < 1.0 || delta.fract() != 0.0 {
-                return Err(CompareError::Invalid(format!(
-                    "--delta {delta} with --delta-unit f: a whole number of frames >= 1 is needed"
-                )));
-            }
-            let d = delta as usize;
-            if all_pairs {
-                (0..n).filter(|i| i + d < n).map(|i| (i, i + d)).collect()
-            } else {
-                let ids: Vec<usize> = (0..n).step_by(d).collect();
-                ids.windows(2).map(|w| (w[0], w[1])).collect()
-            }
-        }
+        DeltaUnit::Frames => frame_pairs(n, delta, all_pairs)?,
         DeltaUnit::Meters => {
             if delta.is_nan() || delta <= 0.0 {
                 return Err(CompareError::Invalid(format!(
                     "--delta {delta} with --delta-unit m: a positive distance is needed"
                 )));
             }
+            let positions: Vec<Vector3<f64>> = poses.iter().map(|p| p.translation.vector).collect();
             if all_pairs {
-                let mut travelled = vec![0.0; n];
-                for i in 1..n {
-                    travelled[i] = travelled[i - 1] + (positions[i] - positions[i - 1]).norm();
-                }
-                let mut out = Vec::new();
-                for i in 0..n.saturating_sub(1) {
-                    let mut best = i + 1;
-                    let mut best_diff = f64::INFINITY;
-                    for (j, d) in travelled.iter().enumerate().skip(i + 1) {
-                        let diff = ((d - travelled[i]) - delta).abs();
-                        if diff < best_diff {
-                            best_diff = diff;
-                            best = j;
-                        }
-                    }
-                    if best_diff <= tol * delta {
-                        out.push((i, best));
-                    }
-                }
-                out
+                all_pairs_by_distance(&positions, delta, tol)
             } else {
-                let mut ids = vec![0usize];
-                let mut path = 0.0;
-                for i in 1..n {
-                    path += (positions[i] - positions[i - 1]).norm();
-                    if path >= delta {
-                        ids.push(i);
-                        path = 0.0;
-                    }
-                }
-                ids.windows(2).map(|w| (w[0], w[1])).collect()
+                segment_pairs(positions.windows(2).map(|w| (w[1] - w[0]).norm()), delta)
             }
         }
         DeltaUnit::Degrees | DeltaUnit::Radians => {
@@ -258,30 +217,86 @@ pub fn rpe_pairs(
             } else {
                 |a: f64| a
             };
-            let mut ids = vec![0usize];
-            let mut turned = 0.0;
-            for i in 1..n {
-                turned += to_unit(angle_rad(&(poses[i - 1].inverse() * poses[i])));
-                if turned >= delta {
-                    ids.push(i);
-                    turned = 0.0;
-                }
-            }
-            ids.windows(2).map(|w| (w[0], w[1])).collect()
+            let turns = poses
+                .windows(2)
+                .map(|w| to_unit(angle_rad(&(w[0].inverse() * w[1]))));
+            segment_pairs(turns, delta)
         }
     };
     if pairs.is_empty() {
-        return Err(CompareError::Invalid(format!(
-            "RPE: no pose pair {delta} {} apart among {n} poses (try a smaller --delta or a larger --delta-tol)",
-            match unit {
-                DeltaUnit::Frames => "frames",
-                DeltaUnit::Meters => "m",
-                DeltaUnit::Degrees => "deg",
-                DeltaUnit::Radians => "rad",
-            }
-        )));
+        return Err(no_pairs_error(n, delta, unit));
     }
     Ok(pairs)
+}
+
+/// Frame deltas must be whole: a fractional step has no pose to land on.
+fn frame_pairs(n: usize, delta: f64, all_pairs: bool) -> Result<Vec<(usize, usize)>, CompareError> {
+    if delta < 1.0 || delta.fract() != 0.0 {
+        return Err(CompareError::Invalid(format!(
+            "--delta {delta} with --delta-unit f: a whole number of frames >= 1 is needed"
+        )));
+    }
+    let d = delta as usize;
+    Ok(if all_pairs {
+        (0..n).filter(|i| i + d < n).map(|i| (i, i + d)).collect()
+    } else {
+        let ids: Vec<usize> = (0..n).step_by(d).collect();
+        ids.windows(2).map(|w| (w[0], w[1])).collect()
+    })
+}
+
+/// evo's segmenting walk, shared by distance and angle: `steps[i]` is what was covered from
+/// pose `i` to `i + 1`; a new segment starts each time the amount accumulated reaches δ.
+fn segment_pairs(steps: impl Iterator<Item = f64>, delta: f64) -> Vec<(usize, usize)> {
+    let mut ids = vec![0usize];
+    let mut covered = 0.0;
+    for (i, step) in (1..).zip(steps) {
+        covered += step;
+        if covered >= delta {
+            ids.push(i);
+            covered = 0.0;
+        }
+    }
+    ids.windows(2).map(|w| (w[0], w[1])).collect()
+}
+
+/// From every pose, the later pose whose path distance is nearest δ; evo's tolerance is
+/// relative to δ, so a pair is kept only when it misses by at most `tol · δ`.
+fn all_pairs_by_distance(positions: &[Vector3<f64>], delta: f64, tol: f64) -> Vec<(usize, usize)> {
+    let n = positions.len();
+    let mut travelled = vec![0.0; n];
+    for i in 1..n {
+        travelled[i] = travelled[i - 1] + (positions[i] - positions[i - 1]).norm();
+    }
+    let mut out = Vec::new();
+    for i in 0..n.saturating_sub(1) {
+        let mut best = i + 1;
+        let mut best_diff = f64::INFINITY;
+        for (j, d) in travelled.iter().enumerate().skip(i + 1) {
+            let diff = ((d - travelled[i]) - delta).abs();
+            if diff < best_diff {
+                best_diff = diff;
+                best = j;
+            }
+        }
+        if best_diff <= tol * delta {
+            out.push((i, best));
+        }
+    }
+    out
+}
+
+/// An empty pair list would give empty statistics; saying which knob to turn helps more.
+fn no_pairs_error(n: usize, delta: f64, unit: DeltaUnit) -> CompareError {
+    CompareError::Invalid(format!(
+        "RPE: no pose pair {delta} {} apart among {n} poses (try a smaller --delta or a larger --delta-tol)",
+        match unit {
+            DeltaUnit::Frames => "frames",
+            DeltaUnit::Meters => "m",
+            DeltaUnit::Degrees => "deg",
+            DeltaUnit::Radians => "rad",
+        }
+    ))
 }
 
 #[cfg(test)]

@@ -244,6 +244,50 @@ pub fn read_tf_pair(
     child: &str,
     name: &str,
 ) -> Result<Trajectory, CompareError> {
+    let edges = read_tf_tree(path, tf_topic)?;
+    let unresolved = |why: String| CompareError::Unresolved {
+        source_name: name.to_owned(),
+        parent: parent.to_owned(),
+        child: child.to_owned(),
+        why,
+    };
+    if let Some(why) = unknown_frame(&edges, tf_topic, [parent, child]) {
+        return Err(unresolved(why));
+    }
+    let up_child = chain_to_root(&edges, child);
+    let up_parent = chain_to_root(&edges, parent);
+    let Some(common) = up_child.iter().find(|f| up_parent.contains(f)).cloned() else {
+        return Err(unresolved(format!(
+            "no common ancestor: {} and {}",
+            up_child.join(" -> "),
+            up_parent.join(" -> ")
+        )));
+    };
+    let child_edges = edges_below(&edges, &up_child, &common);
+    let parent_edges = edges_below(&edges, &up_parent, &common);
+    let Some(driver) = child_edges
+        .iter()
+        .chain(parent_edges.iter())
+        .find(|e| !e.is_static)
+    else {
+        if child_edges.is_empty() && parent_edges.is_empty() {
+            return Err(unresolved("parent and child are the same frame".into()));
+        }
+        return Err(unresolved(
+            "the chain holds static transforms only: no trajectory".into(),
+        ));
+    };
+    Ok(parent_from_child_at(
+        name,
+        &driver.samples.stamps,
+        &child_edges,
+        &parent_edges,
+    ))
+}
+
+/// The TF tree keyed by child frame. A missing TF topic is an error (nothing to resolve), a
+/// missing /tf_static is not (many bags have none).
+fn read_tf_tree(path: &Path, tf_topic: &str) -> Result<BTreeMap<String, Edge>, CompareError> {
     let reader = open(path)?;
     let topics = reader.topics();
     let present: Vec<&str> = [tf_topic, TF_STATIC_TOPIC]
@@ -267,108 +311,112 @@ pub fn read_tf_pair(
         let is_static = m.topic == TF_STATIC_TOPIC;
         let tf: TFMessage = m.decode().map_err(bag_err(path))?;
         for t in &tf.transforms {
-            let Some(pose) = transform_of(t) else {
-                warn!(child = %t.child_frame_id, "transform with a non-finite value or zero rotation skipped");
-                continue;
-            };
-            let edge = edges
-                .entry(t.child_frame_id.clone())
-                .or_insert_with(|| Edge {
-                    parent: t.header.frame_id.clone(),
-                    is_static,
-                    samples: Trajectory::new(t.child_frame_id.clone()),
-                });
-            if edge.parent != t.header.frame_id {
-                warn!(child = %t.child_frame_id, first = %edge.parent, other = %t.header.frame_id, "frame with two parents; the first is kept");
-                continue;
-            }
-            if is_static {
-                // A re-published static transform replaces the old one, as tf2 does.
-                edge.samples = Trajectory::new(t.child_frame_id.clone());
-                edge.is_static = true;
-            }
-            edge.samples.push(stamp(&t.header), pose);
+            add_transform(&mut edges, t, is_static);
         }
     }
     for e in edges.values_mut() {
         e.samples.sort();
     }
-    let unresolved = |why: String| CompareError::Unresolved {
-        source_name: name.to_owned(),
-        parent: parent.to_owned(),
-        child: child.to_owned(),
-        why,
+    Ok(edges)
+}
+
+/// A tree keeps one parent per frame, so a transform naming another parent is dropped (with a
+/// warning) rather than silently rewiring the chain.
+fn add_transform(edges: &mut BTreeMap<String, Edge>, t: &TransformStamped, is_static: bool) {
+    let Some(pose) = transform_of(t) else {
+        warn!(child = %t.child_frame_id, "transform with a non-finite value or zero rotation skipped");
+        return;
     };
-    let known = |f: &str| edges.contains_key(f) || edges.values().any(|e| e.parent == f);
-    for f in [parent, child] {
-        if !known(f) {
-            let mut frames: Vec<&str> = edges.keys().map(String::as_str).collect();
-            frames.extend(edges.values().map(|e| e.parent.as_str()));
-            frames.sort_unstable();
-            frames.dedup();
-            return Err(unresolved(format!(
-                "frame {f:?} is in neither {tf_topic} nor {TF_STATIC_TOPIC} (frames: {})",
-                frames.join(", ")
-            )));
-        }
+    let edge = edges
+        .entry(t.child_frame_id.clone())
+        .or_insert_with(|| Edge {
+            parent: t.header.frame_id.clone(),
+            is_static,
+            samples: Trajectory::new(t.child_frame_id.clone()),
+        });
+    if edge.parent != t.header.frame_id {
+        warn!(child = %t.child_frame_id, first = %edge.parent, other = %t.header.frame_id, "frame with two parents; the first is kept");
+        return;
     }
-    let chain = |from: &str| -> Vec<String> {
-        let mut out = vec![from.to_owned()];
-        while let Some(e) = edges.get(out[out.len() - 1].as_str()) {
-            if out.contains(&e.parent) {
-                break; // a loop in a broken tree: stop rather than spin
-            }
-            out.push(e.parent.clone());
+    if is_static {
+        // A re-published static transform replaces the old one, as tf2 does.
+        edge.samples = Trajectory::new(t.child_frame_id.clone());
+        edge.is_static = true;
+    }
+    edge.samples.push(stamp(&t.header), pose);
+}
+
+/// A typo in a frame name should say so, with the frames there are, instead of failing later
+/// as "no common ancestor".
+fn unknown_frame(
+    edges: &BTreeMap<String, Edge>,
+    tf_topic: &str,
+    wanted: [&str; 2],
+) -> Option<String> {
+    let known = |f: &str| edges.contains_key(f) || edges.values().any(|e| e.parent == f);
+    let f = wanted.into_iter().find(|f| !known(f))?;
+    let mut frames: Vec<&str> = edges.keys().map(String::as_str).collect();
+    frames.extend(edges.values().map(|e| e.parent.as_str()));
+    frames.sort_unstable();
+    frames.dedup();
+    Some(format!(
+        "frame {f:?} is in neither {tf_topic} nor {TF_STATIC_TOPIC} (frames: {})",
+        frames.join(", ")
+    ))
+}
+
+/// The frames from `from` up to the root, `from` first; both ends of the pair walk up until
+/// their chains meet.
+fn chain_to_root(edges: &BTreeMap<String, Edge>, from: &str) -> Vec<String> {
+    let mut out = vec![from.to_owned()];
+    while let Some(e) = edges.get(out[out.len() - 1].as_str()) {
+        if out.contains(&e.parent) {
+            break; // a loop in a broken tree: stop rather than spin
         }
-        out
-    };
-    let up_child = chain(child);
-    let up_parent = chain(parent);
-    let Some(common) = up_child.iter().find(|f| up_parent.contains(f)).cloned() else {
-        return Err(unresolved(format!(
-            "no common ancestor: {} and {}",
-            up_child.join(" -> "),
-            up_parent.join(" -> ")
-        )));
-    };
-    let edges_to = |chain: &[String]| -> Vec<Edge> {
-        chain
-            .iter()
-            .take_while(|f| **f != common)
-            .filter_map(|f| edges.get(f.as_str()).cloned())
-            .collect()
-    };
-    let child_edges = edges_to(&up_child);
-    let parent_edges = edges_to(&up_parent);
-    let Some(driver) = child_edges
+        out.push(e.parent.clone());
+    }
+    out
+}
+
+/// The edges of a chain below the common ancestor: what composes into `common_from_frame`.
+fn edges_below(edges: &BTreeMap<String, Edge>, chain: &[String], common: &str) -> Vec<Edge> {
+    chain
         .iter()
-        .chain(parent_edges.iter())
-        .find(|e| !e.is_static)
-    else {
-        if child_edges.is_empty() && parent_edges.is_empty() {
-            return Err(unresolved("parent and child are the same frame".into()));
-        }
-        return Err(unresolved(
-            "the chain holds static transforms only: no trajectory".into(),
-        ));
-    };
-    let at = |edges: &[Edge], t: f64| -> Option<Isometry3<f64>> {
-        // common_from_frame = product of parent_from_child up the chain.
-        let mut common_from_frame = Isometry3::identity();
-        for e in edges.iter().rev() {
-            let p = if e.is_static {
-                *e.samples.frame_from_body.last()?
-            } else {
-                interpolate_at(&e.samples, t, TF_MAX_GAP_S)?
-            };
-            common_from_frame *= p;
-        }
-        Some(common_from_frame)
-    };
+        .take_while(|f| **f != common)
+        .filter_map(|f| edges.get(f.as_str()).cloned())
+        .collect()
+}
+
+/// `common_from_frame` at `t`: the product of `parent_from_child` up the chain, or `None` when
+/// a dynamic edge has no sample near enough to interpolate.
+fn common_from_frame(edges: &[Edge], t: f64) -> Option<Isometry3<f64>> {
+    let mut common_from_frame = Isometry3::identity();
+    for e in edges.iter().rev() {
+        let p = if e.is_static {
+            *e.samples.frame_from_body.last()?
+        } else {
+            interpolate_at(&e.samples, t, TF_MAX_GAP_S)?
+        };
+        common_from_frame *= p;
+    }
+    Some(common_from_frame)
+}
+
+/// `parent_from_child = common_from_parent⁻¹ · common_from_child` at each driver stamp; stamps
+/// where a side is unavailable are dropped and counted, not filled.
+fn parent_from_child_at(
+    name: &str,
+    stamps: &[f64],
+    child_edges: &[Edge],
+    parent_edges: &[Edge],
+) -> Trajectory {
     let mut traj = Trajectory::new(name);
     let mut dropped = 0usize;
-    for &t in &driver.samples.stamps {
-        match (at(&child_edges, t), at(&parent_edges, t)) {
+    for &t in stamps {
+        match (
+            common_from_frame(child_edges, t),
+            common_from_frame(parent_edges, t),
+        ) {
             (Some(common_from_child), Some(common_from_parent)) => {
                 traj.push(t, common_from_parent.inverse() * common_from_child)
             }
@@ -381,7 +429,7 @@ pub fn read_tf_pair(
             dropped, "stamps where another transform of the chain was not available"
         );
     }
-    Ok(traj)
+    traj
 }
 
 /// `parent_from_child` as a TransformStamped (for tests and tools that write bags).
