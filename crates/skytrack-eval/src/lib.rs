@@ -30,7 +30,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::Serialize;
-use skytrack_bag::BagReader;
+use skytrack_bag::{BagError, BagReader, RawMessage};
 use skytrack_msgs::diagnostic_msgs::DiagnosticArray;
 use skytrack_msgs::geometry_msgs::TransformStamped;
 use skytrack_msgs::tf2_msgs::TFMessage;
@@ -154,24 +154,7 @@ pub fn read_bag(path: &Path, options: &EvalOptions) -> Result<Inputs, EvalError>
         path: p.clone(),
         source: Box::new(source),
     })?;
-    let topics = reader.topics();
-    let has = |t: &str| topics.iter().any(|x| x.name == t);
-    let missing = |topic: &str| EvalError::MissingTopic {
-        path: p.clone(),
-        topic: topic.to_owned(),
-        topics: topics
-            .iter()
-            .map(|t| t.name.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
-    };
-    if !has(GROUND_TRUTH_TOPIC) {
-        return Err(missing(GROUND_TRUTH_TOPIC));
-    }
-    if !has(&options.estimate_topic) {
-        return Err(missing(&options.estimate_topic));
-    }
-    let with_visibility = has(VISIBILITY_TOPIC);
+    let with_visibility = check_topics(&reader, &p, &options.estimate_topic)?;
     let wanted = [
         options.estimate_topic.as_str(),
         GROUND_TRUTH_TOPIC,
@@ -192,69 +175,11 @@ pub fn read_bag(path: &Path, options: &EvalOptions) -> Result<Inputs, EvalError>
             path: p.clone(),
             source: Box::new(source),
         })?;
-        let decode_err = |source| EvalError::Decode {
-            path: p.clone(),
-            topic: m.topic.clone(),
-            source: Box::new(source),
-        };
         if m.topic == VISIBILITY_TOPIC {
-            let array: DiagnosticArray = m.decode().map_err(decode_err)?;
-            let stamp_ns = array.header.stamp.as_nanos();
-            for s in array.status {
-                let Some(kv) = s.values.iter().find(|kv| kv.key == "visible_fraction") else {
-                    continue;
-                };
-                let fraction = kv
-                    .value
-                    .trim()
-                    .parse::<f64>()
-                    .ok()
-                    .filter(|f| (0.0..=1.0).contains(f))
-                    .ok_or_else(|| EvalError::BadVisibility {
-                        path: p.clone(),
-                        what: format!(
-                            "{} at stamp {stamp_ns} ns, object {}: {} = {:?}",
-                            m.topic, s.name, kv.key, kv.value
-                        ),
-                    })?;
-                if let Some(v) = inputs.visibility.as_mut() {
-                    v.push(Visibility {
-                        stamp_ns,
-                        name: s.name,
-                        fraction,
-                    });
-                }
-            }
+            read_visibility(&m, &p, &mut inputs.visibility)?;
             continue;
         }
-        // The estimate topic may be the ground truth topic itself (a self-check).
-        let is_truth = m.topic == GROUND_TRUTH_TOPIC;
-        let is_estimate = m.topic == options.estimate_topic;
-        let tf: TFMessage = m.decode().map_err(decode_err)?;
-        for t in &tf.transforms {
-            let Some(pose) = stamped_pose(t) else {
-                warn!(
-                    topic = %m.topic, child = %t.child_frame_id,
-                    "transform with a non-finite or zero rotation skipped"
-                );
-                if is_estimate {
-                    inputs.foreign_parent += 1;
-                }
-                continue;
-            };
-            if t.header.frame_id != FIELD_FRAME {
-                if is_estimate {
-                    inputs.foreign_parent += 1;
-                }
-                continue;
-            }
-            if is_truth {
-                inputs.truth.push(pose.clone());
-            }
-            if is_estimate {
-                inputs.estimates.push(pose);
-            }
-        }
+        read_transforms(&m, &p, &options.estimate_topic, &mut inputs)?;
     }
     if inputs.foreign_parent > 0 {
         warn!(
@@ -263,6 +188,113 @@ pub fn read_bag(path: &Path, options: &EvalOptions) -> Result<Inputs, EvalError>
         );
     }
     Ok(inputs)
+}
+
+/// Without truth or estimates there is nothing to score, so their absence is an error naming
+/// the topics there are; visibility is optional (every object then counts as visible).
+fn check_topics(reader: &BagReader, p: &str, estimate_topic: &str) -> Result<bool, EvalError> {
+    let topics = reader.topics();
+    let has = |t: &str| topics.iter().any(|x| x.name == t);
+    let missing = |topic: &str| EvalError::MissingTopic {
+        path: p.to_owned(),
+        topic: topic.to_owned(),
+        topics: topics
+            .iter()
+            .map(|t| t.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    if !has(GROUND_TRUTH_TOPIC) {
+        return Err(missing(GROUND_TRUTH_TOPIC));
+    }
+    if !has(estimate_topic) {
+        return Err(missing(estimate_topic));
+    }
+    Ok(has(VISIBILITY_TOPIC))
+}
+
+fn decode_err<'a>(p: &'a str, m: &'a RawMessage) -> impl FnOnce(BagError) -> EvalError + 'a {
+    move |source| EvalError::Decode {
+        path: p.to_owned(),
+        topic: m.topic.clone(),
+        source: Box::new(source),
+    }
+}
+
+/// One DiagnosticArray of per-camera visible fractions; a value outside [0, 1] is an error,
+/// not clamped, since it means the writer and this reader disagree on the format.
+fn read_visibility(
+    m: &RawMessage,
+    p: &str,
+    visibility: &mut Option<Vec<Visibility>>,
+) -> Result<(), EvalError> {
+    let array: DiagnosticArray = m.decode().map_err(decode_err(p, m))?;
+    let stamp_ns = array.header.stamp.as_nanos();
+    for s in array.status {
+        let Some(kv) = s.values.iter().find(|kv| kv.key == "visible_fraction") else {
+            continue;
+        };
+        let fraction = kv
+            .value
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|f| (0.0..=1.0).contains(f))
+            .ok_or_else(|| EvalError::BadVisibility {
+                path: p.to_owned(),
+                what: format!(
+                    "{} at stamp {stamp_ns} ns, object {}: {} = {:?}",
+                    m.topic, s.name, kv.key, kv.value
+                ),
+            })?;
+        if let Some(v) = visibility.as_mut() {
+            v.push(Visibility {
+                stamp_ns,
+                name: s.name,
+                fraction,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// One TFMessage of truth or estimates (or both: the estimate topic may be the ground truth
+/// topic itself, a self-check). Only `field_from_object` is scored; estimates in another frame
+/// or invalid are counted so the caller can say how many were left out.
+fn read_transforms(
+    m: &RawMessage,
+    p: &str,
+    estimate_topic: &str,
+    inputs: &mut Inputs,
+) -> Result<(), EvalError> {
+    let is_truth = m.topic == GROUND_TRUTH_TOPIC;
+    let is_estimate = m.topic == estimate_topic;
+    let tf: TFMessage = m.decode().map_err(decode_err(p, m))?;
+    for t in &tf.transforms {
+        let Some(pose) = stamped_pose(t) else {
+            warn!(
+                topic = %m.topic, child = %t.child_frame_id,
+                "transform with a non-finite or zero rotation skipped"
+            );
+            if is_estimate {
+                inputs.foreign_parent += 1;
+            }
+            continue;
+        };
+        if t.header.frame_id != FIELD_FRAME {
+            if is_estimate {
+                inputs.foreign_parent += 1;
+            }
+            continue;
+        }
+        if is_truth {
+            inputs.truth.push(pose.clone());
+        }
+        if is_estimate {
+            inputs.estimates.push(pose);
+        }
+    }
+    Ok(())
 }
 
 fn stamped_pose(t: &TransformStamped) -> Option<StampedPose> {
@@ -413,99 +445,21 @@ fn position(p: &Isometry3<f64>) -> [f64; 3] {
 
 /// Scores the estimates against the ground truth (see the crate doc for the definitions).
 pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
-    // Best camera per (stamp, object).
-    let mut visibility: HashMap<(u64, &str), f64> = HashMap::new();
-    if let Some(vs) = &inputs.visibility {
-        for v in vs {
-            let e = visibility
-                .entry((v.stamp_ns, v.name.as_str()))
-                .or_insert(0.0);
-            *e = e.max(v.fraction);
-        }
-    }
-    // Ground truth, first one of each (stamp, name).
-    let mut truth: BTreeMap<(u64, &str), &StampedPose> = BTreeMap::new();
-    for t in &inputs.truth {
-        truth.entry((t.stamp_ns, t.name.as_str())).or_insert(t);
-    }
+    let visibility = best_visibility(inputs);
+    let truth = first_truth(inputs);
     let mut stamps: Vec<u64> = truth.keys().map(|k| k.0).collect();
     stamps.dedup();
 
-    // (stamp, truth name) -> paired estimate.
-    let mut paired: HashMap<(u64, &str), &StampedPose> = HashMap::new();
-    let mut false_reports = Vec::new();
-    let mut push_false = |e: &StampedPose, reason| {
-        false_reports.push(FalseReport {
-            stamp_ns: e.stamp_ns,
-            name: e.name.clone(),
-            class: ObjectClass::of(&e.name),
-            position: position(&e.field_from_object),
-            reason,
-        })
-    };
-    let distance = |a: &StampedPose, b: &StampedPose| {
-        (a.field_from_object.translation.vector - b.field_from_object.translation.vector).norm()
-    };
-    let mut seen: HashMap<(u64, &str), ()> = HashMap::new();
-    let mut balls: BTreeMap<u64, Vec<&StampedPose>> = BTreeMap::new();
-    for e in &inputs.estimates {
-        if ObjectClass::of(&e.name) == ObjectClass::Ball {
-            balls.entry(e.stamp_ns).or_default().push(e);
-            continue;
-        }
-        let key = (e.stamp_ns, e.name.as_str());
-        if seen.insert(key, ()).is_some() {
-            push_false(e, FalseReason::Duplicate);
-            continue;
-        }
-        match truth.get(&key) {
-            None => push_false(e, FalseReason::NoTruth),
-            Some(t) => {
-                let d = distance(e, t);
-                if d > options.max_match_distance_m {
-                    push_false(e, FalseReason::TooFar { distance_m: d });
-                } else {
-                    paired.insert(key, e);
-                }
-            }
-        }
-    }
-    // Balls: greedy nearest pairs per stamp, closest first.
+    let max_d = options.max_match_distance_m;
+    let mut pairing = Pairing::default();
+    let balls = pairing.pair_by_name(&inputs.estimates, &truth, max_d);
     for (stamp, estimates) in &balls {
-        let gt: Vec<&StampedPose> = truth
-            .range((*stamp, "")..)
-            .take_while(|(k, _)| k.0 == *stamp)
-            .filter(|(k, _)| ObjectClass::of(k.1) == ObjectClass::Ball)
-            .map(|(_, t)| *t)
-            .collect();
-        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-        for (ei, e) in estimates.iter().enumerate() {
-            for (gi, g) in gt.iter().enumerate() {
-                pairs.push((distance(e, g), ei, gi));
-            }
-        }
-        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut e_used = vec![false; estimates.len()];
-        let mut g_used = vec![false; gt.len()];
-        for (d, ei, gi) in pairs {
-            if d > options.max_match_distance_m || e_used[ei] || g_used[gi] {
-                continue;
-            }
-            e_used[ei] = true;
-            g_used[gi] = true;
-            paired.insert((*stamp, gt[gi].name.as_str()), estimates[ei]);
-        }
-        for (ei, e) in estimates.iter().enumerate() {
-            if !e_used[ei] {
-                let nearest = gt.iter().map(|g| distance(e, g)).reduce(f64::min);
-                let reason = match nearest {
-                    Some(distance_m) => FalseReason::TooFar { distance_m },
-                    None => FalseReason::NoTruth,
-                };
-                push_false(e, reason);
-            }
-        }
+        pairing.pair_balls(*stamp, estimates, &truth, max_d);
     }
+    let Pairing {
+        paired,
+        false_reports,
+    } = pairing;
 
     let mut records = Vec::new();
     for (&(stamp_ns, name), t) in &truth {
@@ -521,45 +475,8 @@ pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
             (Some(_), Some(f)) => f >= threshold,
             (Some(_), None) => false,
         };
-        let gt = &t.field_from_object;
-        let tilt_deg = if class.has_orientation() {
-            (gt.rotation * Vector3::z())
-                .angle(&Vector3::z())
-                .to_degrees()
-        } else {
-            0.0
-        };
-        let mut record = Record {
-            stamp_ns,
-            name: name.to_owned(),
-            class,
-            visible_fraction: fraction,
-            visible,
-            tilt_deg,
-            position: position(gt),
-            normal: {
-                let z = gt.rotation * Vector3::z();
-                [z.x, z.y, z.z]
-            },
-            estimate: None,
-            error_3d_mm: None,
-            error_2d_mm: None,
-            orientation_error_deg: None,
-        };
-        if let Some(e) = paired.get(&(stamp_ns, name)) {
-            let d = e.field_from_object.translation.vector - gt.translation.vector;
-            record.estimate = Some(e.name.clone());
-            record.error_3d_mm = Some(d.norm() * 1000.0);
-            record.error_2d_mm = Some(d.xy().norm() * 1000.0);
-            if class.has_orientation() {
-                record.orientation_error_deg = Some(
-                    (e.field_from_object.rotation.inverse() * gt.rotation)
-                        .angle()
-                        .to_degrees(),
-                );
-            }
-        }
-        records.push(record);
+        let estimate = paired.get(&(stamp_ns, name)).copied();
+        records.push(record_of(t, class, fraction, visible, estimate));
     }
 
     let mut classes: Vec<ObjectClass> = records
@@ -571,38 +488,7 @@ pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
     classes.dedup();
     let scores = classes
         .into_iter()
-        .map(|class| {
-            let rs: Vec<&Record> = records.iter().filter(|r| r.class == class).collect();
-            let detected: Vec<&&Record> = rs.iter().filter(|r| r.estimate.is_some()).collect();
-            ClassScore {
-                class,
-                truth: rs.len() as u64,
-                visible: rs.iter().filter(|r| r.visible).count() as u64,
-                visible_detected: rs
-                    .iter()
-                    .filter(|r| r.visible && r.estimate.is_some())
-                    .count() as u64,
-                reports: inputs
-                    .estimates
-                    .iter()
-                    .filter(|e| ObjectClass::of(&e.name) == class)
-                    .count() as u64,
-                true_reports: detected.len() as u64,
-                false_reports: false_reports.iter().filter(|f| f.class == class).count() as u64,
-                flips: detected
-                    .iter()
-                    .filter(|r| {
-                        r.orientation_error_deg
-                            .is_some_and(|o| o > options.flip_deg)
-                    })
-                    .count() as u64,
-                error_3d_mm: Stats::of(detected.iter().filter_map(|r| r.error_3d_mm)),
-                error_2d_mm: Stats::of(detected.iter().filter_map(|r| r.error_2d_mm)),
-                orientation_error_deg: Stats::of(
-                    detected.iter().filter_map(|r| r.orientation_error_deg),
-                ),
-            }
-        })
+        .map(|class| class_score(class, &records, inputs, &false_reports, options.flip_deg))
         .collect();
     Evaluation {
         scores,
@@ -611,6 +497,220 @@ pub fn evaluate(inputs: &Inputs, options: &EvalOptions) -> Evaluation {
         visibility_known: inputs.visibility.is_some(),
         stamps: stamps.len(),
         foreign_parent: inputs.foreign_parent,
+    }
+}
+
+/// Several cameras may see one object; it counts as visible when the best of them does.
+fn best_visibility(inputs: &Inputs) -> HashMap<(u64, &str), f64> {
+    let mut visibility: HashMap<(u64, &str), f64> = HashMap::new();
+    if let Some(vs) = &inputs.visibility {
+        for v in vs {
+            let e = visibility
+                .entry((v.stamp_ns, v.name.as_str()))
+                .or_insert(0.0);
+            *e = e.max(v.fraction);
+        }
+    }
+    visibility
+}
+
+/// The ground truth keyed by (stamp, name); a repeated key keeps its first pose, so a
+/// duplicate in the truth does not make one object count twice.
+fn first_truth(inputs: &Inputs) -> BTreeMap<(u64, &str), &StampedPose> {
+    let mut truth: BTreeMap<(u64, &str), &StampedPose> = BTreeMap::new();
+    for t in &inputs.truth {
+        truth.entry((t.stamp_ns, t.name.as_str())).or_insert(t);
+    }
+    truth
+}
+
+fn distance(a: &StampedPose, b: &StampedPose) -> f64 {
+    (a.field_from_object.translation.vector - b.field_from_object.translation.vector).norm()
+}
+
+/// What pairing found: each (stamp, truth name) with its true report, and the false reports in
+/// the order they were found (robots and tags first, then balls stamp by stamp).
+#[derive(Default)]
+struct Pairing<'a> {
+    paired: HashMap<(u64, &'a str), &'a StampedPose>,
+    false_reports: Vec<FalseReport>,
+}
+
+impl<'a> Pairing<'a> {
+    fn push_false(&mut self, e: &StampedPose, reason: FalseReason) {
+        self.false_reports.push(FalseReport {
+            stamp_ns: e.stamp_ns,
+            name: e.name.clone(),
+            class: ObjectClass::of(&e.name),
+            position: position(&e.field_from_object),
+            reason,
+        })
+    }
+
+    /// Robots and tags carry their identity in the frame name, so they pair by (stamp, name);
+    /// balls do not (a track number), and are returned per stamp for [`Self::pair_balls`].
+    fn pair_by_name(
+        &mut self,
+        estimates: &'a [StampedPose],
+        truth: &BTreeMap<(u64, &'a str), &'a StampedPose>,
+        max_d: f64,
+    ) -> BTreeMap<u64, Vec<&'a StampedPose>> {
+        let mut seen: HashMap<(u64, &str), ()> = HashMap::new();
+        let mut balls: BTreeMap<u64, Vec<&StampedPose>> = BTreeMap::new();
+        for e in estimates {
+            if ObjectClass::of(&e.name) == ObjectClass::Ball {
+                balls.entry(e.stamp_ns).or_default().push(e);
+                continue;
+            }
+            let key = (e.stamp_ns, e.name.as_str());
+            if seen.insert(key, ()).is_some() {
+                self.push_false(e, FalseReason::Duplicate);
+                continue;
+            }
+            match truth.get(&key) {
+                None => self.push_false(e, FalseReason::NoTruth),
+                Some(t) => {
+                    let d = distance(e, t);
+                    if d > max_d {
+                        self.push_false(e, FalseReason::TooFar { distance_m: d });
+                    } else {
+                        self.paired.insert(key, e);
+                    }
+                }
+            }
+        }
+        balls
+    }
+
+    /// Greedy nearest pairs at one stamp, closest first: a ball estimate takes the nearest
+    /// free true ball, whatever its number.
+    fn pair_balls(
+        &mut self,
+        stamp: u64,
+        estimates: &[&'a StampedPose],
+        truth: &BTreeMap<(u64, &'a str), &'a StampedPose>,
+        max_d: f64,
+    ) {
+        let gt: Vec<&StampedPose> = truth
+            .range((stamp, "")..)
+            .take_while(|(k, _)| k.0 == stamp)
+            .filter(|(k, _)| ObjectClass::of(k.1) == ObjectClass::Ball)
+            .map(|(_, t)| *t)
+            .collect();
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for (ei, e) in estimates.iter().enumerate() {
+            for (gi, g) in gt.iter().enumerate() {
+                pairs.push((distance(e, g), ei, gi));
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut e_used = vec![false; estimates.len()];
+        let mut g_used = vec![false; gt.len()];
+        for (d, ei, gi) in pairs {
+            if d > max_d || e_used[ei] || g_used[gi] {
+                continue;
+            }
+            e_used[ei] = true;
+            g_used[gi] = true;
+            self.paired
+                .insert((stamp, gt[gi].name.as_str()), estimates[ei]);
+        }
+        for (ei, e) in estimates.iter().enumerate() {
+            if !e_used[ei] {
+                let nearest = gt.iter().map(|g| distance(e, g)).reduce(f64::min);
+                let reason = match nearest {
+                    Some(distance_m) => FalseReason::TooFar { distance_m },
+                    None => FalseReason::NoTruth,
+                };
+                self.push_false(e, reason);
+            }
+        }
+    }
+}
+
+/// One truth object's record: where it was, how it was tilted, and how far its true report (if
+/// any) was off; orientation error is the angle of `object_from_estimate`.
+fn record_of(
+    t: &StampedPose,
+    class: ObjectClass,
+    fraction: Option<f64>,
+    visible: bool,
+    estimate: Option<&StampedPose>,
+) -> Record {
+    let gt = &t.field_from_object;
+    let tilt_deg = if class.has_orientation() {
+        (gt.rotation * Vector3::z())
+            .angle(&Vector3::z())
+            .to_degrees()
+    } else {
+        0.0
+    };
+    let mut record = Record {
+        stamp_ns: t.stamp_ns,
+        name: t.name.clone(),
+        class,
+        visible_fraction: fraction,
+        visible,
+        tilt_deg,
+        position: position(gt),
+        normal: {
+            let z = gt.rotation * Vector3::z();
+            [z.x, z.y, z.z]
+        },
+        estimate: None,
+        error_3d_mm: None,
+        error_2d_mm: None,
+        orientation_error_deg: None,
+    };
+    if let Some(e) = estimate {
+        let d = e.field_from_object.translation.vector - gt.translation.vector;
+        record.estimate = Some(e.name.clone());
+        record.error_3d_mm = Some(d.norm() * 1000.0);
+        record.error_2d_mm = Some(d.xy().norm() * 1000.0);
+        if class.has_orientation() {
+            record.orientation_error_deg = Some(
+                (e.field_from_object.rotation.inverse() * gt.rotation)
+                    .angle()
+                    .to_degrees(),
+            );
+        }
+    }
+    record
+}
+
+/// The counts and error statistics of one class; errors are over every true report, visible
+/// or not, while recall counts only the visible.
+fn class_score(
+    class: ObjectClass,
+    records: &[Record],
+    inputs: &Inputs,
+    false_reports: &[FalseReport],
+    flip_deg: f64,
+) -> ClassScore {
+    let rs: Vec<&Record> = records.iter().filter(|r| r.class == class).collect();
+    let detected: Vec<&&Record> = rs.iter().filter(|r| r.estimate.is_some()).collect();
+    ClassScore {
+        class,
+        truth: rs.len() as u64,
+        visible: rs.iter().filter(|r| r.visible).count() as u64,
+        visible_detected: rs
+            .iter()
+            .filter(|r| r.visible && r.estimate.is_some())
+            .count() as u64,
+        reports: inputs
+            .estimates
+            .iter()
+            .filter(|e| ObjectClass::of(&e.name) == class)
+            .count() as u64,
+        true_reports: detected.len() as u64,
+        false_reports: false_reports.iter().filter(|f| f.class == class).count() as u64,
+        flips: detected
+            .iter()
+            .filter(|r| r.orientation_error_deg.is_some_and(|o| o > flip_deg))
+            .count() as u64,
+        error_3d_mm: Stats::of(detected.iter().filter_map(|r| r.error_3d_mm)),
+        error_2d_mm: Stats::of(detected.iter().filter_map(|r| r.error_2d_mm)),
+        orientation_error_deg: Stats::of(detected.iter().filter_map(|r| r.orientation_error_deg)),
     }
 }
 
