@@ -10,11 +10,8 @@ mod cli_common;
 use cli_common::skytrack;
 use skytrack_eval::{ClassScore, EvalOptions, Evaluation, ObjectClass, evaluate_bag};
 
-/// Renders `scene` with `frames` frames, replays it with the config synth wrote, and scores it.
-fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluation) {
-    let bag = dir.join(scene);
-    let out = dir.join(format!("{scene}.mcap"));
-    let (bag_s, out_s) = (bag.to_str().unwrap(), out.to_str().unwrap());
+/// `skytrack synth` of `frames` frames of `scene` (seed 1) into `bag`.
+fn synth(scene: &str, frames: u32, bag: &str) {
     skytrack(&[
         "synth",
         "--scene",
@@ -24,18 +21,30 @@ fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluati
         "--seed",
         "1",
         "--out",
-        bag_s,
+        bag,
     ]);
-    let config = bag.join("config.yaml");
+}
+
+/// `skytrack replay` of `bag` with `config` into `out`.
+fn replay(config: &Path, bag: &str, out: &str) {
     skytrack(&[
         "replay",
         "--config",
         config.to_str().unwrap(),
         "--input",
-        bag_s,
+        bag,
         "--output",
-        out_s,
+        out,
     ]);
+}
+
+/// Renders `scene` with `frames` frames, replays it with the config synth wrote, and scores it.
+fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluation) {
+    let bag = dir.join(scene);
+    let out = dir.join(format!("{scene}.mcap"));
+    let (bag_s, out_s) = (bag.to_str().unwrap(), out.to_str().unwrap());
+    synth(scene, frames, bag_s);
+    replay(&bag.join("config.yaml"), bag_s, out_s);
     let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
     assert_eq!(e.stamps, frames as usize, "{scene}: ground-truth stamps");
     assert!(e.false_reports.is_empty(), "{scene}: {:?}", e.false_reports);
@@ -105,23 +114,13 @@ fn grid_in_remap_mode_reaches_the_goals() {
     let dir = tempfile::tempdir().unwrap();
     let bag = dir.path().join("grid");
     let bag_s = bag.to_str().unwrap();
-    skytrack(&[
-        "synth", "--scene", "grid", "--frames", "15", "--seed", "1", "--out", bag_s,
-    ]);
+    synth("grid", 15, bag_s);
     let text = std::fs::read_to_string(bag.join("config.yaml")).unwrap();
     assert!(text.contains("mode: points"), "{text}");
     let config = dir.path().join("remap.yaml");
     std::fs::write(&config, text.replace("mode: points", "mode: remap")).unwrap();
     let out = dir.path().join("remap.mcap");
-    skytrack(&[
-        "replay",
-        "--config",
-        config.to_str().unwrap(),
-        "--input",
-        bag_s,
-        "--output",
-        out.to_str().unwrap(),
-    ]);
+    replay(&config, bag_s, out.to_str().unwrap());
     let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
     assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
     let s = e.score(ObjectClass::FreeTag).unwrap();

@@ -35,23 +35,32 @@ pub fn run_ok(cmd: &mut Command, what: &str) -> String {
 
 /// A synthetic thesis bag (mono8: small enough for best-effort DDS without raised buffers).
 pub fn thesis_bag(dir: &Path, frames: usize) -> PathBuf {
+    synth_thesis(dir, frames, &["--encoding", "mono8"])
+}
+
+/// `skytrack synth --scene thesis` with `frames` frames and the image options `image_args`,
+/// into `dir/bag`.
+pub fn synth_thesis(dir: &Path, frames: usize, image_args: &[&str]) -> PathBuf {
     let bag = dir.join("bag");
     run_ok(
         Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--encoding",
-                "mono8",
-                "--frames",
-            ])
+            .args(["synth", "--scene", "thesis"])
+            .args(image_args)
+            .arg("--frames")
             .arg(frames.to_string())
             .arg("--out")
             .arg(&bag),
         "skytrack synth",
     );
     bag
+}
+
+/// A mono8 thesis bag and replay's /tf for it.
+pub fn bag_and_replay(dir: &Path, frames: usize) -> (PathBuf, BTreeMap<u64, Poses>) {
+    let bag = thesis_bag(dir, frames);
+    let replayed = dir.join("replay.mcap");
+    replay(&bag, &replayed);
+    (bag, bag_tf(&replayed, "/tf"))
 }
 
 /// `skytrack run --config CONFIG ARGS` in `ns` (info log in `dir/run.log`) and its stdout.

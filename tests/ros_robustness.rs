@@ -12,13 +12,12 @@ mod netns;
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use common::{
-    Live, Poses, assert_same_poses, bag_tf, last_diagnostic, received_tf, robots, run_ok, skytrack,
+    Live, Poses, assert_same_poses, bag_tf, last_diagnostic, received_tf, robots, run_ok,
     tf_static_pair,
 };
 use netns::Netns;
@@ -154,23 +153,8 @@ fn statuses(sub: &Value) -> Vec<(i64, String)> {
 #[test]
 fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memory_flat() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = dir.path().join("bag");
     // Compressed frames: the camera's own writes stay fast enough to outrun the node.
-    run_ok(
-        Command::new(skytrack())
-            .args([
-                "synth",
-                "--scene",
-                "thesis",
-                "--compressed",
-                "jpeg:90",
-                "--frames",
-                "10",
-                "--out",
-            ])
-            .arg(&bag),
-        "skytrack synth",
-    );
+    let bag = common::synth_thesis(dir.path(), 10, &["--compressed", "jpeg:90"]);
     // Long enough for the node's memory to reach its plateau well before the last quarter:
     // glibc's per-thread arenas keep freed frame buffers, so RSS rises for the first ~8 s of
     // the overload here (to ~330 MB) and then stays within 2 MB however long it goes on
@@ -253,18 +237,10 @@ fn a_camera_at_three_times_the_processing_rate_keeps_the_newest_frames_and_memor
     );
 }
 
-/// A mono8 thesis bag and replay's /tf for it.
-fn bag_and_replay(dir: &Path, frames: usize) -> (std::path::PathBuf, BTreeMap<u64, Poses>) {
-    let bag = common::thesis_bag(dir, frames);
-    let replayed = dir.join("replay.mcap");
-    common::replay(&bag, &replayed);
-    (bag.clone(), bag_tf(&replayed, "/tf"))
-}
-
 #[test]
 fn a_camera_that_stops_and_restarts_and_a_corrupt_image() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (bag, want) = bag_and_replay(dir.path(), 6);
+    let (bag, want) = common::bag_and_replay(dir.path(), 6);
     let ns = Netns::new("restart");
     let r = run(
         &ns,
@@ -327,7 +303,7 @@ fn a_camera_that_stops_and_restarts_and_a_corrupt_image() {
 #[test]
 fn camera_info_missing_then_changing_mid_stream() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let (bag, want) = bag_and_replay(dir.path(), 6);
+    let (bag, want) = common::bag_and_replay(dir.path(), 6);
     let ns = Netns::new("info");
     let r = run(
         &ns,

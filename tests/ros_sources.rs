@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use common::{
-    Poses, assert_same_poses, bag_tf, last_diagnostic, received_tf, run_summary, skytrack,
-    spawn_python, spawn_run, wait_ready, wait_report,
+    Poses, assert_same_poses, last_diagnostic, received_tf, run_summary, skytrack, spawn_python,
+    spawn_run, wait_ready, wait_report,
 };
 use netns::{Netns, wait_line};
 use serde_json::Value;
@@ -110,10 +110,7 @@ fn assert_every_frame_processed(summary: &str, got: &Value, log: &str) {
 #[test]
 fn image_files_with_a_calibration_give_replays_poses() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = common::thesis_bag(dir.path(), FRAMES);
-    let replayed = dir.path().join("replay.mcap");
-    common::replay(&bag, &replayed);
-    let want_by_stamp = bag_tf(&replayed, "/tf");
+    let (bag, want_by_stamp) = common::bag_and_replay(dir.path(), FRAMES);
     // Ball tracks use the time between frames, so the files play at the bag's own rate.
     let stamps: Vec<u64> = want_by_stamp.keys().copied().collect();
     assert!(
@@ -156,10 +153,7 @@ fn image_files_with_a_calibration_give_replays_poses() {
 #[test]
 fn a_bag_gives_replays_poses_with_its_own_stamps() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let bag = common::thesis_bag(dir.path(), FRAMES);
-    let replayed = dir.path().join("replay.mcap");
-    common::replay(&bag, &replayed);
-    let want = bag_tf(&replayed, "/tf");
+    let (bag, want) = common::bag_and_replay(dir.path(), FRAMES);
 
     let ns = Netns::new("bag");
     let (got, summary) = run_local(

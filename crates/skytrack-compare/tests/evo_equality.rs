@@ -134,7 +134,26 @@ fn options_from_evo_args(tool: &str, relation: PoseRelation, args: &[&str]) -> O
     o
 }
 
+/// evo creates `~/.evo` (settings, version file) on its first import without a lock: two tests
+/// starting evo at once on a fresh machine race (`FileExistsError`). One import, once per test
+/// binary, before any evo process starts.
+fn init_evo_settings_once() {
+    static INIT: std::sync::Once = std::sync::Once::new();
+    INIT.call_once(|| {
+        let out = Command::new(skytrack_pypeer::python())
+            .args(["-c", "import evo.tools.settings"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "importing evo's settings failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+}
+
 fn evo_bin(name: &str) -> PathBuf {
+    init_evo_settings_once();
     let python = skytrack_pypeer::python();
     let bin = python.parent().unwrap().join(name);
     assert!(

@@ -169,6 +169,16 @@ fn a_panicking_sink_is_reported_as_the_fusion_stage() {
     );
 }
 
+/// The images among `msgs`, in order.
+fn images_of(msgs: &[Msg]) -> Vec<CompressedImage> {
+    msgs.iter()
+        .filter_map(|m| match m {
+            Msg::Image(i) => Some(i.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
 #[test]
 fn drop_oldest_drops_old_frames_never_the_newest_and_stays_bounded() {
     let mut config = config();
@@ -181,13 +191,7 @@ fn drop_oldest_drops_old_frames_never_the_newest_and_stays_bounded() {
             _ => None,
         })
         .unwrap();
-    let images: Vec<CompressedImage> = msgs
-        .iter()
-        .filter_map(|m| match m {
-            Msg::Image(i) => Some(i.clone()),
-            _ => None,
-        })
-        .collect();
+    let images = images_of(&msgs);
     let tags = Arc::new(Mutex::new(Vec::new()));
     let sink_tags = tags.clone();
     let runtime = Runtime::start(
@@ -252,13 +256,7 @@ fn drop_oldest_drops_old_frames_never_the_newest_and_stays_bounded() {
 fn an_image_before_any_calibration_is_skipped_in_order_and_the_rest_processed() {
     let config = config();
     let msgs = messages(&config);
-    let first = msgs
-        .iter()
-        .find_map(|m| match m {
-            Msg::Image(i) => Some(i.clone()),
-            _ => None,
-        })
-        .unwrap();
+    let first = images_of(&msgs)[0].clone();
     let events = Arc::new(Mutex::new(Vec::new()));
     let sink_events = events.clone();
     let runtime = Runtime::start(
