@@ -181,34 +181,24 @@ fn a_missing_camera_or_no_files_are_clear_errors() {
     let files = dir.path().join("files");
     std::fs::create_dir(&files).expect("dir");
     let yaml = bag_to_files_one(&bag, &files);
+    let yaml_s = yaml.to_str().expect("utf-8 path");
     let ns = Netns::new("v4l2");
-    let out = ns
-        .command(skytrack())
-        .arg("run")
-        .arg("--config")
-        .arg(bag.join("config.yaml"))
-        .args(["--v4l2", "/dev/video-skytrack-missing", "--calibration"])
-        .arg(&yaml)
-        .output()
-        .expect("skytrack run");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let err = failed_run(
+        &ns,
+        &bag,
+        &[
+            "--v4l2",
+            "/dev/video-skytrack-missing",
+            "--calibration",
+            yaml_s,
+        ],
+    );
     assert!(
         err.contains("/dev/video-skytrack-missing") && err.contains("no such device"),
         "{err}"
     );
     let pattern = format!("{}/none/*.png", dir.path().display());
-    let out = ns
-        .command(skytrack())
-        .arg("run")
-        .arg("--config")
-        .arg(bag.join("config.yaml"))
-        .args(["--images", &pattern, "--calibration"])
-        .arg(&yaml)
-        .output()
-        .expect("skytrack run");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let err = failed_run(&ns, &bag, &["--images", &pattern, "--calibration", yaml_s]);
     assert!(
         err.contains(&pattern) && err.contains("no image files"),
         "{err}"
@@ -227,6 +217,21 @@ fn a_missing_camera_or_no_files_are_clear_errors() {
         !out.status.success() && err.contains("--calibration"),
         "{err}"
     );
+}
+
+/// `skytrack run` with the bag's config and `args` in `ns`, which must fail: its stderr.
+fn failed_run(ns: &Netns, bag: &Path, args: &[&str]) -> String {
+    let out = ns
+        .command(skytrack())
+        .arg("run")
+        .arg("--config")
+        .arg(bag.join("config.yaml"))
+        .args(args)
+        .output()
+        .expect("skytrack run");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{err}");
+    err
 }
 
 /// The calibration YAML of a one-frame bag.

@@ -57,14 +57,7 @@ fn run_runtime(config: &Config, msgs: &[Msg], policy: EntryPolicy) -> Vec<Runtim
         Ok(())
     })
     .unwrap();
-    for (tag, m) in msgs.iter().enumerate() {
-        match m {
-            Msg::Info(i) => runtime.push_camera_info(0, (**i).clone()).unwrap(),
-            Msg::Image(i) => runtime
-                .push_image(0, ImageMessage::Compressed(i.clone()), tag as u64)
-                .unwrap(),
-        }
-    }
+    push_all(&runtime, msgs);
     let (_, stats) = runtime.finish().unwrap();
     assert_eq!(stats.drops(), 0);
     outputs.lock().unwrap().drain(..).collect()
@@ -167,6 +160,18 @@ fn a_panicking_sink_is_reported_as_the_fusion_stage() {
         err.contains("stage fusion panicked: sink exploded"),
         "{err}"
     );
+}
+
+/// Every message to camera 0, each image tagged with its index.
+fn push_all<S: skytrack_pipeline::Sink + 'static>(runtime: &Runtime<S>, msgs: &[Msg]) {
+    for (tag, m) in msgs.iter().enumerate() {
+        match m {
+            Msg::Info(i) => runtime.push_camera_info(0, (**i).clone()).unwrap(),
+            Msg::Image(i) => runtime
+                .push_image(0, ImageMessage::Compressed(i.clone()), tag as u64)
+                .unwrap(),
+        }
+    }
 }
 
 /// The images among `msgs`, in order.
@@ -274,14 +279,7 @@ fn an_image_before_any_calibration_is_skipped_in_order_and_the_rest_processed() 
     runtime
         .push_image(0, ImageMessage::Compressed(first), 1000)
         .unwrap();
-    for (tag, m) in msgs.iter().enumerate() {
-        match m {
-            Msg::Info(i) => runtime.push_camera_info(0, (**i).clone()).unwrap(),
-            Msg::Image(i) => runtime
-                .push_image(0, ImageMessage::Compressed(i.clone()), tag as u64)
-                .unwrap(),
-        }
-    }
+    push_all(&runtime, &msgs);
     let (_sink, _stats) = runtime.finish().unwrap();
     let events = events.lock().unwrap().clone();
     assert!(

@@ -40,6 +40,15 @@ pub fn thesis_camera() -> CameraModel {
 
 /// A camera looking straight down from `height` above (x, y): image right = field +x,
 /// image down = field -y (the contract example's rotation, quaternion [1, 0, 0, 0]).
+/// The ball patterns scenes cycle through, so every pattern the model knows is in every scene
+/// with enough balls.
+const BALL_PATTERNS: [BallPattern; 4] = [
+    BallPattern::WhiteBlack,
+    BallPattern::Orange,
+    BallPattern::Yellow,
+    BallPattern::Pink,
+];
+
 fn looking_down(x: f64, y: f64, height: f64) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(x, y, height),
@@ -373,12 +382,6 @@ fn rolling_balls(
     let r = scene.ball_radius;
     let (hl, hw) = (scene.field.length / 2.0 - r, scene.field.width / 2.0 - r);
     let steps = (duration(scene, frames) / MOTION_DT).ceil() as usize + 1;
-    let patterns = [
-        BallPattern::WhiteBlack,
-        BallPattern::Orange,
-        BallPattern::Yellow,
-        BallPattern::Pink,
-    ];
     (0..count)
         .map(|n| {
             let mut p = Vector3::new(
@@ -415,7 +418,7 @@ fn rolling_balls(
             Ball {
                 number: n as u32,
                 radius: r,
-                pattern: patterns[n % patterns.len()],
+                pattern: BALL_PATTERNS[n % BALL_PATTERNS.len()],
                 field_from_ball: Trajectory::Keyframes(keys),
             }
         })
@@ -427,12 +430,6 @@ fn rolling_balls(
 fn resting_balls(rng: &mut ChaCha8Rng, scene: &Scene, count: usize) -> Vec<Ball> {
     let r = scene.ball_radius;
     let (hl, hw) = (scene.field.length / 2.0 - r, scene.field.width / 2.0 - r);
-    let patterns = [
-        BallPattern::WhiteBlack,
-        BallPattern::Orange,
-        BallPattern::Yellow,
-        BallPattern::Pink,
-    ];
     (0..count)
         .map(|n| {
             // Ring n of count: from near the centre outward, at a random angle.
@@ -451,7 +448,7 @@ fn resting_balls(rng: &mut ChaCha8Rng, scene: &Scene, count: usize) -> Vec<Ball>
             Ball {
                 number: n as u32,
                 radius: r,
-                pattern: patterns[n % patterns.len()],
+                pattern: BALL_PATTERNS[n % BALL_PATTERNS.len()],
                 field_from_ball: Trajectory::Fixed(Isometry3::from_parts(
                     Translation3::from(p),
                     spin,
