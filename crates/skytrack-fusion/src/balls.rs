@@ -34,6 +34,8 @@ pub struct BallNumbers {
 }
 
 impl BallNumbers {
+    /// `gate_m`: metres within which balls are one (`fusion.ball_gate_m`); `keep_s`: seconds an
+    /// unseen ball keeps its number (`fusion.ball_keep_s`).
     pub fn new(gate_m: f64, keep_s: f64) -> Self {
         Self {
             gate_m,

@@ -40,6 +40,8 @@ pub struct Fusion {
 }
 
 impl Fusion {
+    /// Fusion of `cameras` cameras (indices `0..cameras`, the config's camera order), with the
+    /// live camera timeout `config.camera_timeout_s` set; smoothing only if `config` enables it.
     pub fn new(config: &FusionConfig, cameras: usize) -> Self {
         Self {
             cameras,
@@ -65,6 +67,7 @@ impl Fusion {
         self.timeout_ns = timeout.map(|d| d.as_nanos().min(u128::from(u64::MAX)) as u64);
     }
 
+    /// The number of cameras given to [`Fusion::new`].
     pub fn camera_count(&self) -> usize {
         self.cameras
     }

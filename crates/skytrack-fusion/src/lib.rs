@@ -29,6 +29,8 @@
 //! over nalgebra, and no maintained Rust crate does stamp-joined multi-camera fusion of this kind
 //! (ROS's `message_filters` ApproximateTime is the closest idea, and is C++/Python).
 
+#![warn(missing_docs)]
+
 pub mod balls;
 mod join;
 pub mod merge;
@@ -41,16 +43,28 @@ pub use observations::{
     field_covariance_from_camera,
 };
 
+/// Why [`Fusion::push`] refused a camera's observations (nothing was taken in).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FusionError {
+    /// The observations' camera index is not below the camera count given to [`Fusion::new`].
     #[error("observations of camera {camera}, but fusion was set up for {cameras} cameras")]
-    UnknownCamera { camera: usize, cameras: usize },
+    UnknownCamera {
+        /// The observations' camera index.
+        camera: usize,
+        /// The number of cameras fusion was created for.
+        cameras: usize,
+    },
+    /// With more than one camera, a camera sent an image stamped before its previous one (the
+    /// join needs each camera's stamps to grow; one camera alone may go back).
     #[error(
         "camera {camera}: stamp {stamp_ns} ns is older than its previous one ({previous_ns} ns); each camera's observations must come in stamp order"
     )]
     OutOfOrder {
+        /// The camera index.
         camera: usize,
+        /// The refused observations' stamp, ns.
         stamp_ns: u64,
+        /// The camera's newest stamp taken so far, ns.
         previous_ns: u64,
     },
 }

@@ -14,7 +14,9 @@ use skytrack_msgs::tf2_msgs::TFMessage;
 /// `tag<digits>:<id>`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseInput {
+    /// The TF child frame: the robot's name, or `tag<digits>:<id>` for a free tag.
     pub child: String,
+    /// Maps child-frame points into `field` (metres).
     pub field_from_child: Isometry3<f64>,
     /// Covariance of (tx, ty, tz, rx, ry, rz) in `field`: the child origin's translation and a
     /// small rotation `exp(r) * R` applied on the left (the tag stage's convention, rotated into
@@ -27,8 +29,11 @@ pub struct PoseInput {
 pub struct BallInput {
     /// The camera's own track number (the ball stage's `ball_<n>`).
     pub track: u32,
+    /// The ball's centre in `field`, metres.
     pub position_in_field: Vector3<f64>,
+    /// Covariance of `position_in_field`, m²; weighs the merge with other cameras.
     pub covariance: Matrix3<f64>,
+    /// The detector's score for the ball.
     pub confidence: f32,
 }
 
@@ -39,12 +44,16 @@ pub struct CameraObservations {
     pub camera: usize,
     /// The image's stamp.
     pub stamp: Time,
+    /// Robots located by their tags, one per robot name.
     pub robots: Vec<PoseInput>,
+    /// Tags on no robot, each under its own `tag<digits>:<id>` frame.
     pub tags: Vec<PoseInput>,
+    /// Balls with the camera's own track numbers.
     pub balls: Vec<BallInput>,
 }
 
 impl CameraObservations {
+    /// An image in which `camera` saw nothing: it still takes part in its moment's join.
     pub fn empty(camera: usize, stamp: Time) -> Self {
         Self {
             camera,
@@ -72,10 +81,14 @@ pub fn field_covariance_from_camera(
 /// A fused robot or tag pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FusedPose {
+    /// The TF child frame, as in [`PoseInput::child`].
     pub child: String,
     /// The stamp of the image that dominates the estimate (the lowest-covariance one).
     pub stamp: Time,
+    /// Maps child-frame points into `field` (metres): the merged, maybe smoothed, pose.
     pub field_from_child: Isometry3<f64>,
+    /// Covariance in [`PoseInput::covariance`]'s convention: the inverse of the merged
+    /// observations' summed information, or the smoother's (diagonal) one when `smoothed`.
     pub covariance: Matrix6<f64>,
     /// Cameras whose observations went into it.
     pub cameras: Vec<usize>,
@@ -86,16 +99,22 @@ pub struct FusedPose {
 /// A fused ball with its fusion-level number (`ball_<number>` on `/tf`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FusedBall {
+    /// The `n` of `ball_<n>`, kept while the ball goes from one camera's view into the next.
     pub number: u32,
+    /// The moment's stamp ([`FieldState::stamp`]), not a particular camera's.
     pub stamp: Time,
+    /// The ball's centre in `field`, metres: the information-weighted mean of the cameras'.
     pub position_in_field: Vector3<f64>,
+    /// Covariance of `position_in_field`, m².
     pub covariance: Matrix3<f64>,
+    /// The highest confidence of the merged observations.
     pub confidence: f32,
     /// (camera, that camera's track number) of the observations merged.
     pub sources: Vec<(usize, u32)>,
 }
 
 impl FusedBall {
+    /// The ball's TF child frame, `ball_<number>`.
     pub fn frame_name(&self) -> String {
         ball_frame_id(self.number)
     }
@@ -108,8 +127,11 @@ pub struct FieldState {
     pub stamp: Time,
     /// Cameras that contributed an image to this moment, ascending.
     pub cameras: Vec<usize>,
+    /// Robots, in order of first appearance (camera order, then each camera's own order).
     pub robots: Vec<FusedPose>,
+    /// Tags on no robot, ordered as `robots`.
     pub tags: Vec<FusedPose>,
+    /// Balls with their fusion-level numbers.
     pub balls: Vec<FusedBall>,
 }
 

@@ -68,6 +68,7 @@ pub struct Smoother {
 }
 
 impl Smoother {
+    /// No robot tracked yet; each robot's filter starts at its first measurement.
     pub fn new(config: &SmoothingConfig) -> Self {
         Self {
             config: config.clone(),
