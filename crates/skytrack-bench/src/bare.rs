@@ -15,6 +15,8 @@ pub struct BareDetector {
 }
 
 impl BareDetector {
+    /// A detector at `decimate` (the C library's `quad_decimate`) on `nthreads` threads;
+    /// fails with [`BenchError::Scene`] for any family but tag25h9 or when C allocation fails.
     pub fn new(family: TagFamily, decimate: f32, nthreads: u32) -> Result<Self, BenchError> {
         if family != TagFamily::Tag25h9 {
             return Err(BenchError::Scene {

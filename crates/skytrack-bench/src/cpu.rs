@@ -32,7 +32,10 @@ pub fn thread_cpu() -> Duration {
 /// Wall and process-CPU time of one measured span.
 #[derive(Debug, Clone, Copy)]
 pub struct Span {
+    /// Elapsed wall-clock time.
     pub wall: Duration,
+    /// CPU time of all threads of the process over the span; above `wall` when threads run
+    /// in parallel, below it when other processes take the cores.
     pub cpu: Duration,
 }
 

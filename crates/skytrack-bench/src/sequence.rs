@@ -32,8 +32,12 @@ pub fn tags10_scene(frames: u32) -> Result<(u64, Scene), BenchError> {
 
 /// A rendered sequence: the scene (for ground truth) and its gray frames.
 pub struct Sequence {
+    /// The `match` scene seed found by [`tags10_scene`]; also part of the cache folder name.
     pub seed: u64,
+    /// The scene the frames were rendered from: robot trajectories and camera for the truth.
     pub scene: Scene,
+    /// One 8-bit gray image per frame of camera 0, with the scene's motion blur and effects
+    /// (defocus, sensor noise, ...) applied.
     pub frames: Vec<Image8>,
     /// Where the PGM files are (the Python reference reads them).
     pub dir: PathBuf,
@@ -102,6 +106,7 @@ impl Sequence {
             .collect()
     }
 
+    /// Pose of camera 0 in the field frame (identity if the scene had no camera).
     pub fn field_from_camera(&self) -> Isometry3<f64> {
         self.scene
             .cameras
