@@ -10,6 +10,8 @@
 //! bit for bit, with an AVX2 kernel chosen at run time ([`kernel_name`]) and a portable scalar
 //! one (see `examples/bench_remap.rs` and `docs/bench/undistort.md`).
 
+#![warn(missing_docs)]
+
 mod remap;
 
 use serde::Deserialize;
@@ -24,31 +26,52 @@ pub enum UndistortError {
     /// The image does not have the size of the camera model it is processed with.
     #[error("image is {width}x{height} but the camera model is {expected_width}x{expected_height}")]
     ImageSize {
+        /// The image's width (px).
         width: u32,
+        /// The image's height (px).
         height: u32,
+        /// The raw camera model's width (px).
         expected_width: u32,
+        /// The raw camera model's height (px).
         expected_height: u32,
     },
     /// A size the fixed-point table cannot hold (positions are 16-bit).
     #[error("remap table: {what} {value} is out of range (1..65534)")]
-    Size { what: &'static str, value: u32 },
+    Size {
+        /// Which size: "source width", "source height", "width" or "height".
+        what: &'static str,
+        /// The size (px); 0 or 65535 and above are refused.
+        value: u32,
+    },
     /// A float map whose arrays do not match its size.
     #[error("remap map {width}x{height} has {x} x entries and {y} y entries")]
     MapSize {
+        /// The map's declared output width (px).
         width: u32,
+        /// The map's declared output height (px).
         height: u32,
+        /// Length of `map_x`; should be `width * height`.
         x: usize,
+        /// Length of `map_y`; should be `width * height`.
         y: usize,
     },
     /// Only gray and BGR images are remapped.
     #[error("remap supports 1 or 3 channels, got {channels}")]
-    Channels { channels: usize },
+    Channels {
+        /// The channel count asked for.
+        channels: usize,
+    },
     /// A pixel buffer too small for its size and stride.
     #[error("remap {what} buffer: stride {stride}, {len} bytes, needs {needed}")]
     Buffer {
+        /// Which buffer: "source" or "destination".
         what: &'static str,
+        /// The row stride given (bytes).
         stride: usize,
+        /// The buffer's length (bytes).
         len: usize,
+        /// Bytes needed at this stride; also reported when the stride is shorter than a row
+        /// (width * channels).
         needed: usize,
     },
     /// The output image could not be built.
@@ -62,7 +85,10 @@ pub enum UndistortError {
 pub enum UndistortMode {
     /// Rectify every image through a look-up table; `alpha` as in OpenCV's
     /// getOptimalNewCameraMatrix (0: only valid pixels, 1: all source pixels).
-    Remap { alpha: f64 },
+    Remap {
+        /// 0..=1; only deserialization checks the range.
+        alpha: f64,
+    },
     /// Pass images through; detectors undistort their points with the raw model.
     Points,
 }
