@@ -4,6 +4,8 @@
 //! One schema, deserialized with serde and `deny_unknown_fields`, then validated, so that a typo in a
 //! key or a meaningless value is reported at load time with the key's path, not discovered mid-match.
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::Isometry3;
@@ -18,19 +20,35 @@ pub use tags::{
     TrackingConfig, UnknownTagFamily,
 };
 
+/// Why a config could not be loaded; every variant names the file it came from.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
+    /// The file could not be read (missing, unreadable, not UTF-8).
     #[error("cannot read config {path}: {source}")]
     Read {
+        /// The path as given to [`Config::load`].
         path: PathBuf,
+        /// The I/O error behind it.
         source: std::io::Error,
     },
+    /// The text is not the schema: YAML syntax, an unknown key, a wrong type or a missing
+    /// required key (`field`, `camera`/`cameras`, `tags`, ...).
     #[error("config {origin}: {message}")]
-    Parse { origin: String, message: String },
+    Parse {
+        /// The file's path, or the name given to [`Config::from_yaml`].
+        origin: String,
+        /// serde_yaml's message; names the key and the line.
+        message: String,
+    },
+    /// The text parsed but a value is meaningless (negative size, non-unit quaternion, duplicate
+    /// name or tag, relative topic, ...).
     #[error("config {origin}: {key}: {message}")]
     Invalid {
+        /// The file's path, or the name given to [`Config::from_yaml`].
         origin: String,
+        /// The rejected key's path, e.g. `robots[1].tag_to_robot`.
         key: String,
+        /// What is wrong with the value and what is expected.
         message: String,
     },
 }
@@ -44,16 +62,23 @@ pub enum ConfigError {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "ConfigFile", into = "ConfigFile")]
 pub struct Config {
+    /// `field:` (required): the playing area's size.
     pub field: FieldConfig,
-    /// The (first) camera.
+    /// The (first) camera: `camera:`, or `cameras[0]` without its name.
     pub camera: CameraConfig,
     /// Every camera when the file has `cameras:` (then `camera` is `cameras[0].camera`); empty
     /// for the contract's single `camera:`.
     pub cameras: Vec<NamedCameraConfig>,
+    /// `tags:` (required): family, size, detector and pose-solver parameters.
     pub tags: TagsConfig,
+    /// `robots:` (default none): tracked robots, published on `/tf` under their names; a tag
+    /// that is no robot's is published as `tag<digits>:<id>`.
     pub robots: Vec<RobotConfig>,
+    /// `balls:` (default: enabled, radius 0.07 m, the bundled model).
     pub balls: BallsConfig,
+    /// `pipeline:` (default: queue depth 4).
     pub pipeline: PipelineConfig,
+    /// `fusion:`: how several cameras' observations are joined; the defaults suit one camera.
     pub fusion: FusionConfig,
 }
 
@@ -122,7 +147,9 @@ impl From<Config> for ConfigFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(from = "NamedCameraFile", into = "NamedCameraFile")]
 pub struct NamedCameraConfig {
+    /// `cameras[i].name` (required): non-empty, no whitespace, unique among the cameras.
     pub name: String,
+    /// The entry's other keys, exactly those of `camera:`.
     pub camera: CameraConfig,
 }
 
@@ -180,6 +207,7 @@ impl From<NamedCameraConfig> for NamedCameraFile {
 #[serde(deny_unknown_fields, default)]
 pub struct PipelineConfig {
     /// Frames that may wait at each stage's input; bounds memory (each frame holds its pixels).
+    /// 1..=64, default 4.
     pub queue_depth: usize,
 }
 
@@ -194,15 +222,20 @@ impl Default for PipelineConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct FusionConfig {
     /// Observations whose stamps differ by at most this many seconds are one moment (0: exact
-    /// stamps, for triggered cameras; half a frame period for free-running ones).
+    /// stamps, for triggered cameras; half a frame period for free-running ones). >= 0,
+    /// default 0.
     pub join_tolerance_s: f64,
     /// Live only: a moment is published without a camera whose newest frame is this many
     /// seconds older than another camera's (a stalled camera must not stall the output).
+    /// Must be > 0; default 0.5.
     pub camera_timeout_s: f64,
-    /// Balls of different cameras within this distance (metres) are the same ball.
+    /// Balls of different cameras within this distance (metres) are the same ball. > 0,
+    /// default 0.3.
     pub ball_gate_m: f64,
-    /// A fused ball number is forgotten after this many seconds without an observation.
+    /// A fused ball number is forgotten after this many seconds without an observation. >= 0,
+    /// default 1.0.
     pub ball_keep_s: f64,
+    /// `fusion.smoothing:` (default off).
     pub smoothing: SmoothingConfig,
 }
 
@@ -223,12 +256,14 @@ impl Default for FusionConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SmoothingConfig {
+    /// Default false: robots are published as measured in each moment.
     pub enabled: bool,
     /// Expected linear acceleration, m/s^2 (1 sigma): higher follows faster, smooths less.
+    /// Must be > 0; default 3.0.
     pub acceleration_sigma: f64,
-    /// Expected angular acceleration, rad/s^2 (1 sigma).
+    /// Expected angular acceleration, rad/s^2 (1 sigma). > 0, default 10.0.
     pub angular_acceleration_sigma: f64,
-    /// A track older than this (seconds) restarts from the next observation.
+    /// A track older than this (seconds) restarts from the next observation. > 0, default 0.5.
     pub reset_after_s: f64,
 }
 
@@ -248,6 +283,7 @@ impl Default for SmoothingConfig {
 pub struct CameraRef<'a> {
     /// `cameras[i].name`, or "camera" for the contract's single `camera:`.
     pub name: &'a str,
+    /// The camera's keys (`camera:` or the list entry's).
     pub config: &'a CameraConfig,
 }
 
@@ -255,26 +291,34 @@ pub struct CameraRef<'a> {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FieldConfig {
+    /// Extent along the field frame's x axis, metres, > 0; required.
     pub length: f64,
+    /// Extent along the field frame's y axis, metres, > 0; required.
     pub width: f64,
 }
 
+/// `camera:` (or one `cameras:` entry): where a camera's images come from and where it hangs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraConfig {
+    /// Absolute ROS topic of the raw images (default `/camera/image_raw`);
+    /// `<image_topic>/compressed` is read too.
     #[serde(default = "default_image_topic")]
     pub image_topic: String,
+    /// Absolute ROS topic of the CameraInfo messages (default `/camera/camera_info`).
     #[serde(default = "default_info_topic")]
     pub info_topic: String,
-    /// Name of the camera's optical frame on `/tf_static` and in outputs.
+    /// Name of the camera's optical frame on `/tf_static` and in outputs (default
+    /// `ceiling_camera_optical`); unique among the cameras.
     #[serde(default = "default_camera_frame")]
     pub frame_id: String,
-    /// `field_from_camera`: the pose of the camera optical frame in the field frame.
+    /// `field_from_camera`: the pose of the camera optical frame in the field frame (required).
     pub pose_in_field: PoseConfig,
     /// A ROS camera_calibration YAML file, used instead of CameraInfo messages when given
     /// (relative paths are relative to the config file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub calibration_file: Option<PathBuf>,
+    /// `undistort:` (default: `points` mode).
     #[serde(default)]
     pub undistort: UndistortConfig,
 }
@@ -290,13 +334,16 @@ impl CameraConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct UndistortConfig {
+    /// `points` (default) or `remap`.
     #[serde(default)]
     pub mode: UndistortModeConfig,
-    /// Only for `remap`: 0 keeps only valid pixels, 1 keeps every source pixel.
+    /// Only for `remap`: 0 keeps only valid pixels, 1 keeps every source pixel. Within 0..=1,
+    /// default 0.
     #[serde(default)]
     pub alpha: f64,
 }
 
+/// `undistort.mode`, written in lowercase: where the lens distortion is removed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum UndistortModeConfig {
@@ -307,7 +354,6 @@ pub enum UndistortModeConfig {
     Remap,
 }
 
-/// Checks a pose from the file: finite numbers and a unit quaternion `[x, y, z, w]`.
 /// The file being checked, for the errors' origin.
 struct Check<'a> {
     origin: &'a str,
@@ -331,6 +377,7 @@ impl Check<'_> {
     }
 }
 
+/// Checks a pose from the file: finite numbers and a unit quaternion `[x, y, z, w]`.
 fn validate_pose(pose: &PoseConfig, origin: &str, key: &str) -> Result<(), ConfigError> {
     let invalid = |message: String| ConfigError::Invalid {
         origin: origin.into(),
@@ -361,10 +408,13 @@ fn validate_pose(pose: &PoseConfig, origin: &str, key: &str) -> Result<(), Confi
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
+    /// Unique robot name, the robot's TF child frame: non-empty, no whitespace, not `field`.
     pub name: String,
+    /// The contract's single tag, an id of `tags.family`; `None` when `tags` lists the tags.
+    /// A tag is worn by one robot only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tag_id: Option<u32>,
-    /// Overrides `tags.size` for this robot's tag.
+    /// Overrides `tags.size` for this robot's tag (metres, > 0); only with `tag_id`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
     /// The pose of the robot frame in the tag frame (identity when omitted). The contract's key
@@ -385,7 +435,9 @@ pub struct RobotConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotTagConfig {
+    /// Tag id of `tags.family`; worn by no other robot.
     pub id: u32,
+    /// Overrides `tags.size` for this tag (metres, > 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub size: Option<f64>,
     /// `tag_from_robot` for this tag (identity when omitted); key `tag_to_robot` or
@@ -432,20 +484,22 @@ impl RobotConfig {
     }
 }
 
+/// `balls:`: the ball detector and tracker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BallsConfig {
+    /// Ball radius in metres (> 0, default 0.07): balls are placed on the plane z = radius.
     #[serde(default = "default_ball_radius")]
     pub radius: f64,
     /// Path to an ONNX model; the bundled `models/ball.onnx` when omitted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model: Option<PathBuf>,
-    /// Run the ball detector at all (extension; a tag-only set-up saves the CPU).
+    /// Run the ball detector at all (extension; a tag-only set-up saves the CPU). Default true.
     #[serde(default = "default_true")]
     pub enabled: bool,
     /// The whole frame is searched every this many frames (on the ball stage's worker thread);
     /// in between only crops around tracked balls are. Higher saves CPU, lower finds a ball that
-    /// appears out of nowhere sooner.
+    /// appears out of nowhere sooner. >= 1, default 8.
     #[serde(default = "default_full_frame_interval")]
     pub full_frame_interval: u32,
 }
@@ -518,6 +572,8 @@ impl Config {
         Ok(config)
     }
 
+    /// The config as YAML in the contract's spelling (flat `tags` keys, `tag_to_robot`,
+    /// `camera:` for one camera); [`Config::from_yaml`] reads it back unchanged.
     pub fn to_yaml(&self) -> String {
         // Serializing plain data structs to YAML cannot fail.
         serde_yaml::to_string(self).unwrap_or_default()

@@ -9,7 +9,9 @@ use crate::tags::InvalidValue;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PoseConfig {
+    /// `[x, y, z]` in metres, in the parent frame.
     pub translation: [f64; 3],
+    /// Quaternion `[x, y, z, w]` (w last); the loader requires unit norm within 1e-3.
     pub rotation: [f64; 4],
 }
 
@@ -23,6 +25,7 @@ impl Default for PoseConfig {
 }
 
 impl PoseConfig {
+    /// The pose as the file writes it; the inverse of [`PoseConfig::isometry`].
     pub fn from_isometry(iso: &Isometry3<f64>) -> Self {
         let t = iso.translation.vector;
         let q = iso.rotation.quaternion();

@@ -17,7 +17,9 @@ use serde::{Deserialize, Serialize};
 pub struct InvalidValue {
     /// The key's full path, e.g. `tags.max_hamming`.
     pub key: String,
+    /// The rejected value as written by `Display`/`Debug`.
     pub value: String,
+    /// What the value must be, e.g. "must be a number >= 1".
     pub reason: String,
 }
 
@@ -33,7 +35,9 @@ fn invalid(key: &str, value: impl ToString, reason: &str) -> InvalidValue {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("unknown tag family {name:?}; known: {known}")]
 pub struct UnknownTagFamily {
+    /// The family name as given.
     pub name: String,
+    /// Every known name, comma-separated, for the message.
     pub known: String,
 }
 
@@ -41,13 +45,21 @@ pub struct UnknownTagFamily {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub enum TagFamily {
+    /// `tag16h5`: 30 codes, minimum distance 5; prone to false positives.
     Tag16h5,
+    /// `tag25h9`: 35 codes, minimum distance 9.
     Tag25h9,
+    /// `tag36h11`: 587 codes, minimum distance 11; the default.
     Tag36h11,
+    /// `tagCircle21h7`: 38 codes, minimum distance 7.
     TagCircle21h7,
+    /// `tagCircle49h12`: 65535 codes, minimum distance 12.
     TagCircle49h12,
+    /// `tagStandard41h12`: 2115 codes, minimum distance 12.
     TagStandard41h12,
+    /// `tagStandard52h13`: 48714 codes, minimum distance 13.
     TagStandard52h13,
+    /// `tagCustom48h12`: 42211 codes, minimum distance 12.
     TagCustom48h12,
 }
 
@@ -171,20 +183,26 @@ pub enum DetectorBackend {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DetectorConfig {
+    /// The one family decoded (default `tag36h11`).
     pub family: TagFamily,
     /// Quad detection on an image decimated by this factor (1 = full resolution). Decoding and
-    /// edge refinement always use the full-resolution image.
+    /// edge refinement always use the full-resolution image. >= 1, default 2.0.
     pub quad_decimate: f32,
     /// Gaussian blur (positive) or sharpening (negative) before quad detection, in pixels.
+    /// Within -10..=10, default 0.
     pub quad_sigma: f32,
     /// Snap quad edges to strong gradients; cheap and needed for sub-pixel corners at decimate > 1.
+    /// Default true.
     pub refine_edges: bool,
+    /// Sharpening of the sampled bits before decoding (helps small tags). >= 0, default 0.25.
     pub decode_sharpening: f64,
+    /// Worker threads of the C detector, 1..=64, default 1.
     pub nthreads: u32,
-    /// Bit errors the decoder corrects (at most 3; each more costs memory and false positives).
+    /// Bit errors the decoder corrects (at most 3 and at most (h - 1) / 2 of the family; each
+    /// more costs memory and false positives). Default 1.
     pub max_hamming: u32,
     /// Detections whose decision margin is below this are dropped: true tags in our scenes are above
-    /// 100, false tag16h5 reports below 25.
+    /// 100, false tag16h5 reports below 25. >= 0, default 40.
     pub min_decision_margin: f32,
 }
 
@@ -262,31 +280,46 @@ impl DetectorConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "TagsFile", into = "TagsFile")]
 pub struct TagsConfig {
+    /// The one family detected (default `tag36h11`); robots' ids are ids of this family.
     pub family: TagFamily,
     /// Edge of the black border square in metres (contract); per-robot tags may override it.
+    /// Required, > 0.
     pub size: f64,
-    /// `tags.detector.backend`.
+    /// `tags.detector.backend` (default `apriltag3`).
     pub backend: DetectorBackend,
+    /// As [`DetectorConfig::quad_decimate`]; default 2.0.
     pub quad_decimate: f32,
+    /// As [`DetectorConfig::quad_sigma`]; default 0.
     pub quad_sigma: f32,
+    /// As [`DetectorConfig::refine_edges`]; default true.
     pub refine_edges: bool,
+    /// As [`DetectorConfig::decode_sharpening`]; default 0.25.
     pub decode_sharpening: f64,
+    /// As [`DetectorConfig::nthreads`]; default 1 (tracking windows always run on 1).
     pub nthreads: u32,
+    /// As [`DetectorConfig::max_hamming`]; default 1.
     pub max_hamming: u32,
+    /// As [`DetectorConfig::min_decision_margin`]; default 40.
     pub min_decision_margin: f32,
-    /// Tags that are not a robot's but are expected (all others are unconfigured).
+    /// Tags that are not a robot's but are expected (all others are unconfigured). Each below
+    /// the family's code count; default empty.
     pub ids: Vec<u32>,
-    /// Drop detections whose id is neither a robot's nor in `ids`.
+    /// Drop detections whose id is neither a robot's nor in `ids`. Default false (the
+    /// contract's behaviour: every tag of the family is published).
     pub reject_unconfigured_ids: bool,
     /// Corner noise (pixels, 1 sigma) behind the covariance and the disambiguation costs.
+    /// Must be > 0; default 0.2.
     pub corner_sigma_px: f64,
-    /// Prior on which way tags (and robot frames' z) face; `null` disables it.
+    /// Prior on which way tags (and robot frames' z) face; `null` disables it. Default: up,
+    /// 30 degrees.
     pub normal_prior: Option<NormalPrior>,
     /// How far (1 sigma, degrees) a tag or robot is expected to turn between processed frames.
+    /// Must be > 0; default 20.
     pub previous_pose_sigma_deg: f64,
+    /// `tags.tracking:` windowed detection around predicted tags (default off).
     pub tracking: TrackingConfig,
     /// Re-fit the four border edges on the full-resolution image, in undistorted coordinates
-    /// (the tag stage's `subpixel` module); lowers corner and pose error.
+    /// (the tag stage's `subpixel` module); lowers corner and pose error. Default true.
     pub refine_corners: bool,
 }
 
@@ -480,7 +513,10 @@ impl From<TagsConfig> for TagsFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NormalPrior {
+    /// Expected facing direction in the field frame; any non-zero length. Default `[0, 0, 1]`
+    /// (up).
     pub direction_in_field: [f64; 3],
+    /// Allowed deviation from it, degrees (1 sigma), > 0; default 30.
     pub sigma_deg: f64,
 }
 
@@ -501,15 +537,20 @@ impl Default for NormalPrior {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {
+    /// Default false: every frame is searched whole.
     pub enabled: bool,
+    /// Key `full_scan_interval` (also read as `full_frame_interval`): frames between
+    /// whole-frame scans, >= 1, default 10.
     #[serde(rename = "full_scan_interval", alias = "full_frame_interval")]
     pub full_frame_interval: u32,
     /// Window margin around the predicted corners, in pixels: the prediction error plus the
     /// tag's white border and a few pixels of context (seeds from an older scan get more).
+    /// Must be >= 0; default 24.
     pub window_margin_px: f64,
     /// The tag tracker: a whole-frame scan handed to the scanner thread at frame k seeds
     /// tracks at frame k + `scan_lag_frames`, waiting for it if it is not done, so the output
     /// depends on the frames alone, never on machine load (0: wait at once, no overlap).
+    /// Default 3.
     pub scan_lag_frames: u32,
 }
 
