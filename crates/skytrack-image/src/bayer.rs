@@ -9,9 +9,13 @@
 /// The four 2x2 Bayer layouts, named as ROS names them (top-left pixel first).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum BayerPattern {
+    /// Top-left block `R G / G B` (`bayer_rggb8`).
     Rggb,
+    /// Top-left block `B G / G R` (`bayer_bggr8`).
     Bggr,
+    /// Top-left block `G B / R G` (`bayer_gbrg8`).
     Gbrg,
+    /// Top-left block `G R / B G` (`bayer_grbg8`).
     Grbg,
 }
 

@@ -13,7 +13,10 @@ use crate::{Image8, ImageError, Target, color, to_bgr, to_gray};
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CompressedFormat {
     /// Lossy; `quality` 1 (smallest) to 100 (best), as `image_transport`'s `jpeg_quality`.
-    Jpeg { quality: u8 },
+    Jpeg {
+        /// Values outside 1..=100 make [`encode_compressed`] fail with `ImageError::Encode`.
+        quality: u8,
+    },
     /// Lossless.
     Png,
 }

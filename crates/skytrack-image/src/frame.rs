@@ -177,10 +177,12 @@ impl Image8 {
         }
     }
 
+    /// Pixels per row.
     pub fn width(&self) -> u32 {
         self.width
     }
 
+    /// Rows.
     pub fn height(&self) -> u32 {
         self.height
     }

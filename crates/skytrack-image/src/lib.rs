@@ -27,6 +27,8 @@
 //! no Bayer or 4:2:2 support and their colour conversions use other weights; JPEG and PNG go
 //! through `image` (zune-jpeg, faster than OpenCV's libjpeg-turbo in our bench).
 
+#![warn(missing_docs)]
+
 /// Defines `fn $name` whose body is compiled twice, for the baseline target and with AVX2 enabled,
 /// and runs the AVX2 copy where the CPU has it: the row loops are written to be auto-vectorized,
 /// and twice the vector width is most of their speed. The body's helpers are `#[inline(always)]`
@@ -97,7 +99,9 @@ pub const SUPPORTED_ENCODINGS: &[&str] = &[
 /// What the consumer wants: gray for the tag detector, BGR for the ball model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Target {
+    /// One channel, 8-bit luma.
     Gray,
+    /// Three channels, 8 bits each, in OpenCV's B, G, R order.
     Bgr,
 }
 

@@ -9,11 +9,14 @@ use crate::{Image8, ImageError, Target, decode_compressed, decode_image};
 /// `sensor_msgs/CompressedImage` on `<image topic>/compressed`.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ImageMessage {
+    /// From the image topic itself.
     Raw(Image),
+    /// From `<image topic>/compressed` (jpeg or png).
     Compressed(CompressedImage),
 }
 
 impl ImageMessage {
+    /// The header's stamp: when the driver says the image was taken.
     pub fn stamp(&self) -> Time {
         match self {
             ImageMessage::Raw(m) => m.header.stamp,
@@ -21,6 +24,7 @@ impl ImageMessage {
         }
     }
 
+    /// The header's frame: the camera's optical frame as the driver names it.
     pub fn frame_id(&self) -> &str {
         match self {
             ImageMessage::Raw(m) => &m.header.frame_id,
