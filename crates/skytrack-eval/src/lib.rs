@@ -22,6 +22,9 @@
 //!   mm, orientation error in degrees as the angle of R_est^T R_gt; a *flip* is an orientation
 //!   error above [`EvalOptions::flip_deg`] (10 degrees). p95 is the nearest-rank percentile.
 
+#![warn(missing_docs)]
+
+/// [`EvalError`], what reading a bag for scoring fails on.
 pub mod error;
 pub mod report;
 
@@ -48,8 +51,11 @@ pub use skytrack_msgs::frames::topics::{
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObjectClass {
+    /// Any frame that is neither a ball nor a free tag: the configured robot name.
     Robot,
+    /// A tag no robot wears, named as apriltag_ros does (`tag36h11:7`).
     FreeTag,
+    /// A ball track, `ball_<n>`; scored by position only.
     Ball,
 }
 
@@ -68,6 +74,7 @@ impl ObjectClass {
         Self::Robot
     }
 
+    /// Plural name for report tables: "robots", "free tags", "balls".
     pub fn label(self) -> &'static str {
         match self {
             Self::Robot => "robots",
@@ -99,27 +106,37 @@ fn is_tag_frame(name: &str) -> bool {
 /// One pose of one object at one stamp, in the field frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StampedPose {
+    /// Header stamp of the transform (ns).
     pub stamp_ns: u64,
+    /// Child frame id: robot name, free-tag frame or `ball_<n>`.
     pub name: String,
+    /// Maps object-frame points into the field frame (m).
     pub field_from_object: Isometry3<f64>,
 }
 
 /// How much of an object one camera saw at one stamp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Visibility {
+    /// Header stamp of the DiagnosticArray (ns), the same as the frame's ground truth.
     pub stamp_ns: u64,
+    /// The object's frame name (the DiagnosticStatus name), as in the ground truth.
     pub name: String,
+    /// Share of the object this camera saw unoccluded (visible over would-be-visible pixels),
+    /// in [0, 1].
     pub fraction: f64,
 }
 
+/// What to score and the thresholds of the definitions in the crate doc; the defaults are
+/// those the definitions name.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalOptions {
     /// TFMessage topic holding the estimates.
     pub estimate_topic: String,
     /// Robots and tags need this share of their tag visible to count as visible.
     pub tag_min_visible_fraction: f64,
+    /// Balls need this share of themselves visible to count as visible.
     pub ball_min_visible_fraction: f64,
-    /// An estimate farther than this from its ground truth is a false report.
+    /// An estimate farther than this (m) from its ground truth is a false report.
     pub max_match_distance_m: f64,
     /// Orientation errors above this are flips (the wrong one of the two planar solutions).
     pub flip_deg: f64,
@@ -140,10 +157,14 @@ impl Default for EvalOptions {
 /// What [`read_bag`] found: estimates, ground truth, visibility (None when the bag has none).
 #[derive(Debug, Clone, Default)]
 pub struct Inputs {
+    /// Valid `field`-relative transforms of the estimate topic, in bag order.
     pub estimates: Vec<StampedPose>,
+    /// Valid `field`-relative transforms of the ground-truth topic, in bag order.
     pub truth: Vec<StampedPose>,
+    /// One entry per (stamp, object, camera); None when the bag has no visibility topic.
     pub visibility: Option<Vec<Visibility>>,
-    /// Estimates skipped because their parent frame is not `field`.
+    /// Estimates skipped because their parent frame is not `field` or the transform is not
+    /// finite (or has a zero quaternion).
     pub foreign_parent: u64,
 }
 
@@ -318,9 +339,13 @@ fn stamped_pose(t: &TransformStamped) -> Option<StampedPose> {
 /// Mean, nearest-rank 95th percentile and maximum of a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stats {
+    /// Number of finite values in the sample (at least 1).
     pub n: usize,
+    /// Arithmetic mean, in the sample's unit.
     pub mean: f64,
+    /// Nearest-rank 95th percentile: the value at rank ceil(0.95 n).
     pub p95: f64,
+    /// Largest value.
     pub max: f64,
 }
 
@@ -346,11 +371,15 @@ impl Stats {
 /// One ground-truth object at one stamp and what the estimates made of it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Record {
+    /// Ground-truth stamp (ns).
     pub stamp_ns: u64,
+    /// Ground-truth frame name (for balls the truth's number, not the estimate's track).
     pub name: String,
+    /// Robot, free tag or ball, from the form of `name` ([`ObjectClass::of`]).
     pub class: ObjectClass,
     /// Best camera's visible fraction; None when the bag has no visibility for it.
     pub visible_fraction: Option<f64>,
+    /// Counts towards recall: its class threshold is met, or the bag has no visibility topic.
     pub visible: bool,
     /// Angle between the object's z axis and the field's z, degrees (0 for balls).
     pub tilt_deg: f64,
@@ -360,45 +389,68 @@ pub struct Record {
     pub normal: [f64; 3],
     /// The true report paired with it, if any.
     pub estimate: Option<String>,
+    /// Distance from the paired estimate's position (mm); None without a true report.
     pub error_3d_mm: Option<f64>,
+    /// Distance in the field's x-y plane from the paired estimate (mm).
     pub error_2d_mm: Option<f64>,
+    /// Angle of R_est^T R_gt (degrees); None without a true report and for balls.
     pub orientation_error_deg: Option<f64>,
 }
 
+/// Why an estimate counts as a false report.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FalseReason {
     /// No ground-truth object of that name (or no free ball) at that stamp.
     NoTruth,
     /// The paired ground truth is farther than the match distance.
-    TooFar { distance_m: f64 },
+    TooFar {
+        /// Distance to the named ground truth, or for a ball to the nearest true ball (m).
+        distance_m: f64,
+    },
     /// A second estimate of the same (stamp, name).
     Duplicate,
 }
 
+/// An estimate that matched no ground-truth object.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FalseReport {
+    /// The estimate's stamp (ns).
     pub stamp_ns: u64,
+    /// The estimate's child frame.
     pub name: String,
+    /// Class decided from `name`.
     pub class: ObjectClass,
+    /// The estimate's position in the field frame (m).
     pub position: [f64; 3],
+    /// Which of the three false-report rules it broke.
     pub reason: FalseReason,
 }
 
 /// The numbers of one object class.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClassScore {
+    /// The class these numbers are of.
     pub class: ObjectClass,
-    /// Ground-truth (stamp, object) pairs, and the visible ones among them.
+    /// Ground-truth (stamp, object) pairs.
     pub truth: u64,
+    /// The visible ones among `truth`: the denominator of recall.
     pub visible: u64,
+    /// Visible ground-truth objects with a true report: the numerator of recall.
     pub visible_detected: u64,
+    /// Scored estimates of this class (true and false).
     pub reports: u64,
+    /// Estimates paired with a ground-truth object, visible or not.
     pub true_reports: u64,
+    /// Estimates that are false reports (see [`FalseReason`]).
     pub false_reports: u64,
+    /// True reports whose orientation error exceeds [`EvalOptions::flip_deg`]; 0 for balls.
     pub flips: u64,
+    /// 3D position error of the true reports (mm); None without any.
     pub error_3d_mm: Option<Stats>,
+    /// Field x-y position error of the true reports (mm).
     pub error_2d_mm: Option<Stats>,
+    /// Orientation error of the true reports (degrees); None for balls.
     pub orientation_error_deg: Option<Stats>,
 }
 
@@ -414,15 +466,20 @@ impl ClassScore {
 pub struct Evaluation {
     /// One entry per class present in the ground truth or the estimates, in class order.
     pub scores: Vec<ClassScore>,
+    /// One per ground-truth (stamp, object), ordered by stamp then name.
     pub records: Vec<Record>,
+    /// Robots' and tags' false reports first, then balls' stamp by stamp.
     pub false_reports: Vec<FalseReport>,
+    /// The bag had a visibility topic; without one every ground-truth object counted as visible.
     pub visibility_known: bool,
     /// Distinct ground-truth stamps.
     pub stamps: usize,
+    /// Estimates left out as not `field`-relative or invalid ([`Inputs::foreign_parent`]).
     pub foreign_parent: u64,
 }
 
 impl Evaluation {
+    /// The numbers of `class`; None when neither truth nor estimates had that class.
     pub fn score(&self, class: ObjectClass) -> Option<&ClassScore> {
         self.scores.iter().find(|s| s.class == class)
     }
