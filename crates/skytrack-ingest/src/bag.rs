@@ -11,13 +11,19 @@ use tracing::{info, warn};
 
 use crate::{FrameSource, ImageMessage, IngestError, Next, SourceFrame};
 
+/// Which bag [`BagSource::open`] reads and which of its topics are the camera.
 #[derive(Debug, Clone)]
 pub struct BagSourceOptions {
+    /// The bag (as [`BagReader::open`] takes it).
     pub path: PathBuf,
+    /// Raw image topic; its `/compressed` sibling is read too, whichever the bag has.
     pub image_topic: String,
+    /// CameraInfo topic; without it the frames carry no CameraInfo.
     pub info_topic: String,
 }
 
+/// A bag's images in log-time order, each with the CameraInfo of its stamp (else the newest
+/// one seen before it); messages that do not decode are logged and skipped.
 pub struct BagSource {
     path: String,
     image_topic: String,
@@ -32,6 +38,8 @@ pub struct BagSource {
 const RECENT_INFOS: usize = 64;
 
 impl BagSource {
+    /// Opens the bag; [`IngestError::NoImages`] when it has no image on either topic. A missing
+    /// CameraInfo topic is only warned about.
     pub fn open(options: BagSourceOptions) -> Result<Self, IngestError> {
         let path = options.path.display().to_string();
         let bag_error = |source| IngestError::Bag {

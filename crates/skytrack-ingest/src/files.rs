@@ -19,23 +19,33 @@ const EXTENSIONS: [&str; 6] = ["png", "jpg", "jpeg", "pgm", "ppm", "pnm"];
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FileStamps {
     /// Frame `i` is stamped `start + i / hz`.
-    Rate { hz: f64, start: Time },
+    Rate {
+        /// Frames per second; finite and above 0.
+        hz: f64,
+        /// Stamp of the first file (frame 0).
+        start: Time,
+    },
     /// Each file's modification time (a camera that saved frames as it took them).
     Mtime,
 }
 
+/// What [`ImageFiles::open`] reads and how it stamps and labels the frames.
 #[derive(Debug, Clone)]
 pub struct ImageFilesOptions {
     /// A folder (its image files) or a glob such as `frames/*.png`.
     pub pattern: String,
     /// ROS camera_calibration YAML for every file.
     pub calibration: PathBuf,
+    /// Where each frame's stamp comes from; the stamps are also the replay timeline.
     pub stamps: FileStamps,
+    /// The header frame_id of the images and CameraInfo: the camera's optical frame.
     pub frame_id: String,
     /// The image topic the frames stand for (logs, the pipeline's messages).
     pub topic: String,
 }
 
+/// Image files as a recorded camera: one frame per file in path order, each with the same
+/// calibration, stamped per [`FileStamps`]; files that fail to load are skipped.
 pub struct ImageFiles {
     options: ImageFilesOptions,
     files: Vec<PathBuf>,
@@ -45,6 +55,7 @@ pub struct ImageFiles {
 }
 
 impl ImageFiles {
+    /// Checks the rate, loads the calibration and lists the files; errors if none match.
     pub fn open(options: ImageFilesOptions) -> Result<Self, IngestError> {
         if let FileStamps::Rate { hz, .. } = options.stamps
             && !(hz.is_finite() && hz > 0.0)
@@ -74,6 +85,7 @@ impl ImageFiles {
         })
     }
 
+    /// Every listed file in play order, including those not read yet and those skipped.
     pub fn files(&self) -> &[PathBuf] {
         &self.files
     }

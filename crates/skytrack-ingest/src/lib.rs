@@ -19,6 +19,8 @@
 //! its kernel bindings with bindgen at build time, which needs libclang on every build machine,
 //! and this project builds on machines without it.
 
+#![warn(missing_docs)]
+
 mod bag;
 mod files;
 #[cfg(all(target_os = "linux", feature = "v4l2"))]
@@ -37,52 +39,105 @@ pub use files::{FileStamps, ImageFiles, ImageFilesOptions};
 pub use v4l2::{V4l2Camera, V4l2Options};
 pub use v4l2_format::{V4l2Pixels, frame_from_v4l2};
 
+/// Why a frame source could not be opened or could not deliver a frame.
 #[derive(Debug, thiserror::Error)]
 pub enum IngestError {
+    /// The folder has no file with an image extension, or the glob matched no file.
     #[error("no image files match {pattern}")]
-    NoFiles { pattern: String },
+    NoFiles {
+        /// The pattern as given; for a folder, with the extensions that were looked for.
+        pattern: String,
+    },
+    /// The glob does not parse.
     #[error("invalid image file pattern {pattern}: {reason}")]
-    Pattern { pattern: String, reason: String },
+    Pattern {
+        /// The glob as given.
+        pattern: String,
+        /// The glob parser's message.
+        reason: String,
+    },
+    /// A folder, an image file or its modification time could not be read.
     #[error("cannot read {path}: {source}", path = path.display())]
     Io {
+        /// The folder or file.
         path: PathBuf,
+        /// The OS error.
         source: std::io::Error,
     },
+    /// An image file was read but is no image the `image` crate decodes; the file is skipped.
     #[error("cannot decode image file {path}: {reason}", path = path.display())]
-    Decode { path: PathBuf, reason: String },
+    Decode {
+        /// The file.
+        path: PathBuf,
+        /// The decoder's message.
+        reason: String,
+    },
+    /// The calibration YAML is missing or invalid.
     #[error("camera calibration: {0}")]
     Calibration(#[from] skytrack_camera::CameraError),
+    /// [`FileStamps::Rate`] with a rate (Hz) that is not finite and above 0.
     #[error("invalid frame rate {0}: must be a finite number above 0")]
     Rate(f64),
+    /// [`Pace::recorded`] with a speed factor that is not finite and above 0.
     #[error("invalid playback speed {0}: must be a finite number above 0")]
     Speed(f64),
+    /// The bag cannot be opened, or a message of it cannot be read.
     #[error("bag {path}: {source}")]
     Bag {
+        /// The bag as given.
         path: String,
+        /// What the bag reader found.
         source: skytrack_bag::BagError,
     },
+    /// The bag has no message on the image topic nor on its `/compressed` topic, with the
+    /// expected types.
     #[error(
         "bag {path} has no images on {image_topic} (sensor_msgs/msg/Image) or {compressed_topic} (sensor_msgs/msg/CompressedImage); its topics: {topics}"
     )]
     NoImages {
+        /// The bag as given.
         path: String,
+        /// The raw image topic looked for.
         image_topic: String,
+        /// `image_topic` + `/compressed`, also looked for.
         compressed_topic: String,
+        /// What the bag has instead: `name (type)`, comma separated.
         topics: String,
     },
+    /// A V4L2 call failed: no such device, not a capture device, a calibration made at another
+    /// size than the negotiated one, a failed poll or dequeue, or the device went away.
     #[error("V4L2 device {device}: {reason}")]
-    Device { device: String, reason: String },
+    Device {
+        /// The device path.
+        device: String,
+        /// Which step failed and why.
+        reason: String,
+    },
+    /// The device offers none of YUYV, MJPEG and GREY, or the driver negotiated another format.
     #[error("V4L2 device {device}: {fourcc} frames are not supported (use YUYV, MJPG or GREY)")]
-    PixelFormat { device: String, fourcc: String },
+    PixelFormat {
+        /// The device path.
+        device: String,
+        /// The offending fourcc, or the comma-separated list of those offered.
+        fourcc: String,
+    },
+    /// A dequeued buffer is shorter than its rows need (or an MJPEG buffer is empty); the
+    /// frame is skipped.
     #[error(
         "V4L2 device {device}: frame of {got} bytes, but {width}x{height} {fourcc} needs {need}"
     )]
     FrameSize {
+        /// The device path.
         device: String,
+        /// The negotiated pixel format.
         fourcc: String,
+        /// Negotiated width, px.
         width: u32,
+        /// Negotiated height, px.
         height: u32,
+        /// Bytes the driver delivered.
         got: usize,
+        /// Bytes needed: row pitch times height (1 for MJPEG).
         need: usize,
     },
 }
@@ -94,6 +149,7 @@ pub use skytrack_image::ImageMessage;
 pub struct SourceFrame {
     /// The image topic it would have on ROS (for logs and the pipeline's messages).
     pub topic: String,
+    /// Raw or compressed, as the camera driver delivered it; stamped with the capture time.
     pub image: ImageMessage,
     /// Stamped like the image; `None` when the source has none for it (a bag without
     /// CameraInfo before this frame): the pipeline then skips it and says why.
@@ -106,6 +162,7 @@ pub struct SourceFrame {
 /// What a source has now.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Next {
+    /// The next frame (boxed: a frame is large next to the other variants).
     Frame(Box<SourceFrame>),
     /// A live source had no frame within its wait (about 100 ms); ask again.
     Waiting,
@@ -118,6 +175,7 @@ pub enum Next {
 pub trait FrameSource: Send {
     /// What it reads, for logs and errors ("image files /data/*.png", "V4L2 /dev/video0").
     fn describe(&self) -> String;
+    /// The next frame, [`Next::Waiting`] for a live source without one yet, or [`Next::End`].
     fn next_frame(&mut self) -> Result<Next, IngestError>;
 }
 
@@ -134,12 +192,16 @@ impl<S: FrameSource + ?Sized> FrameSource for Box<S> {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Pace {
     /// Each frame when its time has come, `speed` times faster than recorded.
-    Recorded { speed: f64 },
+    Recorded {
+        /// Factor over recorded speed (2.0: twice as fast); finite and above 0.
+        speed: f64,
+    },
     /// No waiting.
     AsFastAsPossible,
 }
 
 impl Pace {
+    /// [`Pace::Recorded`] at `speed`; [`IngestError::Speed`] unless it is finite and above 0.
     pub fn recorded(speed: f64) -> Result<Self, IngestError> {
         if !(speed.is_finite() && speed > 0.0) {
             return Err(IngestError::Speed(speed));
@@ -159,6 +221,7 @@ pub struct Pacer {
 const SLEEP_SLICE: Duration = Duration::from_millis(50);
 
 impl Pacer {
+    /// A pacer whose timeline starts at the first frame it waits for.
     pub fn new(pace: Pace) -> Self {
         Self { pace, start: None }
     }

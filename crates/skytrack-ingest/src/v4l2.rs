@@ -16,18 +16,24 @@ use tracing::{info, warn};
 use crate::v4l2_format::fourcc_text;
 use crate::{FrameSource, IngestError, Next, SourceFrame, V4l2Pixels, frame_from_v4l2};
 
+/// Which device [`V4l2Camera::open`] opens, at which size, and how its frames are labelled.
 #[derive(Debug, Clone)]
 pub struct V4l2Options {
+    /// Device node, e.g. `/dev/video0`.
     pub device: PathBuf,
     /// Requested size; the driver's current one when `None`.
     pub size: Option<(u32, u32)>,
     /// Calibration of the camera at that size; without one, each frame goes out without a
     /// CameraInfo (the config's `calibration_file` must then apply).
     pub calibration: Option<PathBuf>,
+    /// The header frame_id of the images and CameraInfo: the camera's optical frame.
     pub frame_id: String,
+    /// The image topic the frames stand for (logs, the pipeline's messages).
     pub topic: String,
 }
 
+/// A streaming V4L2 capture device; frames are stamped with the host clock on arrival, and
+/// corrupt or short ones are logged and skipped (returned as [`Next::Waiting`]).
 pub struct V4l2Camera {
     device: String,
     stream: ReadStream,
@@ -44,6 +50,8 @@ pub struct V4l2Camera {
 const WAIT: Duration = Duration::from_millis(100);
 
 impl V4l2Camera {
+    /// Picks the first format of [`V4l2Pixels::PREFERENCE`] the device offers, sets the size,
+    /// checks the calibration against the negotiated size and starts streaming.
     pub fn open(options: V4l2Options) -> Result<Self, IngestError> {
         let name = options.device.display().to_string();
         let device_err = |what: &str, e: std::io::Error| device_error(&name, what, e);

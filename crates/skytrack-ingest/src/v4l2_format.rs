@@ -11,8 +11,11 @@ use crate::{ImageMessage, IngestError};
 /// conversion here (YUYV is ROS's `yuv422_yuy2`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum V4l2Pixels {
+    /// Packed 4:2:2, 2 bytes per pixel; published as `yuv422_yuy2`.
     Yuyv,
+    /// One JPEG per frame (fourcc `MJPG` or `JPEG`); published as a `jpeg` CompressedImage.
     Mjpeg,
+    /// 8-bit gray, 1 byte per pixel; published as `mono8`.
     Grey,
 }
 
@@ -21,6 +24,7 @@ impl V4l2Pixels {
     /// full resolution.
     pub const PREFERENCE: [V4l2Pixels; 3] = [V4l2Pixels::Grey, V4l2Pixels::Yuyv, V4l2Pixels::Mjpeg];
 
+    /// The format of a V4L2 fourcc; `None` for one skytrack does not take.
     pub fn from_fourcc(fourcc: [u8; 4]) -> Option<Self> {
         match &fourcc {
             b"YUYV" => Some(V4l2Pixels::Yuyv),
@@ -30,6 +34,7 @@ impl V4l2Pixels {
         }
     }
 
+    /// The fourcc to request from the driver (`MJPG` for [`V4l2Pixels::Mjpeg`]).
     pub fn fourcc(self) -> [u8; 4] {
         match self {
             V4l2Pixels::Yuyv => *b"YUYV",
