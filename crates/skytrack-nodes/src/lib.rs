@@ -36,6 +36,8 @@
 //! the newest waiting image) is written here rather than reusing `skytrack_ros::live`, whose
 //! loop is tied to the composed `FrameProcessor`; the endpoint helpers and QoS are its.
 
+#![warn(missing_docs)]
+
 mod convert;
 mod fusion;
 mod input;
@@ -55,15 +57,21 @@ use skytrack_ros::{InputQos, RosError};
 /// A stage that can run as a node of its own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Stage {
+    /// Rectifies a camera's images for the tags node (needed in remap undistort mode only).
     Undistort,
+    /// A camera's AprilTags: `/detections` and its tag observations.
     Tags,
+    /// A camera's balls, from its raw colour image.
     Balls,
+    /// Every camera's observations joined and merged into `/tf` and `/balls`.
     Fusion,
 }
 
 impl Stage {
+    /// Every stage, in pipeline order.
     pub const ALL: [Stage; 4] = [Stage::Undistort, Stage::Tags, Stage::Balls, Stage::Fusion];
 
+    /// The stage as `skytrack node <stage>` spells it; also part of the default node name.
     pub fn name(self) -> &'static str {
         match self {
             Stage::Undistort => "undistort",
@@ -108,6 +116,7 @@ pub struct NodeOptions {
     /// model) before it publishes without it, and holds the first observations for a camera
     /// that has not spoken yet.
     pub startup_wait: Duration,
+    /// How often the node publishes its `/diagnostics`.
     pub diagnostics_period: Duration,
 }
 
@@ -129,52 +138,95 @@ impl Default for NodeOptions {
 pub struct NodeSummary {
     /// Images (or, for fusion, observation messages) received.
     pub received: u64,
+    /// Images whose outputs were published; for fusion, moments published on `/tf`.
     pub processed: u64,
+    /// Images left out (undecodable, wrong size, no CameraInfo at all); for fusion, observations
+    /// that came after their stamp was published.
     pub skipped: u64,
+    /// Images whose stage returned an error; for fusion, undecodable samples and observations
+    /// fusion refused.
     pub failed: u64,
     /// Waiting inputs replaced by newer ones (back-pressure), or for fusion stamps published
     /// without every camera's observations.
     pub dropped: u64,
     /// Images without a CameraInfo of the same stamp.
     pub unpaired: u64,
+    /// Wall-clock time the node ran, s.
     pub seconds: f64,
 }
 
+/// Why a node could not start or had to stop; per-image failures inside the loop are counted in
+/// [`NodeSummary::failed`] and logged instead.
 #[derive(Debug, thiserror::Error)]
 pub enum NodesError {
+    /// The ROS 2 layer failed: creating the node, a reader or a writer.
     #[error("{0}")]
     Ros(#[from] RosError),
+    /// `--camera` names no camera of the config's `cameras:` list.
     #[error("camera {name:?} is not in the config (its cameras: {available})")]
-    UnknownCamera { name: String, available: String },
+    UnknownCamera {
+        /// The `--camera` value.
+        name: String,
+        /// The config's camera names, comma-separated.
+        available: String,
+    },
+    /// The config has several cameras and no `--camera` picked one.
     #[error("the config has several cameras ({available}): pick one with --camera NAME")]
-    CameraRequired { available: String },
+    CameraRequired {
+        /// The config's camera names, comma-separated.
+        available: String,
+    },
+    /// [`skytrack_fusion::Fusion`] refused observations.
     #[error("fusion: {0}")]
     Fusion(#[from] skytrack_fusion::FusionError),
+    /// A camera name (from `--camera`, the config's `cameras:` list or the image topic) cannot
+    /// be part of a ROS topic name.
     #[error("invalid camera name {name:?}: {reason}")]
-    CameraName { name: String, reason: String },
+    CameraName {
+        /// The refused name.
+        name: String,
+        /// Which topic-name rule it breaks.
+        reason: String,
+    },
+    /// The camera's `calibration_file` could not be loaded.
     #[error("camera calibration {path}: {source}")]
     Calibration {
+        /// The config's `calibration_file`.
         path: String,
+        /// Why reading or parsing it failed.
         source: skytrack_camera::CameraError,
     },
+    /// Two cameras given to the fusion node have the same name, so their observations would
+    /// mix on one topic.
     #[error("fusion: cameras {first} and {second} would publish on the same topic {topic}")]
     DuplicateCamera {
+        /// The camera subscribed first.
         first: String,
+        /// The later camera with the same topic.
         second: String,
+        /// The shared `tag_observations` topic.
         topic: String,
     },
+    /// The fusion node was given no `--config`.
     #[error("fusion needs at least one config")]
     NoConfig,
+    /// The tag stage failed.
     #[error("tag stage: {0}")]
     Tags(#[from] skytrack_tags::TagError),
+    /// The tags node's worker could not be built from the config, or failed on an image.
     #[error(transparent)]
     Pipeline(#[from] skytrack_pipeline::PipelineError),
+    /// The ball stage could not be built for the calibration, or failed on an image.
     #[error("ball stage: {0}")]
     Balls(#[from] skytrack_balls::BallError),
+    /// The undistort stage could not be built for the calibration, or failed on an image.
     #[error("undistort: {0}")]
     Undistort(#[from] skytrack_undistort::UndistortError),
+    /// A rectified image could not be encoded as a ROS image.
     #[error("image: {0}")]
     Image(#[from] skytrack_image::ImageError),
+    /// Creating, registering with or waiting on the readers' poll failed (an interrupted wait
+    /// is retried, not an error).
     #[error("cannot poll the DDS readers: {0}")]
     Poll(std::io::Error),
 }

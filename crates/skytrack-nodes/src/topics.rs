@@ -9,14 +9,19 @@ use crate::NodesError;
 pub struct CameraTopics {
     /// The camera's name: the `<camera>` of `/skytrack/<camera>/...` and of node names.
     pub camera: String,
+    /// The raw image topic (the config's `image_topic`).
     pub image: String,
+    /// `<image>/compressed`, read as well as `image`.
     pub compressed: String,
+    /// The raw CameraInfo topic (the config's `info_topic`).
     pub info: String,
     /// Rectified mono8 image of the undistort node (remap mode).
     pub image_rect: String,
     /// The rectified model's CameraInfo: zero distortion, `K = P = K'`.
     pub info_rect: String,
+    /// `/skytrack/<camera>/tag_observations`: the tags node's output, fusion's input.
     pub tag_observations: String,
+    /// `/skytrack/<camera>/ball_observations`: the balls node's output, fusion's input.
     pub ball_observations: String,
 }
 
