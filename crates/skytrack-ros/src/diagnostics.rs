@@ -11,7 +11,9 @@ use skytrack_msgs::std_msgs::Header;
 /// Counters the ingest thread bumps.
 #[derive(Debug, Default)]
 pub struct IngestCounters {
+    /// Images received, raw and compressed, of every camera.
     pub images: AtomicU64,
+    /// CameraInfo messages received, of every camera.
     pub camera_infos: AtomicU64,
     /// Samples that did not deserialize as their topic's type.
     pub bad_samples: AtomicU64,
@@ -20,21 +22,31 @@ pub struct IngestCounters {
 /// Totals since start; a report also gets the change since the previous one.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Totals {
+    /// See [`IngestCounters::images`].
     pub images: u64,
+    /// See [`IngestCounters::camera_infos`].
     pub camera_infos: u64,
+    /// See [`IngestCounters::bad_samples`].
     pub bad_samples: u64,
+    /// Frames processed to their outputs (the live node counts each camera of a moment).
     pub processed: u64,
+    /// Frames skipped with a logged reason (no calibration yet, a size mismatch, ...).
     pub skipped: u64,
+    /// Frames whose processing failed; always 0 from the live node, whose runtime stops instead.
     pub failed: u64,
     /// Frames the runtime's entry dropped before processing (the oldest waiting, never the newest).
     pub dropped: u64,
     /// Images without a CameraInfo of the same stamp.
     pub unpaired: u64,
+    /// Time spent on frames, summed: processing time in a stage node, entry-to-publication
+    /// latency in the live node; [`report`] divides its change by `processed`'s for the mean.
     pub processing: Duration,
+    /// The longest time of one frame since start, measured as for `processing`.
     pub processing_max: Duration,
 }
 
 impl Totals {
+    /// These totals with the ingest counters' current values.
     pub fn with_ingest(mut self, c: &IngestCounters) -> Self {
         self.images = c.images.load(Ordering::Relaxed);
         self.camera_infos = c.camera_infos.load(Ordering::Relaxed);
@@ -43,7 +55,9 @@ impl Totals {
     }
 }
 
-/// One status named `skytrack: <node>` with counters since start and rates over `period`.
+/// One status named `skytrack: <node>` with counters since start and rates over `period`
+/// (the time since `before`): ERROR when images come without any CameraInfo; WARN when the
+/// period had no images, dropped frames or images without a CameraInfo of their stamp.
 pub fn report(
     stamp: Time,
     node: &str,

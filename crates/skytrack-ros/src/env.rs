@@ -16,7 +16,10 @@ pub const MAX_DOMAIN_ID: u16 = 232;
 /// Where a participant talks: the domain, and whether only loopback.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct DdsEnv {
+    /// `ROS_DOMAIN_ID`, 0 to [`MAX_DOMAIN_ID`]; 0 when unset.
     pub domain_id: u16,
+    /// Participants use 127.0.0.1 only (`ROS_LOCALHOST_ONLY=1` or
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`).
     pub localhost_only: bool,
 }
 

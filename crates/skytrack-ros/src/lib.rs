@@ -19,6 +19,8 @@
 //! over bytes), because `ros2-client` publishers only take serde types and re-encoding every
 //! message of a bag would need every message type compiled in.
 
+#![warn(missing_docs)]
+
 pub mod diagnostics;
 pub mod env;
 pub mod live;
@@ -38,62 +40,129 @@ pub use skytrack_msgs::frames::topics::{
     TF as TF_TOPIC, TF_STATIC as TF_STATIC_TOPIC,
 };
 
+/// Why the node or `play` could not start or had to stop.
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {
+    /// A ROS environment variable has a value ROS 2 would not accept (or skytrack does not
+    /// support, such as `ROS_AUTOMATIC_DISCOVERY_RANGE=OFF`).
     #[error("environment variable {name}={value:?}: {reason}")]
     Env {
+        /// The variable, e.g. `ROS_DOMAIN_ID`.
         name: &'static str,
+        /// Its value as set.
         value: String,
+        /// What it must be instead.
         reason: String,
     },
+    /// RustDDS refused to create the domain participant, its `ros2-client` context or a
+    /// publisher on it.
     #[error("cannot create the DDS participant on domain {domain_id}: {reason}")]
-    Participant { domain_id: u16, reason: String },
+    Participant {
+        /// The DDS domain (`ROS_DOMAIN_ID`).
+        domain_id: u16,
+        /// RustDDS's error, debug-printed.
+        reason: String,
+    },
+    /// The node name is no valid ROS name, or `ros2-client` could not create the node.
     #[error("cannot create the ROS node {name}: {reason}")]
-    Node { name: String, reason: String },
+    Node {
+        /// The node name as given (without namespace; the node lives in `/`).
+        name: String,
+        /// `ros2-client`'s error, debug-printed.
+        reason: String,
+    },
+    /// A configured topic is no valid fully-qualified ROS name.
     #[error("invalid ROS topic name {topic:?}: {reason}")]
-    TopicName { topic: String, reason: String },
+    TopicName {
+        /// The topic as configured.
+        topic: String,
+        /// `ros2-client`'s parse error, debug-printed.
+        reason: String,
+    },
+    /// DDS refused the topic, subscription, publisher or writer of a topic.
     #[error("cannot create {what} on topic {topic} ({type_name}): {reason}")]
     Endpoint {
+        /// `"subscription"`, `"publisher"` or `"writer"` (a raw `play` writer).
         what: &'static str,
+        /// The ROS topic name.
         topic: String,
+        /// The message type, `package/msg/Type`.
         type_name: String,
+        /// The DDS error, debug-printed.
         reason: String,
     },
+    /// A message type name (from a bag or a message struct) is not `package/msg/Type`.
     #[error(
         "invalid ROS message type name {type_name:?} on topic {topic}: expected package/msg/Type"
     )]
-    TypeName { topic: String, type_name: String },
+    TypeName {
+        /// The topic the type belongs to.
+        topic: String,
+        /// The malformed type name.
+        type_name: String,
+    },
+    /// The pipeline runtime could not start, or stopped (a failed stage).
     #[error("pipeline: {0}")]
     Pipeline(#[from] skytrack_pipeline::PipelineError),
+    /// `play` could not open the bag or read a message of it.
     #[error("bag {path}: {source}")]
     Bag {
+        /// The bag as given.
         path: String,
+        /// What the bag reader found.
         source: skytrack_bag::BagError,
     },
+    /// `play` met a payload that is not little-endian CDR, which it cannot send verbatim.
     #[error(
         "bag {path}: message on {topic} at log time {log_time} ns is not little-endian CDR (encapsulation {header:02x?}); only CDR_LE payloads can be played"
     )]
     Encapsulation {
+        /// The bag as given.
         path: String,
+        /// The message's topic.
         topic: String,
+        /// The message's log (recording) time, ns.
         log_time: u64,
+        /// The payload's first bytes (at most 4: the encapsulation header).
         header: Vec<u8>,
     },
+    /// A DDS write failed; `play` and the live node's `/tf_static` stop on it, the live node's
+    /// other outputs only log it.
     #[error("cannot publish on {topic}: {reason}")]
-    Publish { topic: String, reason: String },
+    Publish {
+        /// The ROS topic name.
+        topic: String,
+        /// The DDS error.
+        reason: String,
+    },
+    /// [`PlayOptions::rate`] is not finite and above 0.
     #[error("invalid play rate {0}: must be a finite number above 0")]
     Rate(f64),
+    /// The OS refused to start a thread.
     #[error("cannot start the {what} thread: {source}")]
     Thread {
+        /// Which thread, e.g. `"ingest"`.
         what: &'static str,
+        /// The OS error.
         source: std::io::Error,
     },
+    /// A thread of the node panicked.
     #[error("{what} thread panicked")]
-    ThreadPanicked { what: &'static str },
+    ThreadPanicked {
+        /// Which thread, e.g. `"ingest"`.
+        what: &'static str,
+    },
+    /// The ingest thread could not create, register or wait on its mio poll of the readers.
     #[error("cannot poll the DDS readers: {0}")]
     Poll(std::io::Error),
+    /// A local frame source ([`ingest::FrameSource`]) failed.
     #[error("{source_name}: {reason}")]
-    Ingest { source_name: String, reason: String },
+    Ingest {
+        /// The source's own description, e.g. `V4L2 /dev/video0`.
+        source_name: String,
+        /// Its [`ingest::IngestError`], as text.
+        reason: String,
+    },
 }
 
 /// `package/msg/Type` (as in bags and `RosMessage::TYPE_NAME`) to `ros2-client`'s type name.

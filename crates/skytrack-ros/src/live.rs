@@ -3,7 +3,7 @@
 //! An ingest thread waits on every camera's DDS readers (mio) and hands images and CameraInfo
 //! to the runtime, camera by camera. It also pairs them: the two topics race, so an image whose
 //! CameraInfo (same stamp) has not come yet waits up to `info_wait` in a small per-camera
-//! [`Pairer`] before it enters the runtime behind its calibration; the runtime's decode stage
+//! `Pairer` before it enters the runtime behind its calibration; the runtime's decode stage
 //! then applies the calibration of the image's stamp (a changed one from its stamp on). The
 //! runtime's entry drops the oldest waiting image, never the newest (`DropOldest`, a shallow
 //! queue so latency stays low); its fusion thread publishes `/tf`, `/detections` and `/balls`
@@ -44,10 +44,13 @@ use skytrack_pipeline::throttle::{Throttle, more_note};
 /// How the node is set up; the topics themselves come from the [`Config`].
 #[derive(Debug, Clone)]
 pub struct LiveOptions {
+    /// ROS node name (in namespace `/`); also names the `/diagnostics` status.
     pub node_name: String,
+    /// QoS of the image and CameraInfo readers (DDS input only).
     pub input_qos: InputQos,
     /// How long an image waits for the CameraInfo of its stamp before the newest one is used.
     pub info_wait: Duration,
+    /// Interval between `/diagnostics` messages (and the period their rates are over).
     pub diagnostics_period: Duration,
     /// How long a local source waits before its first frame, so that subscribers discover the
     /// node's writers first (DDS delivers volatile samples only to readers already matched).
@@ -78,7 +81,10 @@ pub enum LiveInput {
     /// With [`Pace::AsFastAsPossible`] no frame is dropped: the source waits for the
     /// processing, as replay does. The node stops when the source ends.
     Local {
+        /// Its frames go to the camera whose image or compressed topic is the frame's topic,
+        /// else to the first camera.
         source: Box<dyn FrameSource>,
+        /// How recorded timelines are replayed; a live source's frames come unpaced either way.
         pace: Pace,
     },
 }
@@ -103,9 +109,13 @@ impl LiveInput {
     }
 }
 
+/// What a run of the node did, for the caller's final report.
 #[derive(Debug, Clone)]
 pub struct LiveSummary {
+    /// The counters at the end, as in the last `/diagnostics`.
     pub totals: Totals,
+    /// Wall time from the start of ingest to the return, s (with the linger of about 1 s after
+    /// a local source ended).
     pub seconds: f64,
     /// The runtime's per-stage statistics at the end (where the time went).
     pub stats: StatsSnapshot,
@@ -798,6 +808,7 @@ fn endpoint_topic<M: RosMessage>(
     .map_err(|e| endpoint_error::<M>(what, topic, format!("{e:?}")))
 }
 
+/// A reader of `M` on the ROS topic `topic`, with `profile` for the topic and the reader.
 pub fn subscribe<M: RosMessage + 'static>(
     node: &mut Node,
     topic: &str,
@@ -808,6 +819,7 @@ pub fn subscribe<M: RosMessage + 'static>(
         .map_err(|e| endpoint_error::<M>("subscription", topic, format!("{e:?}")))
 }
 
+/// A writer of `M` on the ROS topic `topic`, with `profile` for the topic and the writer.
 pub fn advertise<M: RosMessage>(
     node: &mut Node,
     topic: &str,
@@ -818,6 +830,7 @@ pub fn advertise<M: RosMessage>(
         .map_err(|e| endpoint_error::<M>("publisher", topic, format!("{e:?}")))
 }
 
+/// Writes `m`; a failure becomes [`RosError::Publish`] naming `topic`.
 pub fn publish<M: RosMessage>(w: &Publisher<M>, topic: &str, m: M) -> Result<(), RosError> {
     // The error carries the message back; only its reason is worth reporting.
     w.publish(m).map_err(|e| RosError::Publish {

@@ -17,6 +17,7 @@ use tracing::{info, warn};
 use crate::env::DdsEnv;
 use crate::{RosError, TF_STATIC_TOPIC, message_type_name, qos};
 
+/// How [`play`] plays a bag.
 #[derive(Debug, Clone)]
 pub struct PlayOptions {
     /// Speed factor: 2.0 plays twice as fast as recorded.
@@ -40,10 +41,14 @@ impl Default for PlayOptions {
     }
 }
 
+/// What [`play`] sent.
 #[derive(Debug, Clone, Default)]
 pub struct PlaySummary {
+    /// Messages written, over every topic and repetition.
     pub messages: u64,
+    /// Messages written per topic name.
     pub per_topic: BTreeMap<String, u64>,
+    /// Wall time from the end of the start delay to the end of the acknowledgment wait, s.
     pub seconds: f64,
     /// Largest lag behind the schedule, seconds.
     pub max_lag: f64,

@@ -45,6 +45,7 @@ impl std::fmt::Display for InputQos {
 }
 
 impl InputQos {
+    /// The reader profile (reliability, durability, history depth) of this choice.
     pub fn profile(self) -> QosProfile {
         match self {
             Self::SensorData => QosProfile::subscription_default()
