@@ -5,13 +5,17 @@ use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// apriltag_msgs/msg/Point: an image point in pixels.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Point {
     pub x: f64,
     pub y: f64,
 }
 
-/// apriltag_msgs/msg/AprilTagDetection.
+/// apriltag_msgs/msg/AprilTagDetection; skytrack leaves `goodness` 0.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AprilTagDetection {
     pub family: String,
@@ -25,6 +29,8 @@ pub struct AprilTagDetection {
 }
 
 /// apriltag_msgs/msg/AprilTagDetectionArray.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AprilTagDetectionArray {
     pub header: Header,

@@ -1,8 +1,12 @@
+//! builtin_interfaces: the stamp type every header carries.
+
 use serde::{Deserialize, Serialize};
 
 use crate::{MessageDefinition, RosMessage};
 
 /// builtin_interfaces/msg/Time: seconds and nanoseconds since the epoch (or sim time).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
 )]
@@ -12,6 +16,7 @@ pub struct Time {
 }
 
 impl Time {
+    /// The stamp `nanos` ns after the epoch; `sec` wraps past 2038 (i32 seconds).
     pub fn from_nanos(nanos: u64) -> Self {
         Self {
             sec: (nanos / 1_000_000_000) as i32,
@@ -28,6 +33,7 @@ impl Time {
         }
     }
 
+    /// Seconds since the epoch; loses sub-microsecond precision for present-day stamps.
     pub fn as_secs_f64(&self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }

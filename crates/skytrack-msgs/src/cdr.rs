@@ -7,27 +7,43 @@ pub const ENCAPSULATION_CDR_LE: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 /// CDR big-endian encapsulation header; accepted when reading.
 pub const ENCAPSULATION_CDR_BE: [u8; 4] = [0x00, 0x00, 0x00, 0x00];
 
+/// Why a message could not be encoded to or decoded from CDR; each variant names the type.
 #[derive(Debug, thiserror::Error)]
 pub enum CdrError {
+    /// The bytes to decode cannot even hold the 4-byte encapsulation header.
     #[error(
         "{type_name}: message is {len} bytes, shorter than the 4-byte CDR encapsulation header"
     )]
-    TooShort { type_name: &'static str, len: usize },
+    TooShort {
+        /// ROS 2 name of the type asked for, e.g. `sensor_msgs/msg/Image`.
+        type_name: &'static str,
+        /// Length of the bytes given.
+        len: usize,
+    },
+    /// The encapsulation header is neither CDR_LE nor CDR_BE (e.g. XCDR2 or not CDR at all).
     #[error(
         "{type_name}: unsupported CDR encapsulation {header:02x?} (expected CDR_LE 00 01 or CDR_BE 00 00)"
     )]
     Encapsulation {
+        /// ROS 2 name of the type asked for.
         type_name: &'static str,
+        /// The header's first two bytes (the representation identifier).
         header: [u8; 2],
     },
+    /// The payload does not hold a message of this type (truncated, or another type).
     #[error("{type_name}: CDR decoding failed: {source}")]
     Decode {
+        /// ROS 2 name of the type asked for.
         type_name: &'static str,
+        /// The deserializer's error.
         source: cdr_encoding::Error,
     },
+    /// The serializer refused the message.
     #[error("{type_name}: CDR encoding failed: {source}")]
     Encode {
+        /// ROS 2 name of the message's type.
         type_name: &'static str,
+        /// The serializer's error.
         source: cdr_encoding::Error,
     },
 }

@@ -3,6 +3,7 @@
 pub struct MessageDefinition {
     /// Full ROS 2 name, e.g. `std_msgs/msg/Header`.
     pub type_name: &'static str,
+    /// The `.msg` text of this type alone (its `RosMessage::DEFINITION`).
     pub text: &'static str,
 }
 

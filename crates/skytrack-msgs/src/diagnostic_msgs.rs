@@ -1,9 +1,13 @@
+//! diagnostic_msgs: the per-stage health reports on `/diagnostics`.
+
 use serde::{Deserialize, Serialize};
 
 use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// diagnostic_msgs/msg/KeyValue.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct KeyValue {
     pub key: String,
@@ -11,6 +15,8 @@ pub struct KeyValue {
 }
 
 /// diagnostic_msgs/msg/DiagnosticStatus; `level` is one of the `LEVEL_*` constants.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DiagnosticStatus {
     pub level: u8,
@@ -21,13 +27,19 @@ pub struct DiagnosticStatus {
 }
 
 impl DiagnosticStatus {
+    /// The stage runs normally.
     pub const LEVEL_OK: u8 = 0;
+    /// Degraded, e.g. a stage dropped frames or its images stopped arriving.
     pub const LEVEL_WARN: u8 = 1;
+    /// Not working, e.g. images arrive but no CameraInfo.
     pub const LEVEL_ERROR: u8 = 2;
+    /// The information is out of date; skytrack never sends it.
     pub const LEVEL_STALE: u8 = 3;
 }
 
 /// diagnostic_msgs/msg/DiagnosticArray: what `/diagnostics` carries.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DiagnosticArray {
     pub header: Header,

@@ -19,10 +19,15 @@ pub fn ball_frame_id(number: u32) -> String {
 
 /// Output and ground-truth topics.
 pub mod topics {
+    /// `TFMessage`s: each tracked robot, free tag and ball in `field`, stamped with its image.
     pub const TF: &str = "/tf";
+    /// `TFMessage`s: `field` to each camera's optical frame, as configured.
     pub const TF_STATIC: &str = "/tf_static";
+    /// `AprilTagDetectionArray`s, per camera and image, in that image's pixels.
     pub const DETECTIONS: &str = "/detections";
+    /// soccer_vision_3d_msgs `BallArray`s, ball centres in `field` (m).
     pub const BALLS: &str = "/balls";
+    /// `DiagnosticArray`s once a second, live only.
     pub const DIAGNOSTICS: &str = "/diagnostics";
     /// Exact poses of a synthetic scene (`skytrack synth`), scored by `skytrack eval`.
     pub const GROUND_TRUTH_TF: &str = "/ground_truth/tf";

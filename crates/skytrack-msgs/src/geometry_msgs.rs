@@ -1,3 +1,5 @@
+//! The geometry_msgs types skytrack publishes (transforms) and its observation messages use.
+
 use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
 
@@ -5,6 +7,8 @@ use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// geometry_msgs/msg/Vector3.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Vector3 {
     pub x: f64,
@@ -13,6 +17,8 @@ pub struct Vector3 {
 }
 
 /// geometry_msgs/msg/Point.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Point {
     pub x: f64,
@@ -21,6 +27,8 @@ pub struct Point {
 }
 
 /// geometry_msgs/msg/Quaternion (x, y, z, w; identity by default as in the .msg).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Quaternion {
     pub x: f64,
@@ -41,6 +49,8 @@ impl Default for Quaternion {
 }
 
 /// geometry_msgs/msg/Pose.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
     pub position: Point,
@@ -48,6 +58,8 @@ pub struct Pose {
 }
 
 /// geometry_msgs/msg/Transform.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Transform {
     pub translation: Vector3,
@@ -55,6 +67,8 @@ pub struct Transform {
 }
 
 /// geometry_msgs/msg/TransformStamped: `header.frame_id` is the parent, `child_frame_id` the child.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TransformStamped {
     pub header: Header,
@@ -63,6 +77,8 @@ pub struct TransformStamped {
 }
 
 /// geometry_msgs/msg/PoseWithCovariance: row-major 6x6 covariance over (x, y, z, rot x, rot y, rot z).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PoseWithCovariance {
     pub pose: Pose,
@@ -80,6 +96,8 @@ impl Default for PoseWithCovariance {
 }
 
 /// geometry_msgs/msg/PoseWithCovarianceStamped.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PoseWithCovarianceStamped {
     pub header: Header,

@@ -10,6 +10,8 @@ use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// geometry_msgs/msg/PoseStamped: `pose` expressed in `header.frame_id`.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PoseStamped {
     pub header: Header,
@@ -17,6 +19,8 @@ pub struct PoseStamped {
 }
 
 /// geometry_msgs/msg/PointStamped: a position only (e.g. a ball), in `header.frame_id`.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PointStamped {
     pub header: Header,
@@ -24,6 +28,8 @@ pub struct PointStamped {
 }
 
 /// geometry_msgs/msg/Twist: linear and angular velocity.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Twist {
     pub linear: Vector3,
@@ -31,6 +37,8 @@ pub struct Twist {
 }
 
 /// geometry_msgs/msg/TwistWithCovariance: row-major 6x6 covariance over (vx, vy, vz, wx, wy, wz).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TwistWithCovariance {
     pub twist: Twist,

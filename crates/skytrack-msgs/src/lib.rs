@@ -6,6 +6,8 @@
 //! its dependencies concatenated the way rosbag2 writes MCAP `ros2msg` schemas, so bags we write are
 //! self-describing for `ros2 bag`, Python `rosbags` and Foxglove.
 
+#![warn(missing_docs)]
+
 pub mod apriltag_msgs;
 pub mod builtin_interfaces;
 mod cdr;

@@ -8,6 +8,8 @@ use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, with_dependencies};
 
 /// nav_msgs/msg/Odometry: `pose` in `header.frame_id`, `twist` in `child_frame_id`.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Odometry {
     pub header: Header,

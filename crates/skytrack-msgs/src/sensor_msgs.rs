@@ -1,9 +1,13 @@
+//! sensor_msgs: the camera driver's images and calibration, skytrack's input.
+
 use serde::{Deserialize, Serialize};
 
 use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// sensor_msgs/msg/Image. `data` is serialized as one byte block (serde_bytes), not per element.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Image {
     pub header: Header,
@@ -17,6 +21,8 @@ pub struct Image {
 }
 
 /// sensor_msgs/msg/CompressedImage (`format` such as `jpeg` or `bgr8; png compressed bgr8`).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct CompressedImage {
     pub header: Header,
@@ -26,6 +32,8 @@ pub struct CompressedImage {
 }
 
 /// sensor_msgs/msg/RegionOfInterest.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct RegionOfInterest {
     pub x_offset: u32,
@@ -36,6 +44,8 @@ pub struct RegionOfInterest {
 }
 
 /// sensor_msgs/msg/CameraInfo: row-major K (3x3), R (3x3), P (3x4).
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CameraInfo {
     pub header: Header,

@@ -16,8 +16,12 @@ use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependenci
 pub struct TagObservation {
     /// Family name as the AprilTag library spells it, e.g. `tag36h11`.
     pub family: String,
+    /// Tag number within `family`.
     pub id: u32,
+    /// Bits the decoder corrected (0: the exact code word).
     pub hamming: u32,
+    /// AprilTag's decision margin: mean distance of the data bits' intensity from the
+    /// threshold; higher is a surer decode.
     pub decision_margin: f32,
     /// Edge length of the black border square, metres.
     pub size: f64,
@@ -25,6 +29,8 @@ pub struct TagObservation {
     pub corners: [f64; 8],
     /// The configured robot this tag belongs to; empty for a free tag.
     pub robot: String,
+    /// Reprojection RMS of the better over the worse planar-ambiguity solution, 0..=1: near 1
+    /// both fit alike (the pose may flip); 0 when only one solution exists.
     pub ambiguity_ratio: f64,
     /// Pose of the tag in the camera optical frame; covariance over (x, y, z, rot x, rot y,
     /// rot z), rotation as a small rotation applied in the camera frame.
@@ -34,8 +40,11 @@ pub struct TagObservation {
 /// skytrack_msgs/msg/RobotObservation: a robot solved from all of its visible tags.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct RobotObservation {
+    /// The configured robot's name; its child frame on `/tf`.
     pub name: String,
+    /// IDs of the robot's tags seen in this image, whose corners the pose was solved from.
     pub tag_ids: Vec<u32>,
+    /// RMS reprojection error of those corners at the solved pose (px).
     pub reprojection_rms_px: f64,
     /// Pose of the robot frame in the camera optical frame, covariance as in TagObservation.
     pub camera_from_robot: PoseWithCovariance,
@@ -52,7 +61,9 @@ pub struct TagObservations {
     pub field_from_camera: Pose,
     /// Whether the whole image was searched (false: only tracking windows).
     pub full_scan: bool,
+    /// The image's tags that got a pose, robots' tags included (repeated IDs keep one).
     pub tags: Vec<TagObservation>,
+    /// The configured robots whose pose could be solved from `tags`.
     pub robots: Vec<RobotObservation>,
 }
 
@@ -65,13 +76,18 @@ pub struct BallObservation {
     pub position: Point,
     /// Row-major 3x3 covariance of `position`, m^2.
     pub covariance: [f64; 9],
+    /// What `/balls` reports (fusion takes the highest over cameras); the ball stage sets it
+    /// to `score`.
     pub confidence: f32,
     /// Detector score of the image box.
     pub score: f32,
     /// Image box (centre x, centre y, width, height) in the raw image's pixels.
     pub box_center_x: f64,
+    /// Box centre row (px, down).
     pub box_center_y: f64,
+    /// Box width (px).
     pub box_width: f64,
+    /// Box height (px).
     pub box_height: f64,
 }
 
@@ -80,7 +96,9 @@ pub struct BallObservation {
 pub struct BallObservations {
     /// Stamp of the image; frame_id = `field`.
     pub header: Header,
+    /// Camera name (the `<camera>` of the observation topics).
     pub camera: String,
+    /// The balls of this image that have a track number, ordered by number.
     pub balls: Vec<BallObservation>,
 }
 

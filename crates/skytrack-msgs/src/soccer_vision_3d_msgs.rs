@@ -7,16 +7,21 @@ use crate::std_msgs::Header;
 use crate::{MessageDefinition, RosMessage, dedup, definition_of, with_dependencies};
 
 /// soccer_vision_attribute_msgs/msg/Confidence: 0..1, or `CONFIDENCE_UNKNOWN`.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Confidence {
     pub confidence: f32,
 }
 
 impl Confidence {
+    /// The .msg's marker for a detector that gives no confidence.
     pub const CONFIDENCE_UNKNOWN: f32 = -1.0;
 }
 
 /// soccer_vision_3d_msgs/msg/Ball: the ball's centre in the header's frame.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Ball {
     pub center: Point,
@@ -35,6 +40,8 @@ impl Ball {
 }
 
 /// soccer_vision_3d_msgs/msg/BallArray.
+// reason: mirrors a ROS .msg field for field; fields mean what its `DEFINITION` (below) says.
+#[allow(missing_docs)]
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BallArray {
     pub header: Header,
