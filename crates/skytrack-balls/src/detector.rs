@@ -14,28 +14,45 @@ use crate::BallError;
 /// What the training script declares about the exported graph (`models/ball.json`).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 pub struct ModelContract {
+    /// Contract version; must be [`CONTRACT_FORMAT`].
     pub format: String,
+    /// Class names the model was trained on (`["ball"]`); not checked.
     pub classes: Vec<String>,
+    /// The graph's input tensor.
     pub input: InputContract,
+    /// The graph's output head.
     pub output: OutputContract,
 }
 
+/// The network's input as the contract declares it.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 pub struct InputContract {
+    /// Name of the graph's input tensor; must match the graph.
     pub name: String,
+    /// Tensor layout; only `NCHW` is supported.
     pub layout: String,
+    /// Channel order; only `BGR` is supported.
     pub channel_order: String,
+    /// Factor from 8-bit pixel values to the network's input (1/255 for the bundled model).
     pub scale: f32,
+    /// Input width and height must be multiples of this (the image is zero-padded up to it);
+    /// itself a multiple of the output stride.
     pub multiple: u32,
 }
 
+/// The network's output head as the contract declares it.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 pub struct OutputContract {
+    /// Name of the graph's output tensor; must match the graph.
     pub name: String,
+    /// Input pixels per head cell (4 for BallNet); > 0.
     pub stride: u32,
+    /// The head's channels in order; must be `score, centre_x_cell, centre_y_cell, width_px,
+    /// height_px`.
     pub channels: Vec<String>,
 }
 
+/// The only contract version this crate reads (`format` of `ball.json`).
 pub const CONTRACT_FORMAT: &str = "skytrack-ball-detector/1";
 const CHANNELS: [&str; 5] = [
     "score",
@@ -46,6 +63,7 @@ const CHANNELS: [&str; 5] = [
 ];
 
 impl ModelContract {
+    /// Reads a `ball.json` and checks that this crate can run a model that follows it.
     pub fn load(path: &Path) -> Result<Self, BallError> {
         let text = std::fs::read_to_string(path).map_err(|source| BallError::Io {
             path: path.to_path_buf(),
@@ -102,15 +120,20 @@ pub fn contract_path(model: &Path) -> PathBuf {
 /// One detected ball in image pixels (pixel centres at integers).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
+    /// The network's score at the peak, 0..1.
     pub score: f32,
-    /// Box centre.
+    /// Box centre x, px.
     pub cx: f64,
+    /// Box centre y, px.
     pub cy: f64,
+    /// Box width, px.
     pub width: f64,
+    /// Box height, px.
     pub height: f64,
 }
 
 impl Detection {
+    /// Intersection over union of the two boxes, 0..1 (0 when both are empty).
     pub fn iou(&self, other: &Detection) -> f64 {
         let ix = ((self.cx + self.width / 2.0).min(other.cx + other.width / 2.0)
             - (self.cx - self.width / 2.0).max(other.cx - other.width / 2.0))
@@ -128,14 +151,20 @@ impl Detection {
 /// shrunk by first (1 = full resolution).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Region {
+    /// Left column in the source image, px.
     pub x: u32,
+    /// Top row in the source image, px.
     pub y: u32,
+    /// Width in source pixels.
     pub width: u32,
+    /// Height in source pixels.
     pub height: u32,
+    /// Area-averaging factor applied before the network (0 is taken as 1).
     pub shrink: u32,
 }
 
 impl Region {
+    /// The whole image, shrunk by `shrink` (at least 1).
     pub fn whole(image: &Image8, shrink: u32) -> Self {
         Region {
             x: 0,
@@ -167,8 +196,11 @@ impl Region {
 /// Decoding thresholds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DecodeOptions {
+    /// Head peaks below this score (0..1) are ignored; default 0.3.
     pub score_threshold: f32,
+    /// A box overlapping a more confident kept one by this IoU or more is dropped; default 0.3.
     pub nms_iou: f64,
+    /// At most this many boxes are kept, the most confident; default 16.
     pub max_detections: usize,
 }
 
@@ -182,6 +214,8 @@ impl Default for DecodeOptions {
     }
 }
 
+/// One ONNX Runtime session of the ball model, with the contract it was checked against and a
+/// reused input buffer. [`crate::BallStage`] holds two: the caller's and its worker thread's.
 pub struct BallDetector {
     session: Session,
     contract: ModelContract,
@@ -261,6 +295,7 @@ impl BallDetector {
         Ok(())
     }
 
+    /// The model's contract, as loaded and checked.
     pub fn contract(&self) -> &ModelContract {
         &self.contract
     }

@@ -92,6 +92,7 @@ fn shape_of(outline: &[Point2<f64>]) -> Option<Matrix2<f64>> {
 /// A ball placed on the field.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Placement {
+    /// Ball centre in `field`, m (on the plane z = radius).
     pub position_in_field: Vector3<f64>,
     /// 3x3 covariance of the position, m^2 (z is fixed by the plane: tiny).
     pub covariance: Matrix3<f64>,

@@ -14,6 +14,7 @@ const WINDOW_GATE_CHI2: f64 = 13.8;
 /// real: the ball moves and is not averaged.
 const MOVING_CHI2: f64 = 9.21;
 
+/// Tuning of the [`Tracker`]; the defaults are those the ball benchmarks were measured with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
     /// Consecutive frames without a measurement after which a track is dropped.
@@ -43,14 +44,20 @@ impl Default for TrackerOptions {
     }
 }
 
+/// One tracked ball: a constant-velocity Kalman filter on the field plane.
 #[derive(Debug, Clone)]
 pub struct Track {
+    /// The `n` of `ball_<n>`; never reused within a tracker.
     pub number: u32,
-    /// x, y, vx, vy in `field`.
+    /// x, y (m), vx, vy (m/s) in `field`.
     pub state: Vector4<f64>,
+    /// Covariance of `state` (m^2, m^2/s, m^2/s^2).
     pub covariance: Matrix4<f64>,
+    /// Stamp the state is predicted to, ns.
     pub stamp_ns: u64,
+    /// Measurements the track has taken, the first included.
     pub hits: u32,
+    /// Consecutive updates without a measurement; 0 after a hit.
     pub missed: u32,
     /// The outline measurements since the last break (stamp, position, covariance), newest
     /// last.
@@ -116,10 +123,12 @@ fn still_mean(recent: &Window) -> Option<(Vector2<f64>, Matrix2<f64>)> {
 }
 
 impl Track {
+    /// Filtered x, y in `field`, m.
     pub fn position(&self) -> Vector2<f64> {
         Vector2::new(self.state[0], self.state[1])
     }
 
+    /// Filtered velocity in `field`, m/s.
     pub fn velocity(&self) -> Vector2<f64> {
         Vector2::new(self.state[2], self.state[3])
     }
@@ -214,15 +223,20 @@ impl Track {
 /// One measurement handed to the tracker: field position (x, y), its covariance, a score.
 #[derive(Debug, Clone, Copy)]
 pub struct Measurement {
+    /// Ball centre x, y in `field`, m.
     pub position: Vector2<f64>,
+    /// Covariance of `position`, m^2.
     pub covariance: Matrix2<f64>,
+    /// Detector score, 0..1; unmatched measurements start tracks in descending score.
     pub score: f32,
     /// Placed from the ball's fitted outline (tight), not from the detector's box centre.
     pub outline: bool,
 }
 
+/// Every ball track of one camera, and the numbering of new ones.
 #[derive(Debug, Default)]
 pub struct Tracker {
+    /// The tuning the tracker runs with.
     pub options: TrackerOptions,
     tracks: Vec<Track>,
     /// The tracks the last `update` dropped for misses.
@@ -234,6 +248,7 @@ pub struct Tracker {
 }
 
 impl Tracker {
+    /// No tracks yet; the first ball is number 0.
     pub fn new(options: TrackerOptions) -> Self {
         Self {
             options,
@@ -244,10 +259,12 @@ impl Tracker {
         }
     }
 
+    /// The live tracks, oldest first.
     pub fn tracks(&self) -> &[Track] {
         &self.tracks
     }
 
+    /// The live track of ball `number`, if it is still tracked.
     pub fn track(&self, number: u32) -> Option<&Track> {
         self.tracks.iter().find(|t| t.number == number)
     }

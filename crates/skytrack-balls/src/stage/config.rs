@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use crate::detector::DecodeOptions;
 use crate::tracker::TrackerOptions;
 
+/// Everything the ball stage is run with; [`BallStageConfig::new`] gives the measured defaults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BallStageConfig {
     /// Ball radius, m (the contract's `balls.radius`).
@@ -25,6 +26,7 @@ pub struct BallStageConfig {
     pub full_frame_timing: FullFrameTiming,
     /// Side of the full-resolution crops searched around tracked and proposed balls, px.
     pub crop_size: u32,
+    /// A box is a new ball from this detector score on (0..1); default 0.35.
     pub score_threshold: f32,
     /// A box within one ball diameter of where a track predicts its ball, or of a whole-frame
     /// proposal, is kept from this lower score (hysteresis: a blurred or partly hidden ball
@@ -40,6 +42,8 @@ pub struct BallStageConfig {
     /// disc or sticker, not a ball (a lit sphere darkens toward its rim and a patterned ball
     /// varies). 0 turns the check off.
     pub flat_max_contrast: f64,
+    /// Rim-to-centre brightness ratio above which a low-contrast box counts as flat (see
+    /// `flat_max_contrast`).
     pub flat_min_rim_ratio: f64,
     /// Move each box centre to the centre of the ball's outline where the outline is clean
     /// (see [`crate::refine`]).
@@ -51,6 +55,7 @@ pub struct BallStageConfig {
     pub size_tolerance: f64,
     /// ONNX Runtime threads of each session (the caller's and the worker's).
     pub threads: usize,
+    /// The ball tracker's gate, misses and smoothing.
     pub tracker: TrackerOptions,
     /// Frames a dropped track's last place is still searched by a full-resolution crop (a ball
     /// hidden under a robot for more than `tracker.max_missed` frames is then found again the
@@ -61,6 +66,8 @@ pub struct BallStageConfig {
 }
 
 impl BallStageConfig {
+    /// The defaults the benchmarks were measured with, for balls of `radius` m found by `model`
+    /// (whole frame every 8 frames at half size, used 8 frames later; 128 px crops).
     pub fn new(radius: f64, model: PathBuf) -> Self {
         Self {
             radius,

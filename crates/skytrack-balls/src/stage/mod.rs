@@ -48,6 +48,8 @@ use lost::LostBall;
 use proposals::KeptFrame;
 use worker::FullFrameWorker;
 
+/// The ball stage of one camera: detector, whole-frame worker thread and tracker. Feed it
+/// every frame in order ([`BallStage::process`]).
 pub struct BallStage {
     config: BallStageConfig,
     detector: BallDetector,
@@ -71,6 +73,8 @@ pub struct BallStage {
 }
 
 impl BallStage {
+    /// Loads the model twice (the caller's session and the worker's) and starts the worker;
+    /// images must then be `camera`'s size, the camera posed by `field_from_camera`.
     pub fn new(
         config: BallStageConfig,
         camera: &CameraModel,
@@ -112,14 +116,17 @@ impl BallStage {
         })
     }
 
+    /// Timings of the last [`BallStage::process`] call.
     pub fn timings(&self) -> StageTimings {
         self.timings
     }
 
+    /// The ball tracks after the last processed frame.
     pub fn tracker(&self) -> &Tracker {
         &self.tracker
     }
 
+    /// The settings the stage was started with.
     pub fn config(&self) -> &BallStageConfig {
         &self.config
     }

@@ -19,13 +19,18 @@ use crate::detector::Detection;
 pub struct BallReport {
     /// The `n` of `ball_<n>`.
     pub number: u32,
+    /// Ball centre in `field`, m; x, y from the track's smoothed place when it has one.
     pub position_in_field: Vector3<f64>,
+    /// Covariance of `position_in_field`, m^2.
     pub covariance: Matrix3<f64>,
+    /// The detector's score of the box, 0..1.
     pub confidence: f32,
+    /// The box the ball was measured from, in the image's pixels.
     pub detection: Detection,
 }
 
 impl BallReport {
+    /// The ball's `/tf` child frame, `ball_<n>`.
     pub fn frame_name(&self) -> String {
         format!("ball_{}", self.number)
     }
@@ -38,6 +43,7 @@ pub struct StageTimings {
     pub full_frame_ms: Option<f64>,
     /// Time this frame's caller waited for that pass (0 when it was done in time).
     pub full_frame_wait_ms: f64,
+    /// The caller's time running this frame's crops through the network.
     pub crop_ms: f64,
     /// Crops run on this frame (tracked, proposed, and second crops for cut boxes).
     pub crops: usize,
@@ -115,6 +121,7 @@ pub fn to_transforms(
         .collect()
 }
 
+/// [`to_transforms`] in one `/tf` message, parent [`skytrack_msgs::frames::FIELD_FRAME`].
 pub fn to_tf_message(reports: &[BallReport], stamp_ns: u64) -> TFMessage {
     TFMessage {
         transforms: to_transforms(reports, stamp_ns, skytrack_msgs::frames::FIELD_FRAME),
