@@ -15,6 +15,7 @@ use crate::error::CompareError;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum AlignMode {
+    /// The estimate is scored as it is (evo without `--align`).
     None,
     /// Rotation and translation (evo `--align`).
     Se3,
@@ -33,11 +34,14 @@ pub enum AlignMode {
 pub struct Alignment {
     /// Row-major rotation matrix.
     pub rotation: [[f64; 3]; 3],
+    /// `t` in the truth's frame (m).
     pub translation: [f64; 3],
+    /// `s`, applied to estimate positions before the rotation; 1 unless Sim(3) or scale.
     pub scale: f64,
 }
 
 impl Alignment {
+    /// Leaves every pose as it is (R = I, t = 0, s = 1).
     pub fn identity() -> Self {
         Self::new(Matrix3::identity(), Vector3::zeros(), 1.0)
     }

@@ -17,16 +17,25 @@ pub enum Association {
     /// evo's `associate_trajectories`: for each stamp of the shorter trajectory (the estimate when
     /// both are as long) the nearest stamp of the longer one, kept when within `t_max_diff`; one
     /// pose of the longer side may be used more than once.
-    Evo { t_max_diff: f64 },
+    Evo {
+        /// Largest stamp difference of a pair (s), evo's `--t_max_diff`.
+        t_max_diff: f64,
+    },
     /// The truth interpolated (translation lerp, rotation slerp) at each estimate stamp; never
     /// across a truth gap longer than `max_gap`, such stamps are counted as uncovered.
-    Interpolate { max_gap: f64 },
+    Interpolate {
+        /// Longest truth gap (s) interpolated across.
+        max_gap: f64,
+    },
 }
 
 /// The paired poses: `truth[i]` belongs with `estimate[i]`.
 #[derive(Debug, Clone)]
 pub struct Associated {
+    /// Truth poses of the pairs: selected samples (evo) or interpolated at the estimate's
+    /// stamps (interpolate; stamped with the estimate's unshifted stamps).
     pub truth: Trajectory,
+    /// Estimate poses of the pairs, with their stamps as read (no offset applied).
     pub estimate: Trajectory,
     /// Index in the estimate as read, for each pair.
     pub estimate_ids: Vec<usize>,

@@ -18,8 +18,11 @@ use crate::trajectory::Trajectory;
 /// Which metrics to compute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Metric {
+    /// Absolute pose error only.
     Ape,
+    /// Relative pose error only.
     Rpe,
+    /// APE and RPE.
     Both,
 }
 
@@ -27,10 +30,15 @@ pub enum Metric {
 /// `--pairs_from_reference`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RpeOptions {
+    /// Distance between the two poses of a pair, in `unit`.
     pub delta: f64,
+    /// What `delta` counts: frames, metres, degrees or radians.
     pub unit: DeltaUnit,
+    /// Relative tolerance: with `all_pairs` by distance a pair may miss δ by `tol · δ`.
     pub tol: f64,
+    /// Every pose starts a pair, instead of consecutive non-overlapping segments.
     pub all_pairs: bool,
+    /// Pairs are formed on the truth's poses rather than the estimate's.
     pub pairs_from_reference: bool,
 }
 
@@ -64,16 +72,21 @@ impl Default for FlipOptions {
 /// Everything a comparison depends on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Options {
+    /// APE, RPE or both.
     pub metric: Metric,
+    /// Each relation gets its own statistics; orientation ones are refused for point sources.
     pub relations: Vec<PoseRelation>,
+    /// The alignment fitted on the pairs and applied to the estimate before scoring.
     pub align: AlignMode,
     /// Only the first n pairs are used to fit the alignment (evo `--n_to_align`).
     pub n_to_align: Option<usize>,
+    /// How truth and estimate poses are paired in time.
     pub association: Association,
     /// Added to the estimate's stamps (evo `--t_offset`).
     pub t_offset: f64,
     /// Estimate the offset from the data within ± this many seconds (replaces `t_offset`).
     pub estimate_offset: Option<f64>,
+    /// How RPE pairs are formed; unused for APE only.
     pub rpe: RpeOptions,
     /// `None`: flips are neither detected nor excluded (what evo does).
     pub flips: Option<FlipOptions>,
@@ -102,13 +115,16 @@ impl Default for Options {
 /// stamp each belongs to (the first pose's for RPE).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Errors {
+    /// Estimate stamp of each error (s), without the time offset.
     pub stamps: Vec<f64>,
+    /// The errors, in the relation's unit ([`PoseRelation::unit`]).
     pub values: Vec<f64>,
 }
 
 /// Poses found mirrored about the field centre.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Flips {
+    /// Pairs left out of the scores as flipped.
     pub count: usize,
     /// Estimate stamps of the flipped poses.
     pub stamps: Vec<f64>,
@@ -119,16 +135,23 @@ pub struct Flips {
 /// The result for one estimate: the contract's `--json` object, and the arrays behind it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
+    /// Name of the truth source.
     pub truth: String,
+    /// Name of the estimate source.
     pub estimate: String,
+    /// APE statistics by relation name (`trans_part`, ...); a relation with no value is absent.
     pub ape: BTreeMap<&'static str, Stats>,
+    /// RPE statistics by relation name, as `ape`.
     pub rpe: BTreeMap<&'static str, Stats>,
     /// Added to the estimate's stamps before association.
     pub time_offset_s: f64,
     /// When `--estimate-offset` found the offset.
     pub time_offset: Option<OffsetEstimate>,
+    /// The association used.
     pub association: Association,
+    /// The alignment mode asked for.
     pub align: AlignMode,
+    /// The fitted `truth_from_estimate`; None for [`AlignMode::None`].
     pub alignment: Option<Alignment>,
     /// Estimate poses paired with a truth pose (evo: distinct estimate poses paired).
     pub pairs: usize,
@@ -136,10 +159,14 @@ pub struct Report {
     pub uncovered: usize,
     /// Share of the estimate's poses that have a truth.
     pub coverage: f64,
+    /// None when flip detection is off.
     pub flips: Option<Flips>,
+    /// Index pairs RPE was computed over (0 without RPE).
     pub rpe_pairs: usize,
+    /// Every APE error per relation, for plots and exports (not in the JSON).
     #[serde(skip)]
     pub ape_errors: BTreeMap<PoseRelation, Errors>,
+    /// Every RPE error per relation, stamped with the pair's first pose (not in the JSON).
     #[serde(skip)]
     pub rpe_errors: BTreeMap<PoseRelation, Errors>,
     /// The pairs scored: the truth at the estimate's stamps (flipped poses left out) and the
@@ -491,6 +518,7 @@ enum Op {
 /// One `--fail-if` threshold: a dotted path into the report's JSON, an operator, a number.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FailIf {
+    /// The threshold as written, for messages.
     pub text: String,
     path: Vec<String>,
     op: Op,

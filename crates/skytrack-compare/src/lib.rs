@@ -10,9 +10,12 @@
 //! evo is GPL; nothing here is taken from its code, only from its documented behaviour and the
 //! published definitions (Umeyama 1991; Sturm et al. 2012 for ATE/RPE).
 
+#![warn(missing_docs)]
+
 pub mod align;
 pub mod associate;
 pub mod compare;
+/// [`CompareError`], what stops a comparison.
 pub mod error;
 pub mod metrics;
 pub mod offset;

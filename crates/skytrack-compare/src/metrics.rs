@@ -32,6 +32,7 @@ pub enum PoseRelation {
 }
 
 impl PoseRelation {
+    /// Every relation, in the order an unknown-relation error lists them.
     pub const ALL: [Self; 7] = [
         Self::Full,
         Self::TransPart,
@@ -42,6 +43,7 @@ impl PoseRelation {
         Self::YawDeg,
     ];
 
+    /// evo's `--pose_relation` spelling (`yaw_deg` is ours); the key in the report's JSON.
     pub fn name(self) -> &'static str {
         match self {
             Self::Full => "full",
@@ -54,6 +56,7 @@ impl PoseRelation {
         }
     }
 
+    /// The relation of a [`Self::name`]; an unknown one is [`CompareError::Invalid`] listing all.
     pub fn parse(s: &str) -> Result<Self, CompareError> {
         Self::ALL
             .into_iter()
@@ -71,6 +74,7 @@ impl PoseRelation {
         !matches!(self, Self::TransPart | Self::PointDistance)
     }
 
+    /// Unit of the errors: `m`, `deg`, `rad`, or empty for the unitless matrix norms.
     pub fn unit(self) -> &'static str {
         match self {
             Self::TransPart | Self::PointDistance => "m",

@@ -13,6 +13,7 @@ use crate::trajectory::Trajectory;
 /// stamps. An estimate stamped `L` seconds late gives `-L`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct OffsetEstimate {
+    /// The offset (s) within `[-max_abs, max_abs]`.
     pub offset_s: f64,
     /// One standard deviation, from the least-squares curvature at the optimum (residuals
     /// treated as independent: an optimistic bound when errors are correlated in time).

@@ -19,8 +19,9 @@ use crate::error::CompareError;
 use crate::trajectory::{Trajectory, pose_from_parts};
 use crate::tum::read_tum;
 
-/// The dynamic TF topic and the latched one.
+/// The dynamic TF topic.
 pub const TF_TOPIC: &str = "/tf";
+/// The latched TF topic, always read beside the dynamic one for a frame pair.
 pub const TF_STATIC_TOPIC: &str = "/tf_static";
 
 /// A second dynamic transform on a chain is interpolated at the first one's stamps, but never
@@ -34,14 +35,23 @@ pub enum Source {
     Tum(PathBuf),
     /// `BAG:TOPIC`: a PoseStamped, PoseWithCovarianceStamped, Odometry, TransformStamped or
     /// PointStamped topic.
-    Topic { bag: PathBuf, topic: String },
+    Topic {
+        /// The bag (an `.mcap` file or a rosbag2 folder).
+        bag: PathBuf,
+        /// The pose topic.
+        topic: String,
+    },
     /// `BAG:/tf:PARENT.CHILD`: `parent_from_child` through /tf and /tf_static. Another
     /// TFMessage topic may stand for /tf (`BAG:/ground_truth/tf:field.robot_1`, the synthetic
     /// truth); /tf_static is always read beside it.
     Tf {
+        /// The bag (an `.mcap` file or a rosbag2 folder).
         bag: PathBuf,
+        /// The TFMessage topic standing for /tf.
         topic: String,
+        /// Frame the poses are expressed in.
         parent: String,
+        /// Frame whose poses are read; may hold `:` (`tag36h11:7`).
         child: String,
     },
 }

@@ -6,13 +6,21 @@ use serde::{Deserialize, Serialize};
 /// The statistics `--json` reports for one error array.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Stats {
+    /// Root of the mean squared error, in the errors' unit.
     pub rmse: f64,
+    /// Arithmetic mean.
     pub mean: f64,
+    /// Middle value; the mean of the two middle ones for an even count.
     pub median: f64,
+    /// Population standard deviation (divided by n, as numpy's default).
     pub std: f64,
+    /// Smallest error.
     pub min: f64,
+    /// Largest error.
     pub max: f64,
+    /// Sum of squared errors (unit squared).
     pub sse: f64,
+    /// Number of errors (at least 1).
     pub n: usize,
 }
 

@@ -10,7 +10,9 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 pub struct Trajectory {
     /// What it was read from, for messages and tables.
     pub name: String,
+    /// Stamp of each pose (s); ascending once [`Self::sort`]ed.
     pub stamps: Vec<f64>,
+    /// Maps body-frame points into the fixed frame, one per stamp (m).
     pub frame_from_body: Vec<Isometry3<f64>>,
     /// False when the source carries positions only (PointStamped): orientations are identity
     /// and relations that need them are refused.
@@ -18,6 +20,7 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// An empty trajectory with orientations.
     pub fn new(name: impl Into<String>) -> Self {
         Self {
             name: name.into(),
@@ -27,14 +30,18 @@ impl Trajectory {
         }
     }
 
+    /// Number of poses.
     pub fn len(&self) -> usize {
         self.stamps.len()
     }
 
+    /// No pose at all.
     pub fn is_empty(&self) -> bool {
         self.stamps.is_empty()
     }
 
+    /// Appends a pose at `stamp` (s) without re-sorting; call [`Self::sort`] after out-of-order
+    /// pushes.
     pub fn push(&mut self, stamp: f64, pose: Isometry3<f64>) {
         self.stamps.push(stamp);
         self.frame_from_body.push(pose);
@@ -58,6 +65,7 @@ impl Trajectory {
         }
     }
 
+    /// The body's origin in the fixed frame at each stamp (m).
     pub fn positions(&self) -> Vec<Vector3<f64>> {
         self.frame_from_body
             .iter()
