@@ -18,6 +18,7 @@ pub struct CameraSource {
 const RECENT: usize = 64;
 
 impl CameraSource {
+    /// Every image uses `model` (the config's `calibration_file`); CameraInfo is ignored.
     pub fn fixed(model: CameraModel) -> Self {
         Self {
             fixed: Some(model),
@@ -27,6 +28,7 @@ impl CameraSource {
         }
     }
 
+    /// Calibration from the CameraInfo messages of `info_topic` (the name is for warnings).
     pub fn from_topic(info_topic: &str) -> Self {
         Self {
             fixed: None,

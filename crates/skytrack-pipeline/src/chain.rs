@@ -20,6 +20,7 @@ use skytrack_image::ImageMessage;
 /// One decoded, calibrated and undistorted image, ready for the detectors.
 #[derive(Debug, Clone)]
 pub struct Prepared {
+    /// The image's stamp.
     pub stamp: Time,
     /// As decoded: colour (BGR) when balls are enabled, else gray. The ball stage's input.
     pub decoded: Image8,
@@ -43,6 +44,8 @@ pub struct CameraChain {
 }
 
 impl CameraChain {
+    /// The chain of `camera`, decoding to colour when `balls` (the ball stage needs it), else to
+    /// gray; fails when the camera's `calibration_file` cannot be loaded.
     pub fn new(camera: &CameraConfig, balls: bool) -> Result<Self, PipelineError> {
         let source = match &camera.calibration_file {
             Some(path) => {
@@ -71,6 +74,7 @@ impl CameraChain {
         })
     }
 
+    /// Takes a CameraInfo for the images of its stamp (ignored with a `calibration_file`).
     pub fn push_camera_info(&mut self, info: &CameraInfo) {
         self.camera.push_info(info);
     }
@@ -142,7 +146,9 @@ impl CameraChain {
 /// [`BackgroundTiming`] says: at a fixed lag in replay, so its output does not depend on load
 /// either, or when done in a live run).
 pub enum TagWorker {
+    /// Whole-frame detection on every frame (`tags.tracking.enabled` off).
     FullFrame(Box<TagStage>),
+    /// Windows around the tracked tags every frame, plus background whole-frame scans.
     Tracking(Box<TagTracker>),
 }
 
@@ -152,8 +158,11 @@ pub enum TagWorker {
 /// frame up (live). See [`ScanTiming`] and [`FullFrameTiming`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BackgroundTiming {
+    /// Used a fixed number of frames after they start: output depends on the input alone
+    /// (replay).
     #[default]
     FixedLag,
+    /// Used as soon as they are done, at a lower OS priority (live).
     WhenReady,
 }
 
@@ -174,10 +183,14 @@ impl BackgroundTiming {
 }
 
 impl TagWorker {
+    /// The config's tag stage for a camera at `field_from_camera`, with
+    /// [`BackgroundTiming::FixedLag`].
     pub fn new(config: &Config, field_from_camera: Isometry3<f64>) -> Result<Self, PipelineError> {
         Self::with_timing(config, field_from_camera, BackgroundTiming::FixedLag)
     }
 
+    /// As [`TagWorker::new`], tracking scans used as `timing` says; fails when the config's
+    /// tag settings cannot make a stage.
     pub fn with_timing(
         config: &Config,
         field_from_camera: Isometry3<f64>,
@@ -200,6 +213,7 @@ impl TagWorker {
         })
     }
 
+    /// Forgets tracks and previous poses (a new calibration, a seek).
     pub fn reset(&mut self) {
         match self {
             TagWorker::FullFrame(s) => s.reset(),
@@ -207,6 +221,7 @@ impl TagWorker {
         }
     }
 
+    /// The tags of a prepared frame, resetting first when it brought a new calibration.
     pub fn process(&mut self, frame: &Prepared) -> Result<TagFrame, PipelineError> {
         if frame.recalibrated {
             self.reset();
@@ -255,6 +270,7 @@ impl BallWorker {
         Self::with_timing(config, field_from_camera, BackgroundTiming::FixedLag)
     }
 
+    /// As [`BallWorker::new`], the whole-frame pass used as `timing` says.
     pub fn with_timing(
         config: &Config,
         field_from_camera: Isometry3<f64>,
@@ -271,6 +287,8 @@ impl BallWorker {
         })
     }
 
+    /// The balls of a prepared frame's colour image; the stage is built with the raw model at
+    /// the first frame and rebuilt on a new calibration (loading the model can fail).
     pub fn process(
         &mut self,
         frame: &Prepared,

@@ -16,14 +16,18 @@ use skytrack_tags::TagFrame;
 use crate::PipelineError;
 use crate::chain::{BallWorker, CameraChain, TagWorker};
 
-/// An image as it arrives.
 /// What one processed frame produced.
 #[derive(Debug, Clone)]
 pub struct FrameOutput {
+    /// The image's stamp.
     pub stamp: Time,
+    /// `/tf` of the frame: robots, free tags (`tag<digits>:<id>`) and balls, parent `field`.
     pub tf: TFMessage,
+    /// `/detections`, in the camera's optical frame.
     pub detections: AprilTagDetectionArray,
+    /// The tag stage's output, poses in the camera frame.
     pub tags: TagFrame,
+    /// The ball stage's reports (empty when balls are disabled).
     pub balls: Vec<BallReport>,
     /// The balls for `/balls` (soccer_vision_3d_msgs/BallArray, frame `field`).
     pub ball_array: BallArray,
@@ -34,6 +38,8 @@ pub struct FrameOutput {
 #[error("{0}")]
 pub struct Skipped(pub String);
 
+/// One camera's whole per-frame work in one call on the caller's thread (tags and balls in
+/// parallel): the same pieces as [`crate::Runtime`]'s camera threads, without fusion.
 pub struct FrameProcessor {
     chain: CameraChain,
     camera_frame: String,
@@ -61,6 +67,7 @@ impl FrameProcessor {
         })
     }
 
+    /// Takes a CameraInfo for the images of its stamp (ignored with a `calibration_file`).
     pub fn push_camera_info(&mut self, info: &CameraInfo) {
         self.chain.push_camera_info(info);
     }

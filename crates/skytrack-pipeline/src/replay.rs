@@ -38,30 +38,45 @@ const FLUSH_EVERY: u64 = 32;
 /// Input topics that are always carried into the output when present.
 const ALWAYS_KEPT: &[&str] = &[GROUND_TRUTH_TF, GROUND_TRUTH_VISIBILITY];
 
+/// What [`replay`] reads and writes.
 #[derive(Debug, Clone)]
 pub struct ReplayOptions {
+    /// The input bag: a rosbag2 directory or a `.mcap` file.
     pub input: PathBuf,
+    /// The output: a `.mcap` file, or else a rosbag2 directory that must not exist yet.
     pub output: PathBuf,
     /// Further input topics to copy into the output unchanged.
     pub keep: Vec<String>,
 }
 
+/// How far a replay is, handed to its progress callback after each input message.
 #[derive(Debug, Clone, Copy)]
 pub struct ReplayProgress {
+    /// Images written, skipped or unreadable so far.
     pub frames_done: u64,
+    /// Images in the input on every camera's raw and compressed topics.
     pub frames_total: u64,
 }
 
+/// What a finished replay did, for the summary `skytrack replay` prints.
 #[derive(Debug, Clone, Default)]
 pub struct ReplaySummary {
     /// Images processed (of all cameras).
     pub frames: u64,
+    /// Images that produced nothing: unusable (no calibration, wrong size, undecodable) or
+    /// unreadable from the bag.
     pub skipped: u64,
+    /// Images dropped at an entry (0 unless the entry policy drops, which replay's does not).
     pub dropped: u64,
+    /// Wall time of the whole replay, start-up included, s.
     pub seconds: f64,
+    /// Tag observations of every image, robots' tags included.
     pub tag_reports: u64,
+    /// Fused robot poses written, summed over the moments.
     pub robot_reports: u64,
+    /// Fused balls written, summed over the moments.
     pub ball_reports: u64,
+    /// Input messages copied into the output (ground truth and `--keep` topics).
     pub kept_messages: u64,
     /// Robot names and tag frames seen at least once.
     pub tracked: Vec<String>,
@@ -75,6 +90,7 @@ pub struct ReplaySummary {
 }
 
 impl ReplaySummary {
+    /// Images per second over the whole replay (0 when no time passed).
     pub fn rate(&self) -> f64 {
         if self.seconds > 0.0 {
             self.frames as f64 / self.seconds

@@ -68,12 +68,15 @@ use crate::stats::{StageStats, StatsSnapshot};
 /// How a runtime is run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RuntimeOptions {
+    /// What a push does when the camera's entry queue is full: wait (`Block`, replay) or drop
+    /// the oldest waiting image (`DropOldest`, live).
     pub policy: EntryPolicy,
     /// Overrides `pipeline.queue_depth`.
     pub queue_depth: Option<usize>,
 }
 
 impl RuntimeOptions {
+    /// `policy` with the config's `pipeline.queue_depth`.
     pub fn new(policy: EntryPolicy) -> Self {
         Self {
             policy,
@@ -87,21 +90,30 @@ pub use skytrack_image::ImageMessage;
 /// One camera of the runtime, in the order of the config's camera list.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraSpec {
+    /// The camera's name in the config; its stages are `<name>/decode`, `<name>/tags`, ...
     pub name: String,
+    /// The raw image topic; `<image_topic>/compressed` is the camera's too.
     pub image_topic: String,
+    /// The CameraInfo topic.
     pub info_topic: String,
+    /// The camera's optical frame, a child of `field` on `/tf_static`.
     pub frame_id: String,
+    /// Maps camera-frame points into `field` (metres): the config's `pose_in_field`.
     pub field_from_camera: Isometry3<f64>,
 }
 
 /// What one camera's stages made of one image.
 #[derive(Debug, Clone)]
 pub struct CameraResult {
+    /// Index into [`Runtime::cameras`].
     pub camera: usize,
+    /// The image's stamp.
     pub stamp: Time,
     /// The caller's tag of the image (see [`Runtime::push_image`]).
     pub tag: u64,
+    /// The tag stage's output, poses in the camera frame.
     pub tags: TagFrame,
+    /// The ball stage's reports, numbered by this camera's own tracks.
     pub balls: Vec<BallReport>,
     /// `/detections` of this camera (frame: the camera's optical frame).
     pub detections: AprilTagDetectionArray,
@@ -110,6 +122,7 @@ pub struct CameraResult {
 /// One published moment.
 #[derive(Debug, Clone)]
 pub struct RuntimeOutput {
+    /// Fusion's state of the moment, of which `tf` and `ball_array` are the messages.
     pub state: FieldState,
     /// `/tf` of the moment.
     pub tf: TFMessage,
@@ -124,16 +137,24 @@ pub struct RuntimeOutput {
 /// An image that produced nothing (undecodable, no calibration yet, wrong size).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SkippedFrame {
+    /// Index into [`Runtime::cameras`].
     pub camera: usize,
+    /// The topic the image came on (raw or compressed).
     pub topic: String,
+    /// The image's stamp.
     pub stamp: Time,
+    /// The caller's tag of the image (see [`Runtime::push_image`]).
     pub tag: u64,
+    /// Why it produced nothing, for the log.
     pub reason: String,
 }
 
+/// What the runtime hands its [`Sink`], on the fusion thread in stamp order.
 #[derive(Debug, Clone)]
 pub enum SinkEvent {
+    /// A fused moment with its ROS messages.
     Output(Box<RuntimeOutput>),
+    /// An image that produced nothing; no moment waits for it.
     Skipped(SkippedFrame),
 }
 
@@ -215,6 +236,7 @@ pub struct StatsReader {
 }
 
 impl StatsReader {
+    /// Every stage's statistics now, with the entry queues' current depths.
     pub fn snapshot(&self) -> StatsSnapshot {
         let mut stages: Vec<_> = self.stages.iter().map(StageStats::snapshot).collect();
         for (stage, q) in &self.entries {
@@ -315,6 +337,7 @@ impl<S: Sink + 'static> Runtime<S> {
         })
     }
 
+    /// The cameras in the config's order: camera `i` of every push and result is `cameras()[i]`.
     pub fn cameras(&self) -> &[CameraSpec] {
         &self.cameras
     }
@@ -381,10 +404,12 @@ impl<S: Sink + 'static> Runtime<S> {
         }
     }
 
+    /// The statistics now (see [`StatsReader::snapshot`]).
     pub fn stats(&self) -> StatsSnapshot {
         self.stats.snapshot()
     }
 
+    /// A reader of the statistics for another thread (a diagnostics publisher).
     pub fn stats_reader(&self) -> StatsReader {
         self.stats.clone()
     }

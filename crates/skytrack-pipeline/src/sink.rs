@@ -19,6 +19,7 @@ use crate::runtime::SinkEvent;
 /// Where the outputs go (a bag writer, DDS publishers, a view); called on the fusion thread, in
 /// stamp order. An error ends the run.
 pub trait Sink: Send {
+    /// Takes one event; an error ends the run.
     fn handle(&mut self, event: SinkEvent) -> Result<(), PipelineError>;
 }
 
@@ -42,6 +43,7 @@ pub struct FanOut {
 }
 
 impl FanOut {
+    /// No sinks yet: events go nowhere until some are added.
     pub fn new() -> Self {
         Self::default()
     }
@@ -52,14 +54,17 @@ impl FanOut {
         self
     }
 
+    /// Adds a boxed sink after the ones already there.
     pub fn push(&mut self, sink: Box<dyn Sink>) {
         self.sinks.push(sink);
     }
 
+    /// Whether no sink was added (every event is dropped).
     pub fn is_empty(&self) -> bool {
         self.sinks.is_empty()
     }
 
+    /// How many sinks get each event.
     pub fn len(&self) -> usize {
         self.sinks.len()
     }
@@ -167,6 +172,7 @@ impl NonBlocking {
         })
     }
 
+    /// The drop and failure counters, readable from another thread while the sink runs.
     pub fn counters(&self) -> NonBlockingCounters {
         NonBlockingCounters {
             shared: Arc::clone(&self.shared),

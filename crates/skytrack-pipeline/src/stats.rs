@@ -179,8 +179,11 @@ fn percentiles_histogram(h: &[u64]) -> Latency {
 /// histogram with 4 % wide buckets).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Latency {
+    /// Frames the percentiles are over (0: no frame, and both percentiles 0).
     pub count: u64,
+    /// Median, ms.
     pub p50_ms: f64,
+    /// 99th percentile, ms.
     pub p99_ms: f64,
 }
 
@@ -190,13 +193,20 @@ pub struct StageSnapshot {
     /// `<camera>/decode`, `<camera>/tags`, `<camera>/balls`, `fusion`, or `end_to_end` (entry
     /// into the runtime to the sink).
     pub name: String,
+    /// Frames the stage has timed since the start.
     pub frames: u64,
     /// Frames dropped at this stage's input (only the entry, and only with `DropOldest`).
     pub drops: u64,
+    /// Items waiting in the stage's input queue now.
     pub queue_depth: usize,
+    /// The bound of that queue (`pipeline.queue_depth`; fusion's is 2 x cameras x that; 0 for
+    /// `end_to_end`, which has no queue).
     pub queue_capacity: usize,
+    /// Per-frame time over the last second (its newest 1024 frames at most).
     pub latency_last_second: Latency,
+    /// Per-frame time since the start.
     pub latency_total: Latency,
+    /// The longest per-frame time since the start, ms.
     pub latency_max_ms: f64,
     /// Frames finished in the last second.
     pub rate_hz: f64,
@@ -205,12 +215,15 @@ pub struct StageSnapshot {
 /// Every stage of a runtime.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StatsSnapshot {
+    /// Per camera (config order) `decode`, `tags` and, with balls, `balls`; then `fusion` and
+    /// `end_to_end`.
     pub stages: Vec<StageSnapshot>,
     /// Seconds since the runtime started.
     pub elapsed_s: f64,
 }
 
 impl StatsSnapshot {
+    /// The stage of this [`StageSnapshot::name`], if the runtime has it.
     pub fn stage(&self, name: &str) -> Option<&StageSnapshot> {
         self.stages.iter().find(|s| s.name == name)
     }
