@@ -6,18 +6,24 @@ use crate::{Damage, TopicInfo};
 /// What `skytrack bag info` prints, laid out like `ros2 bag info`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BagInfo {
+    /// The path the bag was opened with (directory or `.mcap` file).
     pub path: PathBuf,
     /// Each `.mcap` file and its size in bytes.
     pub files: Vec<(PathBuf, u64)>,
     /// Log time of the first and last message, nanoseconds since the epoch (0 when empty).
     pub start: u64,
+    /// See `start`.
     pub end: u64,
+    /// Messages over all files, including those recovered from a damaged file.
     pub message_count: u64,
+    /// Per topic, sorted by name.
     pub topics: Vec<TopicInfo>,
+    /// What [`crate::BagReader::damage`] lists; empty for an intact bag.
     pub damage: Vec<Damage>,
 }
 
 impl BagInfo {
+    /// `end - start`, ns (0 for an empty bag).
     pub fn duration_ns(&self) -> u64 {
         self.end.saturating_sub(self.start)
     }

@@ -41,6 +41,8 @@
 //! directory bag also gets `metadata.yaml` (rosbag2 format version 9): a provisional one at
 //! create, refreshed at each flush, and the final one at [`BagWriter::finish`].
 
+#![warn(missing_docs)]
+
 mod error;
 mod info;
 mod metadata;

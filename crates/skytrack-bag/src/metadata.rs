@@ -17,83 +17,126 @@ struct MetadataFile {
 /// `rosbag2_bagfile_information`: the fields `rosbags` and `ros2 bag` require.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BagMetadata {
+    /// Format version; 9 when we write, newer ones are read with a warning.
     pub version: u32,
+    /// Storage plugin; only `mcap` is read.
     pub storage_identifier: String,
+    /// The bag's `.mcap` files in play order; only each entry's file name counts.
     pub relative_file_paths: Vec<String>,
+    /// Log time from the first message to the last.
     #[serde(default)]
     pub duration: Nanoseconds,
+    /// Log time of the first message.
     #[serde(default)]
     pub starting_time: NanosecondsSinceEpoch,
+    /// Messages over all files.
     #[serde(default)]
     pub message_count: u64,
+    /// Each topic's name, type, QoS and message count.
     #[serde(default)]
     pub topics_with_message_count: Vec<TopicWithCount>,
+    /// Format of whole-file or per-message compression; empty in bags we write, whose
+    /// compression is inside the MCAP chunks.
     #[serde(default)]
     pub compression_format: String,
+    /// Whole-file or per-message compression (`FILE`, `MESSAGE`) is refused at read; only
+    /// empty or `none` (any case) is read.
     #[serde(default)]
     pub compression_mode: String,
+    /// Per file: its start, duration and message count.
     #[serde(default)]
     pub files: Vec<FileMetadata>,
+    /// Free key-value pairs of the recorder; we write none.
     #[serde(default)]
     pub custom_data: Option<std::collections::BTreeMap<String, String>>,
+    /// The ROS distribution that recorded the bag (e.g. `jazzy`); empty when not known.
     #[serde(default)]
     pub ros_distro: String,
 }
 
+/// A duration as `metadata.yaml` nests it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Nanoseconds {
+    /// The duration, ns.
     pub nanoseconds: u64,
 }
 
+/// A time as `metadata.yaml` nests it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NanosecondsSinceEpoch {
+    /// The time, ns since the Unix epoch.
     pub nanoseconds_since_epoch: u64,
 }
 
+/// One entry of `topics_with_message_count`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TopicWithCount {
+    /// Messages on the topic over all files.
     pub message_count: u64,
+    /// The topic's name, type and QoS.
     pub topic_metadata: TopicMetadata,
 }
 
+/// One topic as `metadata.yaml` describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TopicMetadata {
+    /// ROS topic name.
     pub name: String,
+    /// Message type, `package/msg/Type` (the YAML key is `type`).
     #[serde(rename = "type")]
     pub type_name: String,
+    /// Message encoding; `cdr` for every topic we write.
     pub serialization_format: String,
     /// A list in version 9, a YAML string in older versions; kept as written.
     #[serde(default)]
     pub offered_qos_profiles: serde_yaml::Value,
+    /// The type's description hash (`RIHS01_...`, from Jazzy on); empty in bags we write.
     #[serde(default)]
     pub type_description_hash: String,
 }
 
+/// One `.mcap` file of the bag as `metadata.yaml` describes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FileMetadata {
+    /// File name, relative to the bag directory.
     pub path: String,
+    /// Log time of the file's first message.
     pub starting_time: NanosecondsSinceEpoch,
+    /// Log time from the file's first message to its last.
     pub duration: Nanoseconds,
+    /// Messages in the file.
     pub message_count: u64,
 }
 
 /// A QoS profile as version 9 writes it (names, not enum numbers).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Qos {
+    /// `keep_last` or `keep_all`.
     pub history: String,
+    /// Queue depth for `keep_last`.
     pub depth: u32,
+    /// `reliable` or `best_effort`.
     pub reliability: String,
+    /// `volatile` or `transient_local`.
     pub durability: String,
+    /// Infinite in the profiles we write: 2147483647 s, 4294967295 ns, as rosbag2 writes it.
     pub deadline: QosTime,
+    /// As `deadline`.
     pub lifespan: QosTime,
+    /// `automatic` in the profiles we write.
     pub liveliness: String,
+    /// As `deadline`.
     pub liveliness_lease_duration: QosTime,
+    /// Whether the topic name bypasses the `rt/` DDS prefix; `false` for ROS topics.
     pub avoid_ros_namespace_conventions: bool,
 }
 
+/// A QoS duration as rosbag2 writes it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct QosTime {
+    /// Whole seconds.
     pub sec: i64,
+    /// Nanoseconds on top of `sec`.
     pub nsec: i64,
 }
 

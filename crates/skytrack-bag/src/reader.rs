@@ -58,9 +58,13 @@ impl Default for ReaderOptions {
 /// One topic of the bag, summed over its files.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicInfo {
+    /// ROS topic name, e.g. `/camera/image_raw`.
     pub name: String,
+    /// Message type, `package/msg/Type`; empty for a channel without a schema.
     pub type_name: String,
+    /// Messages on it, from the files' statistics or counted by a recovery scan.
     pub message_count: u64,
+    /// The channel's message encoding; `cdr` for ROS 2 bags.
     pub serialization_format: String,
 }
 

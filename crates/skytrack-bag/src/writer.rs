@@ -17,14 +17,18 @@ use crate::metadata::{
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Compression {
+    /// zstd (the default).
     Zstd,
+    /// lz4: faster than zstd, larger chunks.
     Lz4,
+    /// Uncompressed chunks; the reader then slices messages without decompressing.
     None,
 }
 
 /// Writer settings.
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
+    /// How each chunk is compressed.
     pub compression: Compression,
     /// zstd/lz4 level; 0 is the library default.
     pub compression_level: u32,
@@ -94,6 +98,9 @@ fn lock(m: &Mutex<State>) -> MutexGuard<'_, State> {
 }
 
 impl BagWriter {
+    /// Creates the `.mcap` file (and, for a directory bag, the directory, which must not exist
+    /// yet, and a provisional `metadata.yaml`), writes the MCAP header at once and starts the
+    /// background flush thread.
     pub fn create(path: impl AsRef<Path>, options: WriterOptions) -> Result<Self, BagError> {
         let path = path.as_ref();
         let (mcap_path, dir) = if path.extension().is_some_and(|e| e == "mcap") {

@@ -17,9 +17,14 @@ use crate::records::{self, MESSAGE_HEADER, RecordIter, op};
 /// One message as stored: CDR bytes (encapsulation header included) and where it came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RawMessage {
+    /// ROS topic name.
     pub topic: String,
+    /// The topic's recorded type, `package/msg/Type`.
     pub type_name: String,
+    /// When the recorder received it, ns since the epoch; the order messages stream in.
     pub log_time: u64,
+    /// Publish time as the recorder stored it, ns; [`crate::BagWriter::write`] stores the log
+    /// time.
     pub publish_time: u64,
     /// Shares the decompressed chunk when the message is a large part of it (no copy of an
     /// image frame); see [`Payload`].

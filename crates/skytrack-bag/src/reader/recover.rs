@@ -14,8 +14,12 @@ use crate::records::{self, Decoder, RECORD_PREFIX, op};
 /// Where a file was found damaged and what was done about it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Damage {
+    /// The damaged `.mcap` file.
     pub path: PathBuf,
+    /// Byte offset of the damaged record (0 when the summary was unusable, the file size when
+    /// it could not be read).
     pub offset: u64,
+    /// What was wrong and what the reader did instead (scanned, skipped a chunk, stopped).
     pub reason: String,
 }
 
