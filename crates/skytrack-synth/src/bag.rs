@@ -25,11 +25,16 @@ pub use skytrack_msgs::frames::topics::{
     GROUND_TRUTH_TF as GROUND_TRUTH_TOPIC, GROUND_TRUTH_VISIBILITY as VISIBILITY_TOPIC,
 };
 
+/// What `skytrack synth` renders and where it writes it.
 #[derive(Debug, Clone)]
 pub struct SynthOptions {
+    /// One of [`crate::SCENE_NAMES`].
     pub scene: String,
+    /// The rosbag2 directory to create; the configs are written inside it.
     pub out_dir: PathBuf,
+    /// Seeds the scene's random layout and motion and every frame's sensor noise.
     pub seed: u64,
+    /// Number of frames; None for the scene's own length.
     pub frames: Option<u32>,
     /// sensor_msgs/Image encoding of the written images.
     pub encoding: String,
@@ -37,10 +42,14 @@ pub struct SynthOptions {
     pub compressed: Option<skytrack_image::CompressedFormat>,
 }
 
+/// What [`write_scene`] wrote.
 #[derive(Debug, Clone)]
 pub struct SynthSummary {
+    /// Frames rendered (each with one ground-truth and one visibility message).
     pub frames: u32,
+    /// Images written: frames times cameras.
     pub images: u32,
+    /// The configs written, `config.yaml` first.
     pub config_paths: Vec<PathBuf>,
 }
 

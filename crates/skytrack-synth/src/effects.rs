@@ -8,6 +8,8 @@ use skytrack_image::{CompressedFormat, Image8, Target};
 
 use crate::SynthError;
 
+/// The camera's optics and sensor, applied to a render by [`SensorEffects::apply`] (motion
+/// blur, set by `exposure_s` and `subframes`, is applied by the renderer).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorEffects {
     /// Exposure time in seconds; moving objects blur over it (0 = no motion blur).
@@ -26,7 +28,9 @@ pub struct SensorEffects {
     pub read_noise: f64,
     /// Shot noise: variance in levels^2 per level of signal.
     pub shot_noise_gain: f64,
+    /// JPEG encode and decode at this quality, last of all; None for no JPEG loss.
     pub jpeg_quality: Option<u8>,
+    /// Encode as `bayer_rggb8` and decode back: the demosaicing loss of a Bayer sensor.
     pub bayer_round_trip: bool,
 }
 

@@ -11,6 +11,8 @@
 //! A ray tracer is hand-written here because no maintained crate renders through an arbitrary
 //! calibrated lens model with exact planar textures; it is small (planes, spheres, cylinders).
 
+#![warn(missing_docs)]
+
 mod bag;
 mod effects;
 mod motion;
@@ -28,28 +30,54 @@ pub use scene::{
 };
 pub use scenes::{SCENE_NAMES, build_scene};
 
+/// Everything building, rendering or writing a synthetic scene can fail on.
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
+    /// The scene name is none of [`SCENE_NAMES`].
     #[error("unknown scene {name:?}; known scenes: {known}")]
-    UnknownScene { name: String, known: String },
+    UnknownScene {
+        /// The name asked for.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
+    /// The scene cannot be rendered or written as asked: no such camera index, an image
+    /// encoding skytrack cannot write, or a bad noise model.
     #[error("scene {scene}: {message}")]
-    Scene { scene: String, message: String },
-    #[error("camera {camera}: cannot unproject pixel ({x}, {y}): {message}")]
-    Unproject {
-        camera: String,
-        x: f64,
-        y: f64,
+    Scene {
+        /// Scene name (`effects` for the noise model).
+        scene: String,
+        /// What is wrong.
         message: String,
     },
+    /// The camera model cannot turn a pixel corner into a ray (a calibration whose distortion
+    /// does not invert there).
+    #[error("camera {camera}: cannot unproject pixel ({x}, {y}): {message}")]
+    Unproject {
+        /// Camera name.
+        camera: String,
+        /// Pixel corner x (px).
+        x: f64,
+        /// Pixel corner y (px).
+        y: f64,
+        /// The camera model's error.
+        message: String,
+    },
+    /// A tag family's bitmaps cannot be built.
     #[error(transparent)]
     Tags(#[from] skytrack_tags::TagError),
+    /// Creating or writing the output bag failed.
     #[error(transparent)]
     Bag(#[from] skytrack_bag::BagError),
+    /// Encoding an image, or its JPEG or Bayer round trip, failed.
     #[error(transparent)]
     Image(#[from] skytrack_image::ImageError),
+    /// Writing a `config*.yaml` next to the bag failed.
     #[error("{path}: {source}")]
     Io {
+        /// The config file.
         path: std::path::PathBuf,
+        /// What the OS reported.
         source: std::io::Error,
     },
 }

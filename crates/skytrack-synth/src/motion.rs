@@ -4,11 +4,15 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 /// rotation (keyframes are dense, a few ms apart, so the interpolation error is far below a mm).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trajectory {
+    /// The same pose at every time.
     Fixed(Isometry3<f64>),
+    /// `(t, pose)` with `t` in seconds since frame 0, ascending; held before the first and
+    /// after the last.
     Keyframes(Vec<(f64, Isometry3<f64>)>),
 }
 
 impl Trajectory {
+    /// The pose at `t` (s since frame 0); identity for an empty keyframe list.
     pub fn at(&self, t: f64) -> Isometry3<f64> {
         match self {
             Trajectory::Fixed(p) => *p,
@@ -33,6 +37,7 @@ impl Trajectory {
         }
     }
 
+    /// Whether any two consecutive keyframes differ; a moving object needs motion blur.
     pub fn is_moving(&self) -> bool {
         match self {
             Trajectory::Fixed(_) => false,

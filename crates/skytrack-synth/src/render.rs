@@ -22,9 +22,13 @@ const TILE: usize = 32;
 /// One rendered camera image before sensor effects: linear RGB, row-major.
 #[derive(Debug, Clone)]
 pub struct FrameRender {
+    /// Image width (px), the camera model's.
     pub width: u32,
+    /// Image height (px).
     pub height: u32,
+    /// Linear radiance, three floats (R, G, B) per pixel; 1.0 becomes level 255 at gain 1.
     pub rgb: Vec<f32>,
+    /// One entry per robot, free tag and ball of the scene, in that order, seen or not.
     pub visibility: Vec<ObjectVisibility>,
 }
 
@@ -32,12 +36,16 @@ pub struct FrameRender {
 /// would have hit it had nothing been in front.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ObjectVisibility {
+    /// The object's output frame name: robot name, `tag<digits>:<id>` or `ball_<n>`.
     pub frame_name: String,
+    /// Pixels whose centre ray hits its front face first (for a robot: its tag's face).
     pub visible_pixels: u32,
+    /// Pixels whose centre ray meets its front face, whatever is in front of it.
     pub unoccluded_pixels: u32,
 }
 
 impl ObjectVisibility {
+    /// `visible_pixels / unoccluded_pixels`; 0 when no pixel's ray meets it.
     pub fn visible_fraction(&self) -> f64 {
         if self.unoccluded_pixels == 0 {
             0.0

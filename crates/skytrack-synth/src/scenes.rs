@@ -13,6 +13,7 @@ use crate::effects::SensorEffects;
 use crate::motion::{Trajectory, yaw};
 use crate::scene::*;
 
+/// The names [`build_scene`] knows.
 pub const SCENE_NAMES: &[&str] = &[
     "thesis",
     "grid",
