@@ -15,6 +15,7 @@ pub trait TagDetectorBackend: Send {
     /// The backend's config name (`tags.detector.backend`), for logs and benchmarks.
     fn name(&self) -> &'static str;
 
+    /// The parameters the backend was built with (family, decimation, thresholds).
     fn config(&self) -> &DetectorConfig;
 
     /// The whole image, at the configured decimation.

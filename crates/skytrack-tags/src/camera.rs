@@ -12,6 +12,8 @@ pub trait TagCamera {
     /// The pixel of a point in the camera optical frame and d(pixel)/d(point); `None` behind the
     /// camera or outside the model's valid area.
     fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<(Point2<f64>, Matrix2x3<f64>)>;
+    /// The pixel of a point in the camera optical frame, without the Jacobian; `None` as for
+    /// [`TagCamera::project_with_jacobian`].
     fn project(&self, p: &Vector3<f64>) -> Option<Point2<f64>> {
         self.project_with_jacobian(p).map(|(px, _)| px)
     }
@@ -36,9 +38,13 @@ impl TagCamera for skytrack_camera::CameraModel {
 /// An ideal pinhole camera (a rectified image).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pinhole {
+    /// Focal length along x, px (0 makes every pixel unprojectable).
     pub fx: f64,
+    /// Focal length along y, px.
     pub fy: f64,
+    /// Principal point x, px (pixel centres at integers).
     pub cx: f64,
+    /// Principal point y, px.
     pub cy: f64,
 }
 

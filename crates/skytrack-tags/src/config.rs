@@ -10,6 +10,7 @@ use skytrack_config::{Config, PoseConfig};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotTagConfig {
+    /// Tag id in `tags.family`; worn by one robot only.
     pub id: u32,
     /// Overrides `tags.size`.
     #[serde(default)]
@@ -23,7 +24,9 @@ pub struct RobotTagConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RobotConfig {
+    /// Unique robot name; [`crate::RobotObservation::name`] and the robot's TF child frame.
     pub name: String,
+    /// At least one; the robot's pose is solved jointly from every one of them seen.
     pub tags: Vec<RobotTagConfig>,
 }
 

@@ -15,13 +15,19 @@ use crate::{GrayView, TagError, TagFamily};
 /// One decoded tag as the detector saw it, in our pixel convention.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
+    /// The detector's (only) family.
     pub family: TagFamily,
+    /// Decoded id, below the family's code count.
     pub id: u32,
+    /// Bit errors corrected to decode it, at most `max_hamming`.
     pub hamming: u32,
+    /// The C library's decoding quality: mean distance of the bits' intensities from the
+    /// decision threshold. At least `min_decision_margin`, lower ones are already dropped.
     pub decision_margin: f32,
     /// Corners in the tag frame's order (-x-y, +x-y, +x+y, -x+y): bottom-left, bottom-right,
     /// top-right, top-left of the upright bitmap. OpenCV/ROS pixels (centres at integers).
     pub corners: [Point2<f64>; 4],
+    /// The tag centre in pixels, as the C library's homography places it.
     pub centre: Point2<f64>,
     /// Maps tag coordinates in [-1, 1]^2 (x right, y up) to pixels, in our convention.
     pub homography: Matrix3<f64>,
@@ -62,6 +68,8 @@ unsafe impl Send for TagDetector {}
 const MAX_PIXELS: usize = (i32::MAX as usize) / 2;
 
 impl TagDetector {
+    /// Validates `config` and creates a C detector decoding its family with up to
+    /// `max_hamming` bit errors.
     pub fn new(config: DetectorConfig) -> Result<Self, TagError> {
         config.validate()?;
         let family = FamilyHandle::new(config.family)?;
@@ -89,6 +97,7 @@ impl TagDetector {
         Ok(det)
     }
 
+    /// The parameters the detector was created with.
     pub fn config(&self) -> &DetectorConfig {
         &self.config
     }

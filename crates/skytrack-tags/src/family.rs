@@ -59,9 +59,14 @@ impl FamilyBitmap for TagFamily {
 /// 0 = black, 255 = white. The black border square is the centred `width_at_border` cells.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TagBitmap {
+    /// Cells along each side, the outer white margin included.
     pub total_width: u32,
+    /// Cells along the black border square's edge; the tag's configured size spans these.
     pub width_at_border: u32,
+    /// The C library's `reversed_border`: the border edge the detector looks for has the light
+    /// side inside (false for tag16h5, tag25h9 and tag36h11).
     pub reversed_border: bool,
+    /// `total_width` x `total_width` cells, row by row from the top.
     pub cells: Vec<u8>,
 }
 

@@ -13,6 +13,8 @@ pub struct GrayView<'a> {
 }
 
 impl<'a> GrayView<'a> {
+    /// Views `data` as `height` rows of `width` bytes starting `stride` bytes apart;
+    /// [`TagError::ImageBuffer`] when `data` is too short or `stride < width`.
     pub fn new(
         data: &'a [u8],
         width: usize,
@@ -57,18 +59,22 @@ impl<'a> GrayView<'a> {
         )
     }
 
+    /// Columns, px.
     pub fn width(&self) -> usize {
         self.width
     }
 
+    /// Rows, px.
     pub fn height(&self) -> usize {
         self.height
     }
 
+    /// Bytes from the start of one row to the next (at least `width`).
     pub fn stride(&self) -> usize {
         self.stride
     }
 
+    /// The viewed bytes, from the top-left pixel on; the padding after each row included.
     pub fn data(&self) -> &'a [u8] {
         self.data
     }

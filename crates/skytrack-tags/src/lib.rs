@@ -5,6 +5,8 @@
 //! crate pins `apriltag-sys` 0.3 (C 3.2.0), copies every image, and hides the family tables we need
 //! for exact bitmaps.
 
+#![warn(missing_docs)]
+
 pub mod backend;
 pub mod camera;
 pub mod config;

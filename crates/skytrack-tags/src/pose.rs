@@ -15,6 +15,8 @@ use crate::TagCamera;
 /// One pose hypothesis with its fit to the observed corners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseCandidate {
+    /// Maps tag-frame points (m) into the camera optical frame. In
+    /// [`crate::RobotObservation::candidates`] it is a `camera_from_robot`.
     pub camera_from_tag: Isometry3<f64>,
     /// Root-mean-square pixel distance between observed and reprojected corners.
     pub reprojection_rms_px: f64,
@@ -174,11 +176,14 @@ pub fn reprojection_rms(
 /// Result of [`refine`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Refined {
+    /// Maps model points (m) into the camera optical frame, at the optimum.
     pub camera_from_model: Isometry3<f64>,
+    /// Root-mean-square pixel distance between observed and reprojected points there.
     pub reprojection_rms_px: f64,
     /// Covariance of (tx, ty, tz, rx, ry, rz): translation of the model origin and a small
     /// rotation `exp(r) * R`, both in the camera optical frame; from `sigma_px^2 (J^T J)^-1`.
     pub covariance: Matrix6<f64>,
+    /// Levenberg-Marquardt iterations run (at most 50).
     pub iterations: usize,
 }
 

@@ -8,8 +8,11 @@ use crate::{TagBitmap, TagCamera};
 /// A tag placed in the scene: its bitmap, its size (edge of the black border square, metres)
 /// and `camera_from_tag`.
 pub struct PlacedTag<'a> {
+    /// The family's bitmap of the tag's id.
     pub bitmap: &'a TagBitmap,
+    /// Edge of the black border square, m.
     pub size: f64,
+    /// Maps tag-frame points (m) into the camera optical frame.
     pub camera_from_tag: Isometry3<f64>,
 }
 

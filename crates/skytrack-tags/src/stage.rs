@@ -31,12 +31,18 @@ pub enum ChoiceReason {
 /// Negative log-likelihood terms of one candidate (lower is better).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CostTerms {
+    /// `n * rms^2 / (2 sigma^2)` over the n corners, sigma = `tags.corner_sigma_px`.
     pub reprojection: f64,
+    /// `angle^2 / (2 sigma^2)` between the pose's z axis and the normal prior's direction; 0
+    /// without a prior.
     pub normal_prior: f64,
+    /// `angle^2 / (2 sigma^2)` of the rotation from the previous pose, sigma =
+    /// `tags.previous_pose_sigma_deg`; 0 without a previous pose.
     pub previous_pose: f64,
 }
 
 impl CostTerms {
+    /// The sum of the terms; the candidate with the lowest is chosen.
     pub fn total(&self) -> f64 {
         self.reprojection + self.normal_prior + self.previous_pose
     }
@@ -46,16 +52,22 @@ impl CostTerms {
 /// about 2 means e^2 = 7 times likelier).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Choice {
+    /// Index of the chosen candidate, into `costs` and the candidates they score.
     pub index: usize,
+    /// The cost term that separated the chosen candidate most from the runner-up.
     pub reason: ChoiceReason,
+    /// Runner-up's total cost minus the chosen one's; infinite with a single candidate.
     pub margin: f64,
+    /// The costs of every candidate, in candidate order.
     pub costs: Vec<CostTerms>,
 }
 
 /// One pose solution: the IPPE start, what LM made of it, and its covariance.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Solution {
+    /// IPPE's closed-form pose and its reprojection error.
     pub ippe: PoseCandidate,
+    /// Levenberg-Marquardt's result from that start, through the full camera model.
     pub refined: PoseCandidate,
     /// See [`crate::pose::Refined::covariance`].
     pub covariance: Matrix6<f64>,
@@ -64,23 +76,34 @@ pub struct Solution {
 /// A detected tag with its pose.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TagObservation {
+    /// As [`Detection::family`].
     pub family: TagFamily,
+    /// As [`Detection::id`].
     pub id: u32,
+    /// As [`Detection::hamming`].
     pub hamming: u32,
+    /// As [`Detection::decision_margin`].
     pub decision_margin: f32,
+    /// Edge of the black border square the pose was solved with, m: the robot's tag size, or
+    /// `tags.size`.
     pub size: f64,
     /// Corners in the image's pixels (OpenCV convention), order as [`Detection::corners`].
     pub corners: [Point2<f64>; 4],
     /// The same corners undistorted to normalized image coordinates.
     pub normalized: [Point2<f64>; 4],
+    /// As [`Detection::centre`], px.
     pub centre: Point2<f64>,
+    /// As [`Detection::homography`].
     pub homography: Matrix3<f64>,
     /// The two solutions of the planar ambiguity, lower refined error first.
     pub solutions: Vec<Solution>,
     /// Refined error of the best over the second solution (0 when only one exists).
     pub ambiguity_ratio: f64,
+    /// Which of `solutions` was taken, and why.
     pub choice: Choice,
+    /// The chosen solution's refined pose: tag-frame points (m) into the camera optical frame.
     pub camera_from_tag: Isometry3<f64>,
+    /// The chosen solution's covariance (see [`crate::pose::Refined::covariance`]).
     pub covariance: Matrix6<f64>,
     /// The robot this tag belongs to, if any.
     pub robot: Option<String>,
@@ -89,32 +112,47 @@ pub struct TagObservation {
 /// A robot's pose solved from all visible corners of its tags.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotObservation {
+    /// The robot's configured name, its TF child frame.
     pub name: String,
+    /// Ids of its tags seen in this frame and used for the pose, in configured order.
     pub tag_ids: Vec<u32>,
+    /// The chosen pose: robot-frame points (m) into the camera optical frame.
     pub camera_from_robot: Isometry3<f64>,
+    /// RMS reprojection error over every used corner, px.
     pub reprojection_rms_px: f64,
+    /// Covariance of `camera_from_robot`, ordered as [`crate::pose::Refined::covariance`].
     pub covariance: Matrix6<f64>,
     /// Distinct local minima found, best fit first.
     pub candidates: Vec<PoseCandidate>,
+    /// Which of `candidates` was taken, and why.
     pub choice: Choice,
 }
 
 /// Two detections of one id in one frame: the one with the higher decision margin is kept.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DuplicateReport {
+    /// The family of the id seen twice.
     pub family: TagFamily,
+    /// The id seen twice.
     pub id: u32,
+    /// Decision margin of the detection kept.
     pub kept_decision_margin: f32,
+    /// Centre of the detection kept, px.
     pub kept_centre: Point2<f64>,
+    /// Decision margin of the detection dropped.
     pub dropped_decision_margin: f32,
+    /// Centre of the detection dropped, px (a pixel or more from the kept one).
     pub dropped_centre: Point2<f64>,
 }
 
 /// Everything the stage found in one image.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct TagFrame {
+    /// Every accepted tag with a pose, one per id.
     pub observations: Vec<TagObservation>,
+    /// Every robot with at least one tag seen whose joint pose was solved, in configured order.
     pub robots: Vec<RobotObservation>,
+    /// Ids found twice at different places; only the higher decision margin was kept.
     pub duplicates: Vec<DuplicateReport>,
     /// Ids rejected because they are not configured (`reject_unconfigured_ids`).
     pub unconfigured: Vec<u32>,
@@ -122,7 +160,7 @@ pub struct TagFrame {
     pub pose_failures: Vec<(u32, String)>,
     /// Whether the whole frame was scanned (otherwise only tracking windows).
     pub full_scan: bool,
-    /// Windows searched (tracking mode).
+    /// Windows searched (tracking mode): (x, y, width, height) in px.
     pub windows: Vec<(usize, usize, usize, usize)>,
 }
 
@@ -173,6 +211,9 @@ pub struct TagStage {
 }
 
 impl TagStage {
+    /// Checks `config` and the robots (names unique, ids in the family and worn once, positive
+    /// sizes, valid poses) and builds the configured detector; `field_from_camera` turns the
+    /// normal prior into the camera frame.
     pub fn new(
         config: TagsConfig,
         robots: &[RobotConfig],
@@ -240,10 +281,12 @@ impl TagStage {
         })
     }
 
+    /// The `tags:` section the stage runs with.
     pub fn config(&self) -> &TagsConfig {
         &self.config
     }
 
+    /// The camera's pose in the field the stage was built with.
     pub fn field_from_camera(&self) -> &Isometry3<f64> {
         &self.field_from_camera
     }
@@ -641,7 +684,6 @@ impl TagStage {
     }
 }
 
-/// Same physical pose up to numerical noise (two LM runs converging to one minimum).
 /// Keeps one detection per (family, id): the higher decision margin. Two detections within a
 /// pixel of each other are the same tag (found twice by overlapping searches), not a duplicate.
 pub fn resolve_duplicates(detections: Vec<Detection>) -> (Vec<Detection>, Vec<DuplicateReport>) {

@@ -55,6 +55,7 @@ pub enum ScanTiming {
 /// One processed frame of the tracker.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerFrame {
+    /// What the stage found in this frame's windows; observations sorted by id, windows sorted.
     pub tags: TagFrame,
     /// Ids whose tracks a scan result started before this frame's windows were searched.
     pub seeded: Vec<u32>,
@@ -67,9 +68,13 @@ pub struct TrackerFrame {
 /// Counters over the tracker's life, for diagnostics and benchmarks.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct TrackerStats {
+    /// Frames processed.
     pub frames: u64,
+    /// Frames handed to the scanner thread.
     pub scans_requested: u64,
+    /// Scan results used (those from before a reset, or dropped for a recovery scan, are not).
     pub scans_done: u64,
+    /// Tracks started from scan results (ids not already tracked).
     pub seeded: u64,
     /// Wall time of the finished scans on the scanner thread.
     pub scan_time: Duration,
@@ -161,10 +166,12 @@ impl TagTracker {
         })
     }
 
+    /// The window stage the tracker runs (tracking on, one C thread).
     pub fn stage(&self) -> &TagStage {
         &self.stage
     }
 
+    /// Counters since the tracker was created (a reset does not clear them).
     pub fn stats(&self) -> &TrackerStats {
         &self.stats
     }
