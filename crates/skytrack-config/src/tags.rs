@@ -530,10 +530,10 @@ impl Default for NormalPrior {
 }
 
 /// Tracking mode: every frame, detect at full resolution only in windows around the predicted
-/// tags; search the whole frame every `full_frame_interval` frames (and whenever a track is lost).
+/// tags; search the whole frame every `full_scan_interval` frames (and whenever a track is lost).
 ///
-/// `full_frame_interval` is named as `balls.full_frame_interval` is, the one scheme for the
-/// background whole-frame searches; `full_frame_interval`, its first name, is still read.
+/// The YAML key stays the contract's `full_scan_interval`; `full_frame_interval`, the name
+/// `balls.full_frame_interval` uses for the same idea, is read too, and is the Rust field's name.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TrackingConfig {
@@ -623,7 +623,7 @@ impl TagsConfig {
         let t = &self.tracking;
         if t.full_frame_interval == 0 {
             return Err(invalid(
-                "tags.tracking.full_frame_interval",
+                "tags.tracking.full_scan_interval",
                 0,
                 "must be >= 1",
             ));

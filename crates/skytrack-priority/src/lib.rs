@@ -7,6 +7,8 @@
 //! SCHED_OTHER priorities through its own scale, while what is meant here is exactly "nice +10
 //! for this thread", which one `setpriority` call says and a test reads back from `/proc`.
 
+#![warn(missing_docs)]
+
 /// The nice value a background thread takes: low enough to yield to per-frame work, not so low
 /// that an idle machine leaves it waiting.
 pub const BACKGROUND_NICE: i32 = 10;

@@ -3,6 +3,8 @@
 //! (rosbags, mcap, OpenCV, the AprilTag C library's Python binding); they must fail loudly, never
 //! skip, when the peer is missing.
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
