@@ -267,3 +267,157 @@ fn replay_of_the_bundled_bag_tracks_every_robot() {
         "{robots:?}"
     );
 }
+
+/// `skytrack eval --truth POSITIONS.yaml --estimate OUT.mcap` on the `grid` scene (one flat tag
+/// at 15 places): the positions file is written from the bag's ground truth, plus the 5th
+/// position moved by 5 cm, a window without detections and an object never on /tf. Bad truth
+/// files fail with one line naming the file, entry and key.
+#[test]
+fn eval_against_measured_positions_of_the_grid_scene() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("grid");
+    let out_mcap = dir.path().join("grid.mcap");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = skytrack()
+            .args(args)
+            .env("RUST_LOG", "off")
+            .output()
+            .unwrap();
+        (
+            out.status.success(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).trim_end().to_string(),
+        )
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    let (ok, _, err) = run(&[
+        &os("synth"),
+        &os("--scene"),
+        &os("grid"),
+        &os("--frames"),
+        &os("15"),
+        &os("--seed"),
+        &os("1"),
+        &os("--out"),
+        bag.as_os_str(),
+    ]);
+    assert!(ok, "synth: {err}");
+    let (ok, _, err) = run(&[
+        &os("replay"),
+        &os("--config"),
+        bag.join("config.yaml").as_os_str(),
+        &os("--input"),
+        bag.as_os_str(),
+        &os("--output"),
+        out_mcap.as_os_str(),
+    ]);
+    assert!(ok, "replay: {err}");
+
+    let inputs =
+        skytrack_eval::read_bag(&out_mcap, &skytrack_eval::EvalOptions::default()).unwrap();
+    assert_eq!(inputs.truth.len(), 15);
+    let entry = |t: &skytrack_eval::StampedPose, dx: f64| {
+        let p = t.field_from_object.translation.vector;
+        let yaw = t.field_from_object.rotation.euler_angles().2;
+        let s = t.stamp_ns as f64 / 1e9;
+        format!(
+            "- {{object: \"{}\", position: [{}, {}, {}], yaw_deg: {}, from: {:.3}, to: {:.3}}}\n",
+            t.name,
+            p.x + dx,
+            p.y,
+            p.z,
+            yaw.to_degrees(),
+            s - 0.01,
+            s + 0.01
+        )
+    };
+    let mut yaml = String::from("# the grid scene's ground truth as measured positions\n");
+    for t in &inputs.truth {
+        yaml += &entry(t, 0.0);
+    }
+    yaml += &entry(&inputs.truth[4], 0.05);
+    yaml += "- {object: \"tag25h9:0\", position: [0, 0], from: 1600000000, to: 1600000001}\n";
+    yaml += "- {object: robot_9, position: [0, 0], from: 0, to: 2000000000}\n";
+    let truth = dir.path().join("positions.yaml");
+    std::fs::write(&truth, &yaml).unwrap();
+    let json = dir.path().join("positions.json");
+    let (ok, text, err) = run(&[
+        &os("eval"),
+        &os("--truth"),
+        truth.as_os_str(),
+        &os("--estimate"),
+        out_mcap.as_os_str(),
+        &os("--json"),
+        json.as_os_str(),
+    ]);
+    assert!(ok, "eval --truth: {err}");
+    println!("{text}");
+    let e: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let positions = e["positions"].as_array().unwrap();
+    assert_eq!(positions.len(), 18);
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    // Measured: 2D error of the mean 0.01..0.90 mm (mean 0.19), 3D at most 1.45 mm, yaw at
+    // most 0.05 deg; one detection per position. Bounds as tests/replay_tags.rs' for grid.
+    for p in &positions[..15] {
+        assert_eq!(p["detections"], 1, "{p}");
+        assert!(f(&p["error_2d_mm"]) <= 1.5, "{p}");
+        assert!(f(&p["error_3d_mm"]) <= 2.0, "{p}");
+        assert!(f(&p["yaw_error_deg"]).abs() <= 0.3, "{p}");
+        assert_eq!(f(&p["std_2d_mm"]), 0.0, "{p}");
+    }
+    let moved = f(&positions[15]["error_2d_mm"]);
+    assert!((moved - 50.0).abs() <= 1.5, "moved by 5 cm: {moved} mm");
+    assert_eq!(
+        positions[16]["missing"]["no_detection_in_window"]["detections_elsewhere"],
+        15
+    );
+    assert_eq!(positions[17]["missing"], "never_on_topic");
+    assert_eq!(positions[17]["object"], "robot_9");
+    let o = &e["overall"];
+    assert_eq!(
+        (o["positions"].as_u64(), o["missing"].as_u64()),
+        (Some(18), Some(2))
+    );
+    assert_eq!(o["max_error_2d_index"], 16);
+    assert!(f(&o["mean_error_2d_mm"]) <= 4.0, "{o}");
+    assert!(
+        text.contains("16 detected (16 detections), 2 missing")
+            && text.contains("entry 18: `robot_9` never on /tf")
+            && text.contains("entry 17: `tag25h9:0` not detected in"),
+        "{text}"
+    );
+
+    // Bad truth files and a missing one: one line naming file, entry and key; non-zero exit.
+    let bad = dir.path().join("bad.yaml");
+    let mut lines: Vec<String> = yaml.lines().map(str::to_owned).collect();
+    lines[3] = lines[3].replace("{object:", "{objct:");
+    std::fs::write(&bad, lines.join("\n")).unwrap();
+    let wrong_type = dir.path().join("wrong_type.yaml");
+    std::fs::write(
+        &wrong_type,
+        "- {object: a, position: [1, 2], from: 1, to: noon}\n",
+    )
+    .unwrap();
+    for (file, needles) in [
+        (&bad, vec!["bad.yaml", "entry 3", "unknown field `objct`"]),
+        (&wrong_type, vec!["wrong_type.yaml", "entry 1, key `to`"]),
+        (
+            &dir.path().join("absent.yaml"),
+            vec!["absent.yaml", "cannot read"],
+        ),
+    ] {
+        let (ok, _, err) = run(&[
+            &os("eval"),
+            &os("--truth"),
+            file.as_os_str(),
+            &os("--estimate"),
+            out_mcap.as_os_str(),
+        ]);
+        assert!(!ok, "{} accepted", file.display());
+        assert_eq!(err.lines().count(), 1, "not one line: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{n:?} not in {err}");
+        }
+    }
+}

@@ -51,4 +51,7 @@ pub enum EvalError {
         /// Names the topic, stamp, object, key and value.
         what: String,
     },
+    /// The truth file of `skytrack eval --truth` is missing or wrong.
+    #[error(transparent)]
+    Truth(#[from] crate::positions::TruthError),
 }

@@ -21,11 +21,15 @@
 //! - Errors are over every true report (visible or not): 3D and 2D (field x, y) position error in
 //!   mm, orientation error in degrees as the angle of R_est^T R_gt; a *flip* is an orientation
 //!   error above [`EvalOptions::flip_deg`] (10 degrees). p95 is the nearest-rank percentile.
+//!
+//! For a real field, without ground truth in the bag, [`positions`] scores estimates against
+//! hand-measured positions (`skytrack eval --truth POSITIONS.yaml --estimate OUT.mcap`).
 
 #![warn(missing_docs)]
 
 /// [`EvalError`], what reading a bag for scoring fails on.
 pub mod error;
+pub mod positions;
 pub mod report;
 
 use std::collections::{BTreeMap, HashMap};
@@ -40,6 +44,7 @@ use skytrack_msgs::tf2_msgs::TFMessage;
 use tracing::warn;
 
 pub use error::EvalError;
+pub use positions::{PositionsEvaluation, TruthError, TruthPositions, evaluate_positions_files};
 
 /// Parent frame of every scored transform (contract).
 pub use skytrack_msgs::frames::FIELD_FRAME;
