@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# The after-the-game workflow on synthetic data, end to end: renders a thesis scene (exact ground
+# truth), replays it through skytrack (its /tf is the truth a robot is scored against), simulates
+# the robot's own localization from the ground truth (scripts/simulate_robot_estimate.py: noise,
+# latency, a flip window, in its own `map` frame offset from `field`), and scores it with
+# `skytrack compare --align se2 --estimate-offset` (table on stdout, OUT_DIR/compare.json), each
+# number found printed beside the one injected; then once more with the latency given
+# (`--t-offset`, OUT_DIR/compare_t_offset.json), today's way round the known gap noted below.
+#
+# Usage: scripts/compare_sample.sh [OUT_DIR]     (default target/compare_sample)
+#   FRAMES=N      (environment) frames to render (default 60: 3 s at 20 fps)
+#   ROBOT=NAME    (environment) the robot simulated and scored (default robot_4)
+#   SKYTRACK=BIN  (environment) a built skytrack binary to use instead of building
+#                 `cargo build --release -p skytrack` (e.g. target/debug/skytrack)
+# Needs the set-up of scripts/setup.sh (the venv .venv with rosbags).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${1:-target/compare_sample}"
+frames="${FRAMES:-60}"
+robot="${ROBOT:-robot_4}"
+py=.venv/bin/python
+[ -x "$py" ] || { echo "no venv at .venv: run scripts/setup.sh first" >&2; exit 1; }
+if [ -n "${SKYTRACK:-}" ]; then
+  bin="$SKYTRACK"
+else
+  cargo build --release --locked -q -p skytrack
+  bin=target/release/skytrack
+fi
+
+# What the simulated robot gets wrong (compare should give these back).
+latency=0.05        # s: the pose of time t stamped t + latency
+noise_pos=0.01      # m, per axis x and y: APE trans_part rmse about sqrt(2) * 0.01 = 0.014 m
+noise_yaw=1.0       # deg
+map_offset=(0.4 -0.3 8)   # field -> map: x m, y m, yaw deg (found by --align se2)
+flip=(1.0 1.2)      # s after the first stamp: the robot believes itself mirrored
+
+mkdir -p "$out"
+rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare*
+"$bin" synth --scene thesis --frames "$frames" --seed 1 --out "$out/thesis"
+"$bin" replay --config "$out/thesis/config.yaml" --input "$out/thesis" --output "$out/thesis.mcap"
+"$py" scripts/simulate_robot_estimate.py "$out/thesis" "$out/${robot}_estimate" --robot "$robot" \
+  --rate 30 --seed 1 --latency "$latency" --noise-pos "$noise_pos" --noise-yaw-deg "$noise_yaw" \
+  --map-offset "${map_offset[@]}" --flip "${flip[@]}" | tee "$out/${robot}_estimate.json"
+echo
+echo "injected: latency $latency s (offset -$latency expected), noise $noise_pos m per axis, $noise_yaw deg," \
+  "field -> map ${map_offset[*]}, flip window ${flip[*]} s"
+
+truth="$out/thesis.mcap:/tf:field.$robot"
+estimate="$out/${robot}_estimate:/$robot/pose"
+summary() {  # injected beside found, so a wrong answer shows
+  "$py" - "$1" "$out/${robot}_estimate.json" "$latency" "$noise_pos" "${map_offset[@]}" <<'EOF'
+import json, math, sys
+r, sim = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+lat, noise, mx, my, myaw = map(float, sys.argv[3:8])
+a = r['alignment']
+yaw = math.degrees(math.atan2(a['rotation'][1][0], a['rotation'][0][0]))
+print('                    found      injected')
+print(f"time offset s   {r['time_offset_s']:+10.4f}    {-lat:+10.4f}")
+print(f"field->map yaw  {yaw:+10.3f}    {myaw:+10.3f}  deg")
+print(f"field->map x    {a['translation'][0]:+10.4f}    {mx:+10.4f}  m")
+print(f"field->map y    {a['translation'][1]:+10.4f}    {my:+10.4f}  m")
+print(f"flips           {r['flips']['count']:10d}    {sim['flipped']:10d}")
+print(f"trans rmse m    {r['ape']['trans_part']['rmse']:10.4f}    {noise * math.sqrt(2):10.4f}  (sqrt(2) x noise)")
+EOF
+}
+
+echo
+echo "== skytrack compare --align se2 --estimate-offset"
+"$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --estimate-offset \
+  --json "$out/compare.json" | tee "$out/compare.txt"
+summary "$out/compare.json"
+
+# Known gap (tests/compare_workflow.rs, its ignored test): --estimate-offset searches before the
+# alignment, on the raw frames, so a map offset from field throws it off. Until that is fixed,
+# the latency given by hand:
+echo
+echo "== skytrack compare --align se2 --t-offset -$latency (the latency given)"
+"$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --t-offset "-$latency" \
+  --json "$out/compare_t_offset.json" | tee "$out/compare_t_offset.txt"
+summary "$out/compare_t_offset.json"
+echo "wrote $out/compare.json, $out/compare_t_offset.json and their tables (.txt)"
