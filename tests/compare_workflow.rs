@@ -188,8 +188,9 @@ fn compare_gives_back_the_simulated_robots_latency_flips_noise_and_map() {
 
 /// The whole robot at once: latency and a `map` offset from `field`, `--align se2
 /// --estimate-offset`. Fails today: compare estimates the time offset before the alignment, on
-/// the raw frames, so a 0.5 m field -> map offset drives it to the search's edge (+0.5 s,
-/// coverage 28 %) and the alignment fits the wrong pairs (yaw -61 deg).
+/// the raw frames, so a 0.5 m field -> map offset drives it to the search's edge (measured
+/// +0.502 s, past `--max-offset 0.5`; coverage 27 %) and the alignment fits the wrong pairs
+/// (yaw -54 deg).
 #[test]
 #[ignore = "skytrack compare: --estimate-offset runs before --align (issue 16)"]
 fn compare_gives_back_latency_and_map_together() {
