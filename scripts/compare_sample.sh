@@ -5,7 +5,7 @@
 # latency, a flip window, in its own `map` frame offset from `field`), and scores it with
 # `skytrack compare --align se2 --estimate-offset` (table on stdout, OUT_DIR/compare.json), each
 # number found printed beside the one injected; then once more with the latency given
-# (`--t-offset`, OUT_DIR/compare_t_offset.json), today's way round the known gap noted below.
+# (`--t-offset`, OUT_DIR/compare_t_offset.json), to see what the offset search costs.
 #
 # Usage: scripts/compare_sample.sh [OUT_DIR]     (default target/compare_sample)
 #   FRAMES=N      (environment) frames to render (default 60: 3 s at 20 fps)
@@ -70,9 +70,7 @@ echo "== skytrack compare --align se2 --estimate-offset"
   --json "$out/compare.json" | tee "$out/compare.txt"
 summary "$out/compare.json"
 
-# Known gap (tests/compare_workflow.rs, its ignored test): --estimate-offset searches before the
-# alignment, on the raw frames, so a map offset from field throws it off. Until that is fixed,
-# the latency given by hand:
+# The same with the latency given by hand: what is left is the alignment's and the noise's.
 echo
 echo "== skytrack compare --align se2 --t-offset -$latency (the latency given)"
 "$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --t-offset "-$latency" \

@@ -11,7 +11,7 @@ use crate::align::{self, AlignMode, Alignment};
 use crate::associate::{Associated, Association, associate};
 use crate::error::CompareError;
 use crate::metrics::{self, DeltaUnit, PoseRelation, yaw_error};
-use crate::offset::{OffsetEstimate, estimate_offset};
+use crate::offset::{OffsetEstimate, estimate_offset, estimate_offset_aligned};
 use crate::stats::Stats;
 use crate::trajectory::Trajectory;
 
@@ -206,10 +206,14 @@ pub fn compare(
     let mut assoc = associate(truth, estimate, options.association, t_offset)?;
     let paired = assoc.estimate.len();
 
-    let flips = options.flips.map(|f| {
-        let orient = truth.has_orientation && estimate.has_orientation;
-        exclude_flips(&mut assoc, f, orient)
-    });
+    let flips = match options.flips {
+        Some(f) => {
+            let orient = truth.has_orientation && estimate.has_orientation;
+            let seen = in_truth_frame(&assoc, options, f, orient)?;
+            Some(exclude_flips(&mut assoc, &seen, f, orient))
+        }
+        None => None,
+    };
     if assoc.truth.is_empty() {
         return Err(CompareError::Invalid(format!(
             "{}: every associated pose is mirrored about the field centre; nothing left to score",
@@ -296,37 +300,96 @@ fn time_offset(
                 Association::Evo { .. } => 0.1,
             };
             let mirror = options.flips.map(|f| f.min_radius_m);
-            let e = estimate_offset(truth, estimate, max_gap, max_abs, mirror)?;
+            let e = if options.align == AlignMode::None {
+                estimate_offset(truth, estimate, max_gap, max_abs, mirror)?
+            } else {
+                // The estimate is in another frame: the offset is searched with the
+                // alignment refitted at every candidate.
+                let fit = |e: &[Isometry3<f64>], t: &[Isometry3<f64>]| {
+                    fit_mode(options.align, e, t).map(|a| a.unwrap_or_else(Alignment::identity))
+                };
+                estimate_offset_aligned(truth, estimate, max_gap, max_abs, mirror, &fit)?
+            };
             (e.offset_s, Some(e))
         }
         None => (options.t_offset, None),
     })
 }
 
-/// Removes the pairs whose estimate fits the mirrored truth better (position, and heading when
-/// both sides have one) so one flipped belief does not swamp the ordinary error.
-fn exclude_flips(assoc: &mut Associated, f: FlipOptions, orient: bool) -> Flips {
+/// The estimate's poses as the mirror test must see them: in the truth's frame. Unaligned they
+/// are taken as they are; aligned, the alignment is fitted without the pairs already mirrored as
+/// they are (metres off, more than a frame offset, they would drag the fit), and the test is
+/// then made on the aligned poses, so a `map` rotated or shifted from `field` is seen right.
+fn in_truth_frame(
+    assoc: &Associated,
+    options: &Options,
+    f: FlipOptions,
+    orient: bool,
+) -> Result<Vec<Isometry3<f64>>, CompareError> {
+    if options.align == AlignMode::None {
+        return Ok(assoc.estimate.frame_from_body.clone());
+    }
+    let unmirrored: Vec<usize> = (0..assoc.truth.len())
+        .filter(|&i| {
+            !is_flipped(
+                &assoc.truth.frame_from_body[i],
+                &assoc.estimate.frame_from_body[i],
+                f,
+                orient,
+            )
+        })
+        .collect();
+    let alignment = if unmirrored.len() >= 3 && unmirrored.len() < assoc.truth.len() {
+        let kept = Associated {
+            truth: assoc.truth.select(&unmirrored),
+            estimate: assoc.estimate.select(&unmirrored),
+            estimate_ids: unmirrored.iter().map(|&i| assoc.estimate_ids[i]).collect(),
+            uncovered: assoc.uncovered,
+        };
+        fit_alignment(&kept, options.align, options.n_to_align)?
+    } else {
+        fit_alignment(assoc, options.align, options.n_to_align)?
+    };
+    Ok(match alignment {
+        Some(a) => assoc
+            .estimate
+            .frame_from_body
+            .iter()
+            .map(|p| a.apply(p))
+            .collect(),
+        None => assoc.estimate.frame_from_body.clone(),
+    })
+}
+
+/// Whether estimate pose `e` fits the mirrored truth `t` better (position, and heading when both
+/// sides have one), far enough from the centre for a mirror to be told apart.
+fn is_flipped(t: &Isometry3<f64>, e: &Isometry3<f64>, f: FlipOptions, orient: bool) -> bool {
+    let m = mirrored(t);
+    let (pe, pt, pm) = (
+        e.translation.vector,
+        t.translation.vector,
+        m.translation.vector,
+    );
+    let closer = (pe - pm).norm() < (pe - pt).norm();
+    let heading = !orient || yaw_error(&m, e) < yaw_error(t, e);
+    pt.xy().norm() >= f.min_radius_m && closer && heading
+}
+
+/// Removes the pairs whose estimate (as `seen` in the truth's frame) fits the mirrored truth
+/// better, so one flipped belief does not swamp the ordinary error.
+fn exclude_flips(
+    assoc: &mut Associated,
+    seen: &[Isometry3<f64>],
+    f: FlipOptions,
+    orient: bool,
+) -> Flips {
     let mut keep = Vec::new();
     let mut stamps = Vec::new();
     let mut to_mirror = Vec::new();
-    for (i, (t, e)) in assoc
-        .truth
-        .frame_from_body
-        .iter()
-        .zip(&assoc.estimate.frame_from_body)
-        .enumerate()
-    {
-        let m = mirrored(t);
-        let (pe, pt, pm) = (
-            e.translation.vector,
-            t.translation.vector,
-            m.translation.vector,
-        );
-        let closer = (pe - pm).norm() < (pe - pt).norm();
-        let heading = !orient || yaw_error(&m, e) < yaw_error(t, e);
-        if pt.xy().norm() >= f.min_radius_m && closer && heading {
+    for (i, (t, e)) in assoc.truth.frame_from_body.iter().zip(seen).enumerate() {
+        if is_flipped(t, e, f, orient) {
             stamps.push(assoc.estimate.stamps[i]);
-            to_mirror.push((pe - pm).norm());
+            to_mirror.push((e.translation.vector - mirrored(t).translation.vector).norm());
         } else {
             keep.push(i);
         }
@@ -349,19 +412,43 @@ fn fit_alignment(
     mode: AlignMode,
     n_to_align: Option<usize>,
 ) -> Result<Option<Alignment>, CompareError> {
-    let n_fit = n_to_align.map_or(assoc.truth.len(), |n| n.min(assoc.truth.len()));
-    let x = &assoc.estimate.positions()[..n_fit];
-    let y = &assoc.truth.positions()[..n_fit];
+    let n_fit = match mode {
+        // evo's origin alignment uses the first pair whatever --n-to-align says.
+        AlignMode::Origin => assoc.truth.len(),
+        _ => n_to_align.map_or(assoc.truth.len(), |n| n.min(assoc.truth.len())),
+    };
+    fit_mode(
+        mode,
+        &assoc.estimate.frame_from_body[..n_fit],
+        &assoc.truth.frame_from_body[..n_fit],
+    )
+}
+
+/// `truth_from_estimate` of `mode` from paired poses (`None` for [`AlignMode::None`]).
+fn fit_mode(
+    mode: AlignMode,
+    estimate: &[Isometry3<f64>],
+    truth: &[Isometry3<f64>],
+) -> Result<Option<Alignment>, CompareError> {
+    let positions = |poses: &[Isometry3<f64>]| -> Vec<Vector3<f64>> {
+        poses.iter().map(|p| p.translation.vector).collect()
+    };
+    let (x, y) = (positions(estimate), positions(truth));
     Ok(match mode {
         AlignMode::None => None,
-        AlignMode::Se3 => Some(align::umeyama(x, y, false)?),
-        AlignMode::Sim3 => Some(align::umeyama(x, y, true)?),
-        AlignMode::Scale => Some(align::scale_only(x, y)?),
-        AlignMode::Se2 => Some(align::se2(x, y)?),
-        AlignMode::Origin => Some(align::origin(
-            &assoc.truth.frame_from_body[0],
-            &assoc.estimate.frame_from_body[0],
-        )),
+        AlignMode::Se3 => Some(align::umeyama(&x, &y, false)?),
+        AlignMode::Sim3 => Some(align::umeyama(&x, &y, true)?),
+        AlignMode::Scale => Some(align::scale_only(&x, &y)?),
+        AlignMode::Se2 => Some(align::se2(&x, &y)?),
+        AlignMode::Origin => match (truth.first(), estimate.first()) {
+            (Some(t0), Some(e0)) => Some(align::origin(t0, e0)),
+            _ => {
+                return Err(CompareError::DegenerateAlignment {
+                    what: "origin".into(),
+                    why: "no pose pair".into(),
+                });
+            }
+        },
     })
 }
 

@@ -31,7 +31,7 @@ pub use compare::{
 };
 pub use error::CompareError;
 pub use metrics::{DeltaUnit, PoseRelation};
-pub use offset::{OffsetEstimate, estimate_offset};
+pub use offset::{AlignmentFit, OffsetEstimate, estimate_offset, estimate_offset_aligned};
 pub use source::Source;
 pub use stats::Stats;
 pub use trajectory::Trajectory;
