@@ -74,17 +74,38 @@ fn aligned(
         .collect()
 }
 
+/// One offset search: the two trajectories and how they are compared at each candidate.
+#[derive(Clone, Copy)]
+struct Problem<'a> {
+    truth: &'a Trajectory,
+    estimate: &'a Trajectory,
+    /// Truth gaps interpolated across (s).
+    max_gap: f64,
+    /// The flip detector's minimum radius; mirrored poses are left out.
+    mirror: Option<f64>,
+    fit: Option<AlignmentFit<'a>>,
+}
+
+impl Problem<'_> {
+    /// The mean squared residual at `offset`; infinite where fewer than 3 poses are covered.
+    fn cost(&self, offset: f64) -> f64 {
+        residuals(self, offset)
+            .map(|r| mean_squared(&r))
+            .unwrap_or(f64::INFINITY)
+    }
+}
+
 /// The position residual of each estimate pose (by index) that has a truth at its stamp +
 /// `offset`; `None` when fewer than 3 are covered. With `fit`, the estimate is aligned first
 /// (fitted on the pairs not mirrored as they are), and the mirror test is made after it.
-fn residuals(
-    truth: &Trajectory,
-    estimate: &Trajectory,
-    max_gap: f64,
-    mirror: Option<f64>,
-    fit: Option<AlignmentFit<'_>>,
-    offset: f64,
-) -> Option<Vec<Option<Vector3<f64>>>> {
+fn residuals(problem: &Problem<'_>, offset: f64) -> Option<Vec<Option<Vector3<f64>>>> {
+    let Problem {
+        truth,
+        estimate,
+        max_gap,
+        mirror,
+        fit,
+    } = *problem;
     let pairs: Vec<Option<(Isometry3<f64>, Isometry3<f64>)>> = estimate
         .stamps
         .iter()
@@ -117,19 +138,6 @@ fn residuals(
         })
         .collect();
     (r.iter().flatten().count() >= 3).then_some(r)
-}
-
-fn cost(
-    truth: &Trajectory,
-    estimate: &Trajectory,
-    max_gap: f64,
-    mirror: Option<f64>,
-    fit: Option<AlignmentFit<'_>>,
-    offset: f64,
-) -> f64 {
-    residuals(truth, estimate, max_gap, mirror, fit, offset)
-        .map(|r| mean_squared(&r))
-        .unwrap_or(f64::INFINITY)
 }
 
 /// The mean squared norm of the covered residuals.
@@ -178,12 +186,19 @@ fn search(
     mirror: Option<f64>,
     fit: Option<AlignmentFit<'_>>,
 ) -> Result<OffsetEstimate, CompareError> {
+    let problem = Problem {
+        truth,
+        estimate,
+        max_gap,
+        mirror,
+        fit,
+    };
     let steps = (max_abs / GRID_STEP_S).ceil() as i64;
     // (cost, offset, poses covered) at every grid point.
     let grid: Vec<(f64, f64, usize)> = (-steps..=steps)
         .map(|k| {
             let o = (k as f64 * GRID_STEP_S).clamp(-max_abs, max_abs);
-            match residuals(truth, estimate, max_gap, mirror, fit, o) {
+            match residuals(&problem, o) {
                 Some(r) => (mean_squared(&r), o, r.iter().flatten().count()),
                 None => (f64::INFINITY, o, 0),
             }
@@ -213,35 +228,32 @@ fn search(
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
-    let (mut fc, mut fd) = (
-        cost(truth, estimate, max_gap, mirror, fit, c),
-        cost(truth, estimate, max_gap, mirror, fit, d),
-    );
+    let (mut fc, mut fd) = (problem.cost(c), problem.cost(d));
     while b - a > 1e-7 {
         if fc < fd {
             b = d;
             d = c;
             fd = fc;
             c = b - g * (b - a);
-            fc = cost(truth, estimate, max_gap, mirror, fit, c);
+            fc = problem.cost(c);
         } else {
             a = c;
             c = d;
             fc = fd;
             d = a + g * (b - a);
-            fd = cost(truth, estimate, max_gap, mirror, fit, d);
+            fd = problem.cost(d);
         }
     }
     let offset = 0.5 * (a + b);
-    let Some(r) = residuals(truth, estimate, max_gap, mirror, fit, offset) else {
+    let Some(r) = residuals(&problem, offset) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage at the optimum".into(),
         ));
     };
     let h = 1e-3;
     let (Some(rp), Some(rm)) = (
-        residuals(truth, estimate, max_gap, mirror, fit, offset + h),
-        residuals(truth, estimate, max_gap, mirror, fit, offset - h),
+        residuals(&problem, offset + h),
+        residuals(&problem, offset - h),
     ) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage near the optimum".into(),

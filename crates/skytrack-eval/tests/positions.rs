@@ -6,12 +6,13 @@
 
 use std::path::Path;
 
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3 as NaVector3};
 use skytrack_bag::{BagWriter, WriterOptions};
 use skytrack_eval::positions::{Missing, TimeBase, TruthPositions, evaluate_positions_files};
 use skytrack_eval::{EvalError, TruthError};
 use skytrack_msgs::builtin_interfaces::Time;
-use skytrack_msgs::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
-use skytrack_msgs::std_msgs::Header;
+use skytrack_msgs::geometry_msgs::TransformStamped;
+use skytrack_msgs::tf::transform_stamped;
 use skytrack_msgs::tf2_msgs::TFMessage;
 
 const T0: u64 = 1_700_000_000_000_000_000;
@@ -19,27 +20,16 @@ const MS: u64 = 1_000_000;
 
 /// A transform rotated by `yaw_deg` about z.
 fn tf(stamp_ns: u64, parent: &str, child: &str, xyz: [f64; 3], yaw_deg: f64) -> TransformStamped {
-    let h = yaw_deg.to_radians() / 2.0;
-    TransformStamped {
-        header: Header {
-            stamp: Time::from_nanos(stamp_ns),
-            frame_id: parent.into(),
-        },
-        child_frame_id: child.into(),
-        transform: Transform {
-            translation: Vector3 {
-                x: xyz[0],
-                y: xyz[1],
-                z: xyz[2],
-            },
-            rotation: Quaternion {
-                x: 0.0,
-                y: 0.0,
-                z: h.sin(),
-                w: h.cos(),
-            },
-        },
-    }
+    let parent_from_child = Isometry3::from_parts(
+        Translation3::new(xyz[0], xyz[1], xyz[2]),
+        UnitQuaternion::from_axis_angle(&NaVector3::z_axis(), yaw_deg.to_radians()),
+    );
+    transform_stamped(
+        Time::from_nanos(stamp_ns),
+        parent,
+        child,
+        &parent_from_child,
+    )
 }
 
 /// robot_1 stands at (1, 2, 0.5) for 10 detections 0..450 ms, x alternating +-3 mm and yaw
