@@ -220,11 +220,16 @@ fn search(
             estimate.name
         )));
     }
-    // Golden-section search in the grid cell around the best point.
-    let (mut a, mut b) = (
+    let offset = golden_section(
+        &problem,
         (best.1 - GRID_STEP_S).max(-max_abs),
         (best.1 + GRID_STEP_S).min(max_abs),
     );
+    with_uncertainty(&problem, offset)
+}
+
+/// The minimum of the cost in `[a, b]` (one grid cell around the grid's best), to 1e-7 s.
+fn golden_section(problem: &Problem<'_>, mut a: f64, mut b: f64) -> f64 {
     let g = 0.5 * (5f64.sqrt() - 1.0);
     let mut c = b - g * (b - a);
     let mut d = a + g * (b - a);
@@ -244,16 +249,20 @@ fn search(
             fd = problem.cost(d);
         }
     }
-    let offset = 0.5 * (a + b);
-    let Some(r) = residuals(&problem, offset) else {
+    0.5 * (a + b)
+}
+
+/// The estimate at `offset`, with its uncertainty from the least-squares curvature there.
+fn with_uncertainty(problem: &Problem<'_>, offset: f64) -> Result<OffsetEstimate, CompareError> {
+    let Some(r) = residuals(problem, offset) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage at the optimum".into(),
         ));
     };
     let h = 1e-3;
     let (Some(rp), Some(rm)) = (
-        residuals(&problem, offset + h),
-        residuals(&problem, offset - h),
+        residuals(problem, offset + h),
+        residuals(problem, offset - h),
     ) else {
         return Err(CompareError::Invalid(
             "--estimate-offset: lost coverage near the optimum".into(),
@@ -271,7 +280,7 @@ fn search(
     if jtj.is_nan() || jtj <= 1e-12 {
         return Err(CompareError::Invalid(format!(
             "--estimate-offset: the truth hardly moves while {} is covered: no time offset can be seen",
-            estimate.name
+            problem.estimate.name
         )));
     }
     let dof = (3 * n).saturating_sub(1).max(1) as f64;
