@@ -750,6 +750,18 @@ impl Config {
                     check.positive(&format!("{tag_key}.size"), size)?;
                 }
                 validate_pose(&pose, check.origin, &format!("{tag_key}.tag_to_robot"))?;
+                let count = self.tags.family.code_count();
+                if id >= count {
+                    let id_key = if robot.tag_id.is_some() {
+                        format!("{key}.tag_id")
+                    } else {
+                        format!("{tag_key}.id")
+                    };
+                    return Err(check.invalid(
+                        &id_key,
+                        format!("{id}: {} has ids 0..{count}", self.tags.family),
+                    ));
+                }
                 if let Some(&(_, other)) = worn.iter().find(|(w, _)| *w == id) {
                     return Err(check.invalid(
                         &format!("{tag_key}.tag_id"),
@@ -903,6 +915,36 @@ balls: {radius: 0.07}
 #[cfg(test)]
 mod multi_tag_tests {
     use super::*;
+
+    #[test]
+    fn a_robot_tag_id_outside_the_family_is_refused_at_load() {
+        let text = |robots: &str| {
+            format!(
+                "field: {{length: 9.0, width: 6.0}}
+camera:
+  pose_in_field: {{translation: [0.0, 0.0, 3.0], rotation: [1.0, 0.0, 0.0, 0.0]}}
+tags: {{family: tag25h9, size: 0.1}}
+robots:
+{robots}"
+            )
+        };
+        let e = Config::from_yaml(&text("  - {name: r, tag_id: 35}\n"), "r.yaml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("robots[0].tag_id") && e.contains("tag25h9 has ids 0..35"),
+            "{e}"
+        );
+        let e = Config::from_yaml(
+            &text("  - name: hat\n    tags: [{id: 1}, {id: 40}]\n"),
+            "hat.yaml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("robots[0].tags[1].id"), "{e}");
+        Config::from_yaml(&text("  - {name: r, tag_id: 34}\n"), "ok.yaml")
+            .expect("34 is tag25h9's last id");
+    }
 
     #[test]
     fn multi_tag_robot_loads_and_ids_stay_unique() {

@@ -36,7 +36,7 @@ pub enum UndistortError {
         expected_height: u32,
     },
     /// A size the fixed-point table cannot hold (positions are 16-bit).
-    #[error("remap table: {what} {value} is out of range (1..65534)")]
+    #[error("remap table: {what} {value} is out of range (1..=65534)")]
     Size {
         /// Which size: "source width", "source height", "width" or "height".
         what: &'static str,
