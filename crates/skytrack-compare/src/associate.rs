@@ -43,6 +43,18 @@ pub struct Associated {
     pub uncovered: usize,
 }
 
+impl Associated {
+    /// Only the pairs `keep` names (indices, in order); `uncovered` is unchanged.
+    pub fn select(&self, keep: &[usize]) -> Associated {
+        Associated {
+            truth: self.truth.select(keep),
+            estimate: self.estimate.select(keep),
+            estimate_ids: keep.iter().map(|&i| self.estimate_ids[i]).collect(),
+            uncovered: self.uncovered,
+        }
+    }
+}
+
 /// Pairs `estimate` (its stamps shifted by `t_offset`, as evo's `--t_offset`) with `truth`.
 pub fn associate(
     truth: &Trajectory,

@@ -340,25 +340,15 @@ fn in_truth_frame(
         })
         .collect();
     let alignment = if unmirrored.len() >= 3 && unmirrored.len() < assoc.truth.len() {
-        let kept = Associated {
-            truth: assoc.truth.select(&unmirrored),
-            estimate: assoc.estimate.select(&unmirrored),
-            estimate_ids: unmirrored.iter().map(|&i| assoc.estimate_ids[i]).collect(),
-            uncovered: assoc.uncovered,
-        };
-        fit_alignment(&kept, options.align, options.n_to_align)?
+        fit_alignment(
+            &assoc.select(&unmirrored),
+            options.align,
+            options.n_to_align,
+        )?
     } else {
         fit_alignment(assoc, options.align, options.n_to_align)?
     };
-    Ok(match alignment {
-        Some(a) => assoc
-            .estimate
-            .frame_from_body
-            .iter()
-            .map(|p| a.apply(p))
-            .collect(),
-        None => assoc.estimate.frame_from_body.clone(),
-    })
+    Ok(aligned_poses(&assoc.estimate, alignment.as_ref()))
 }
 
 /// Whether estimate pose `e` fits the mirrored truth `t` better (position, and heading when both
@@ -395,9 +385,7 @@ fn exclude_flips(
         }
     }
     if keep.len() < assoc.truth.len() {
-        assoc.truth = assoc.truth.select(&keep);
-        assoc.estimate = assoc.estimate.select(&keep);
-        assoc.estimate_ids = keep.iter().map(|&i| assoc.estimate_ids[i]).collect();
+        *assoc = assoc.select(&keep);
     }
     Flips {
         count: stamps.len(),
@@ -452,6 +440,18 @@ fn fit_mode(
     })
 }
 
+/// The estimate's poses moved into the truth's frame (as they are without an alignment).
+fn aligned_poses(estimate: &Trajectory, alignment: Option<&Alignment>) -> Vec<Isometry3<f64>> {
+    match alignment {
+        Some(a) => estimate
+            .frame_from_body
+            .iter()
+            .map(|p| a.apply(p))
+            .collect(),
+        None => estimate.frame_from_body.clone(),
+    }
+}
+
 /// The poses the metrics see: the estimate moved into the truth's frame by the alignment, and
 /// both projected onto the ground plane afterwards when asked (evo projects after aligning).
 fn scored_poses(
@@ -459,15 +459,7 @@ fn scored_poses(
     alignment: Option<&Alignment>,
     project: bool,
 ) -> (Vec<Isometry3<f64>>, Vec<Isometry3<f64>>) {
-    let mut est_poses: Vec<Isometry3<f64>> = match alignment {
-        Some(a) => assoc
-            .estimate
-            .frame_from_body
-            .iter()
-            .map(|p| a.apply(p))
-            .collect(),
-        None => assoc.estimate.frame_from_body.clone(),
-    };
+    let mut est_poses = aligned_poses(&assoc.estimate, alignment);
     let mut truth_projected = assoc.truth.frame_from_body.clone();
     if project {
         for p in truth_projected.iter_mut().chain(est_poses.iter_mut()) {
