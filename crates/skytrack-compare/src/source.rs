@@ -20,9 +20,9 @@ use crate::trajectory::{Trajectory, pose_from_parts};
 use crate::tum::read_tum;
 
 /// The dynamic TF topic.
-pub const TF_TOPIC: &str = "/tf";
-/// The latched TF topic, always read beside the dynamic one for a frame pair.
-pub const TF_STATIC_TOPIC: &str = "/tf_static";
+pub use skytrack_msgs::frames::topics::TF as TF_TOPIC;
+/// The static transform topic chains are resolved through (the contract's name).
+pub use skytrack_msgs::frames::topics::TF_STATIC as TF_STATIC_TOPIC;
 
 /// A second dynamic transform on a chain is interpolated at the first one's stamps, but never
 /// across a gap longer than this (a frame that stopped being published is not held).

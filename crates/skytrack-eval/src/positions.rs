@@ -36,8 +36,8 @@ use skytrack_msgs::tf2_msgs::TFMessage;
 
 use crate::{EvalError, FIELD_FRAME, decode_err, stamped_pose};
 
-/// The static transform topic chains are resolved through.
-pub const TF_STATIC_TOPIC: &str = "/tf_static";
+/// The static transform topic chains are resolved through (the contract's name).
+pub use skytrack_msgs::frames::topics::TF_STATIC as TF_STATIC_TOPIC;
 
 /// Longest frame chain followed from an object up to `field` (a guard against cycles).
 const MAX_CHAIN: usize = 32;
