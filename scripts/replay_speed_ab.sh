@@ -16,10 +16,10 @@ for bag in "$@"; do
     for side in before after; do
       bin=$before; [ $side = after ] && bin=$after
       rm -f "$out/replay.mcap"
-      start=$(date +%s.%N)
+      start=$(date +%s%N)
       "$bin" replay --config "$config" --input "$bag" --output "$out/replay.mcap" >/dev/null 2>&1
-      end=$(date +%s.%N)
-      echo "$(basename "$bag") $side $i $(echo "$end - $start" | bc)"
+      end=$(date +%s%N)
+      awk -v b="$(basename "$bag")" -v s="$side" -v i="$i" -v t="$((end - start))" 'BEGIN { printf "%s %s %s %.3f\n", b, s, i, t / 1e9 }'
     done
   done
 done
