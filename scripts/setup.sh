@@ -5,9 +5,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # System packages: C toolchain pieces for the vendored AprilTag and zstd builds, iproute2 for the
-# network namespaces DDS tests run in.
+# network namespaces DDS tests run in, fonts-dejavu-core for the text of the report charts.
 need_apt=()
-for pkg in build-essential pkg-config iproute2 python3-venv; do
+for pkg in build-essential pkg-config iproute2 python3-venv fonts-dejavu-core; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$pkg")
 done
 if [ ${#need_apt[@]} -gt 0 ]; then
