@@ -215,3 +215,113 @@ fn compare_gives_back_latency_and_map_together() {
     assert_flips(&r, &sim, "map+latency");
     assert_noise(&r, "map+latency");
 }
+
+/// Balls: skytrack's /balls from the replay against the simulated robot's ball estimates
+/// (BallArray in `base_footprint`, its pose belief on /tf as `map -> base_footprint`, `map` at
+/// `MAP` in `field`, resolved by `--fixed-tf`), with ball noise, misses and false reports
+/// injected. Measured (seed 1): 14 messages (the first and last camera frames fall outside the
+/// robot's pose span), tp 12, false 2, miss 2 as injected, precision = recall = 12/14; x/y
+/// error rmse 0.0246 m for an injected 0.0283 m (0.02 m per axis; 12 errors), all 1-2 m from
+/// robot_4.
+#[test]
+fn compare_scores_the_simulated_robots_balls() {
+    let dir = tempfile::tempdir().unwrap();
+    let (bag, truth) = synth_replay(dir.path());
+    let est = dir.path().join("estimate_balls");
+    let script = skytrack_pypeer::workspace_root().join("scripts/simulate_robot_estimate.py");
+    let o = Command::new(skytrack_pypeer::python())
+        .arg(&script)
+        .arg(&bag)
+        .arg(&est)
+        .args([
+            "--robot",
+            ROBOT,
+            "--rate",
+            RATE,
+            "--seed",
+            "1",
+            "--latency",
+            "0",
+        ])
+        .arg("--map-offset")
+        .args(MAP.map(|v| v.to_string()))
+        .args(["--balls", "/robot/balls", "--ball-noise", "0.02"])
+        .args(["--ball-miss", "2", "--ball-false", "2"])
+        .output()
+        .expect("cannot start the simulator");
+    assert!(
+        o.status.success(),
+        "simulate_robot_estimate.py failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let sim: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let injected = &sim["balls"];
+    let fixed = format!("field.map={},{},{}", MAP[0], MAP[1], MAP[2]);
+    let t = format!("{}:/balls", truth.display());
+    let e = format!("{}:/robot/balls", est.display());
+    let json = dir.path().join("balls.json");
+    let mut args = vec![
+        "compare",
+        "--truth",
+        &t,
+        "--estimate",
+        &e,
+        "--fixed-tf",
+        &fixed,
+    ];
+    args.extend_from_slice(&["--robot-frame", ROBOT, "--json", json.to_str().unwrap()]);
+    println!("{}", skytrack(&args));
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let n = |v: &Value| v.as_u64().unwrap();
+    let messages = n(&injected["messages"]);
+    let (misses, falses) = (n(&injected["misses"]), n(&injected["false_reports"]));
+    let truth_balls = n(&injected["truth_balls"]);
+    let b = &r["balls"];
+    println!(
+        "balls: tp {} false {} miss {} (injected: {truth_balls} balls in {messages} messages, {misses} misses, {falses} false)",
+        b["true_positives"], b["false_reports"], b["misses"]
+    );
+    assert_eq!(
+        n(&r["covered"]),
+        messages,
+        "every message has a truth frame"
+    );
+    assert_eq!(n(&b["misses"]), misses, "misses");
+    assert_eq!(n(&b["false_reports"]), falses, "false reports");
+    assert_eq!(
+        n(&b["true_positives"]),
+        truth_balls - misses,
+        "true positives"
+    );
+    let tp = (truth_balls - misses) as f64;
+    let precision = f(&r, &["balls", "precision"]);
+    let recall = f(&r, &["balls", "recall"]);
+    assert!(
+        (precision - tp / (tp + falses as f64)).abs() < 1e-12,
+        "{precision}"
+    );
+    assert!((recall - tp / truth_balls as f64).abs() < 1e-12, "{recall}");
+    let rmse = f(&r, &["balls", "error", "rmse"]);
+    let expected = 0.02 * 2f64.sqrt();
+    println!("balls: x/y error rmse {rmse:.4} m, injected {expected:.4} m");
+    assert!(
+        rmse > 0.5 * expected && rmse < 1.5 * expected,
+        "ball rmse {rmse}"
+    );
+    // every ball binned by its distance from robot_4
+    let binned: u64 = r["bins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| n(&b["true_positives"]) + n(&b["false_reports"]) + n(&b["misses"]))
+        .sum();
+    assert_eq!(binned, truth_balls + falses, "bins");
+    // --fail-if on a ball report
+    let fail = Command::new(env!("CARGO_BIN_EXE_skytrack"))
+        .args(&args)
+        .args(["--fail-if", "balls.recall > 0.5"])
+        .output()
+        .unwrap();
+    assert!(!fail.status.success(), "the threshold is broken");
+    assert!(String::from_utf8_lossy(&fail.stderr).contains("balls.recall > 0.5"));
+}

@@ -634,14 +634,24 @@ impl FailIf {
 
     /// Whether the report breaks this threshold; an unknown path is an error naming it.
     pub fn check(&self, report: &Report) -> Result<bool, CompareError> {
+        self.check_value(report, &report.estimate)
+    }
+
+    /// [`Self::check`] for any report that serializes (a ball report: `balls.recall < 0.9`);
+    /// a number in the path indexes a list (`bins.0.recall`); `name` names it in errors.
+    pub fn check_value<T: Serialize>(&self, report: &T, name: &str) -> Result<bool, CompareError> {
         let json = serde_json::to_value(report)
             .map_err(|e| CompareError::Invalid(format!("cannot serialize the report: {e}")))?;
         let mut v = &json;
         for key in &self.path {
-            v = v.get(key.as_str()).ok_or_else(|| {
+            let next = match v {
+                serde_json::Value::Array(a) => key.parse::<usize>().ok().and_then(|i| a.get(i)),
+                _ => v.get(key.as_str()),
+            };
+            v = next.ok_or_else(|| {
                 CompareError::Invalid(format!(
-                    "--fail-if {:?}: {} has no {key:?} (is the metric and relation computed?)",
-                    self.text, report.estimate
+                    "--fail-if {:?}: {name} has no {key:?} (is the metric and relation computed?)",
+                    self.text
                 ))
             })?;
         }

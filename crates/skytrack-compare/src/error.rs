@@ -116,6 +116,44 @@ pub enum CompareError {
         /// Name of the position-only source.
         source_name: String,
     },
+    /// A ball source's topic is neither a BallArray nor a PointStamped topic.
+    #[error(
+        "bag {path}: topic {topic} has type {type_name}, which is not a ball type (soccer_vision_3d_msgs/msg/BallArray, geometry_msgs/msg/PointStamped)"
+    )]
+    WrongBallType {
+        /// The bag.
+        path: PathBuf,
+        /// The topic asked for.
+        topic: String,
+        /// Its ROS type.
+        type_name: String,
+    },
+    /// A ball topic holds no message at all (an empty BallArray is a message: no ball seen).
+    #[error("{source_name}: no ball messages (empty topic)")]
+    NoBalls {
+        /// The source argument as given.
+        source_name: String,
+    },
+    /// No estimate ball message has a truth message within `t_max_diff` of its stamp.
+    #[error(
+        "no overlapping time between the truth {truth} ({truth_start:.3}..{truth_end:.3} s) and the estimate {estimate} ({estimate_start:.3}..{estimate_end:.3} s): no ball message has a truth message within {t_max_diff} s"
+    )]
+    NoBallOverlap {
+        /// Name of the truth.
+        truth: String,
+        /// Name of the estimate.
+        estimate: String,
+        /// First truth stamp (s).
+        truth_start: f64,
+        /// Last truth stamp (s).
+        truth_end: f64,
+        /// First estimate stamp (s; NaN when none could be put in the field frame).
+        estimate_start: f64,
+        /// Last estimate stamp (s).
+        estimate_end: f64,
+        /// The largest stamp difference paired (s).
+        t_max_diff: f64,
+    },
     /// A bad option or argument (a malformed source, `--delta`, `--fail-if`, unknown pose
     /// relation), or an input nothing can be scored from; the text says which.
     #[error("{0}")]

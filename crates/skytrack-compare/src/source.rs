@@ -1,7 +1,7 @@
 //! Where trajectories come from: a TUM file, a pose topic of a rosbag2 bag, or a frame pair
 //! resolved through a bag's /tf and /tf_static.
 
-use std::collections::{BTreeMap, HashSet};
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
@@ -14,19 +14,12 @@ use skytrack_msgs::std_msgs::Header;
 use skytrack_msgs::tf2_msgs::TFMessage;
 use tracing::warn;
 
-use crate::associate::interpolate_at;
 use crate::error::CompareError;
+use crate::tf_tree::{FixedTf, TfChain, TfTree};
 use crate::trajectory::{Trajectory, pose_from_parts};
 use crate::tum::read_tum;
 
-/// The dynamic TF topic.
-pub use skytrack_msgs::frames::topics::TF as TF_TOPIC;
-/// The static transform topic chains are resolved through (the contract's name).
-pub use skytrack_msgs::frames::topics::TF_STATIC as TF_STATIC_TOPIC;
-
-/// A second dynamic transform on a chain is interpolated at the first one's stamps, but never
-/// across a gap longer than this (a frame that stopped being published is not held).
-pub const TF_MAX_GAP_S: f64 = 1.0;
+pub use crate::tf_tree::{TF_MAX_GAP_S, TF_STATIC_TOPIC, TF_TOPIC};
 
 /// A parsed `--truth`/`--estimate` argument.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -102,17 +95,37 @@ impl Source {
         Err(CompareError::BadSource(text.to_owned()))
     }
 
-    /// Reads the trajectory, sorted by stamp, named by the argument text.
+    /// Reads the trajectory, sorted by stamp, named by the argument text (no fixed transform:
+    /// [`Self::read_with`] with none).
     pub fn read(&self, name: &str) -> Result<Trajectory, CompareError> {
+        self.read_with(name, &[])
+    }
+
+    /// Reads the trajectory with `fixed` transforms (`--fixed-tf`) known besides the bag's:
+    ///
+    /// - `BAG:/tf:PARENT.CHILD`: every fixed transform is added to the bag's TF tree before the
+    ///   pair is resolved (`--fixed-tf field.map=...` makes `field.base_footprint` resolve in a
+    ///   robot bag holding `map -> odom -> base_footprint` only).
+    /// - `BAG:TOPIC`: a pose whose header.frame_id is the CHILD of a fixed transform is moved
+    ///   into its PARENT (`PARENT_from_CHILD · pose`), one step, decided per message by its
+    ///   frame_id alone; the topic's bag /tf is not consulted (name the frame pair with
+    ///   `BAG:/tf:...` for that). So `--fixed-tf field.map=...` puts a `map` PoseStamped topic
+    ///   into `field`, the truth's frame; a pose in any other frame stays as read.
+    /// - A TUM file has no frame: fixed transforms do not apply to it.
+    pub fn read_with(&self, name: &str, fixed: &[FixedTf]) -> Result<Trajectory, CompareError> {
         let mut traj = match self {
             Self::Tum(path) => read_tum(path)?,
-            Self::Topic { bag, topic } => read_topic(bag, topic)?,
+            Self::Topic { bag, topic } => {
+                let (mut traj, frames) = read_topic_frames(bag, topic)?;
+                move_into_fixed_parents(&mut traj, &frames, fixed);
+                traj
+            }
             Self::Tf {
                 bag,
                 topic,
                 parent,
                 child,
-            } => read_tf_pair(bag, topic, parent, child, name)?,
+            } => read_tf_pair_with(bag, topic, parent, child, name, fixed)?,
         };
         traj.name = name.to_owned();
         if traj.is_empty() {
@@ -122,6 +135,18 @@ impl Source {
         }
         traj.sort();
         Ok(traj)
+    }
+}
+
+/// Each pose whose frame is a fixed transform's CHILD becomes `PARENT_from_CHILD · pose`.
+fn move_into_fixed_parents(traj: &mut Trajectory, frames: &[String], fixed: &[FixedTf]) {
+    if fixed.is_empty() {
+        return;
+    }
+    for (pose, frame) in traj.frame_from_body.iter_mut().zip(frames) {
+        if let Some(f) = fixed.iter().find(|f| f.child == *frame) {
+            *pose = f.parent_from_child * *pose;
+        }
     }
 }
 
@@ -152,6 +177,11 @@ fn transform_of(t: &TransformStamped) -> Option<Isometry3<f64>> {
 
 /// Reads every message of one pose or point topic; invalid poses are skipped with a warning.
 pub fn read_topic(path: &Path, topic: &str) -> Result<Trajectory, CompareError> {
+    read_topic_frames(path, topic).map(|(traj, _)| traj)
+}
+
+/// [`read_topic`] and the header.frame_id of each pose read.
+fn read_topic_frames(path: &Path, topic: &str) -> Result<(Trajectory, Vec<String>), CompareError> {
     let reader = open(path)?;
     let topics = reader.topics();
     let Some(info) = topics.iter().find(|t| t.name == topic) else {
@@ -191,6 +221,7 @@ pub fn read_topic(path: &Path, topic: &str) -> Result<Trajectory, CompareError> 
     traj.has_orientation = type_name != PointStamped::TYPE_NAME;
     let mut skipped = 0usize;
     let mut frames: HashSet<String> = HashSet::new();
+    let mut pose_frames: Vec<String> = Vec::new();
     let decode = |m: &RawMessage| -> Result<Option<(f64, Isometry3<f64>, String)>, CompareError> {
         let e = bag_err(path);
         Ok(match m.type_name.as_str() {
@@ -223,7 +254,10 @@ pub fn read_topic(path: &Path, topic: &str) -> Result<Trajectory, CompareError> 
         match decode(&m)? {
             Some((t, pose, frame)) => {
                 traj.push(t, pose);
-                frames.insert(frame);
+                if !frames.contains(&frame) {
+                    frames.insert(frame.clone());
+                }
+                pose_frames.push(frame);
             }
             None => skipped += 1,
         }
@@ -234,15 +268,7 @@ pub fn read_topic(path: &Path, topic: &str) -> Result<Trajectory, CompareError> 
     if frames.len() > 1 {
         warn!(bag = %path.display(), topic, frames = ?frames, "poses in more than one frame_id; compared as they are");
     }
-    Ok(traj)
-}
-
-/// One edge of the TF tree: `parent_from_child` over time (one sample when static).
-#[derive(Debug, Clone)]
-struct Edge {
-    parent: String,
-    is_static: bool,
-    samples: Trajectory,
+    Ok((traj, pose_frames))
 }
 
 /// Reads /tf and /tf_static and returns `parent_from_child` at the stamps of the chain's first
@@ -254,183 +280,49 @@ pub fn read_tf_pair(
     child: &str,
     name: &str,
 ) -> Result<Trajectory, CompareError> {
-    let edges = read_tf_tree(path, tf_topic)?;
+    read_tf_pair_with(path, tf_topic, parent, child, name, &[])
+}
+
+/// [`read_tf_pair`] with `fixed` transforms added to the bag's tree first (`--fixed-tf`), so a
+/// robot bag's `map -> odom -> base_footprint` resolves as `field -> base_footprint` given
+/// `field -> map`.
+pub fn read_tf_pair_with(
+    path: &Path,
+    tf_topic: &str,
+    parent: &str,
+    child: &str,
+    name: &str,
+    fixed: &[FixedTf],
+) -> Result<Trajectory, CompareError> {
+    let mut tree = TfTree::read(path, tf_topic)?;
+    FixedTf::add_all(fixed, &mut tree)?;
     let unresolved = |why: String| CompareError::Unresolved {
         source_name: name.to_owned(),
         parent: parent.to_owned(),
         child: child.to_owned(),
         why,
     };
-    if let Some(why) = unknown_frame(&edges, tf_topic, [parent, child]) {
-        return Err(unresolved(why));
-    }
-    let up_child = chain_to_root(&edges, child);
-    let up_parent = chain_to_root(&edges, parent);
-    let Some(common) = up_child.iter().find(|f| up_parent.contains(f)).cloned() else {
-        return Err(unresolved(format!(
-            "no common ancestor: {} and {}",
-            up_child.join(" -> "),
-            up_parent.join(" -> ")
-        )));
-    };
-    let child_edges = edges_below(&edges, &up_child, &common);
-    let parent_edges = edges_below(&edges, &up_parent, &common);
-    let Some(driver) = child_edges
-        .iter()
-        .chain(parent_edges.iter())
-        .find(|e| !e.is_static)
-    else {
-        if child_edges.is_empty() && parent_edges.is_empty() {
+    let chain = tree.resolve(parent, child).map_err(unresolved)?;
+    let Some(stamps) = chain.driver_stamps() else {
+        if chain.is_identity() {
             return Err(unresolved("parent and child are the same frame".into()));
         }
         return Err(unresolved(
             "the chain holds static transforms only: no trajectory".into(),
         ));
     };
-    Ok(parent_from_child_at(
-        name,
-        &driver.samples.stamps,
-        &child_edges,
-        &parent_edges,
-    ))
+    Ok(parent_from_child_at(name, stamps, &chain))
 }
 
-/// The TF tree keyed by child frame. A missing TF topic is an error (nothing to resolve), a
-/// missing /tf_static is not (many bags have none).
-fn read_tf_tree(path: &Path, tf_topic: &str) -> Result<BTreeMap<String, Edge>, CompareError> {
-    let reader = open(path)?;
-    let topics = reader.topics();
-    let present: Vec<&str> = [tf_topic, TF_STATIC_TOPIC]
-        .into_iter()
-        .filter(|t| topics.iter().any(|x| x.name == *t))
-        .collect();
-    if !present.contains(&tf_topic) {
-        return Err(CompareError::MissingTopic {
-            path: path.to_path_buf(),
-            topic: tf_topic.into(),
-            topics: topics
-                .iter()
-                .map(|t| t.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
-        });
-    }
-    let mut edges: BTreeMap<String, Edge> = BTreeMap::new();
-    for m in reader.messages(Some(&present)).map_err(bag_err(path))? {
-        let m = m.map_err(bag_err(path))?;
-        let is_static = m.topic == TF_STATIC_TOPIC;
-        let tf: TFMessage = m.decode().map_err(bag_err(path))?;
-        for t in &tf.transforms {
-            add_transform(&mut edges, t, is_static);
-        }
-    }
-    for e in edges.values_mut() {
-        e.samples.sort();
-    }
-    Ok(edges)
-}
-
-/// A tree keeps one parent per frame, so a transform naming another parent is dropped (with a
-/// warning) rather than silently rewiring the chain.
-fn add_transform(edges: &mut BTreeMap<String, Edge>, t: &TransformStamped, is_static: bool) {
-    let Some(pose) = transform_of(t) else {
-        warn!(child = %t.child_frame_id, "transform with a non-finite value or zero rotation skipped");
-        return;
-    };
-    let edge = edges
-        .entry(t.child_frame_id.clone())
-        .or_insert_with(|| Edge {
-            parent: t.header.frame_id.clone(),
-            is_static,
-            samples: Trajectory::new(t.child_frame_id.clone()),
-        });
-    if edge.parent != t.header.frame_id {
-        warn!(child = %t.child_frame_id, first = %edge.parent, other = %t.header.frame_id, "frame with two parents; the first is kept");
-        return;
-    }
-    if is_static {
-        // A re-published static transform replaces the old one, as tf2 does.
-        edge.samples = Trajectory::new(t.child_frame_id.clone());
-        edge.is_static = true;
-    }
-    edge.samples.push(stamp(&t.header), pose);
-}
-
-/// A typo in a frame name should say so, with the frames there are, instead of failing later
-/// as "no common ancestor".
-fn unknown_frame(
-    edges: &BTreeMap<String, Edge>,
-    tf_topic: &str,
-    wanted: [&str; 2],
-) -> Option<String> {
-    let known = |f: &str| edges.contains_key(f) || edges.values().any(|e| e.parent == f);
-    let f = wanted.into_iter().find(|f| !known(f))?;
-    let mut frames: Vec<&str> = edges.keys().map(String::as_str).collect();
-    frames.extend(edges.values().map(|e| e.parent.as_str()));
-    frames.sort_unstable();
-    frames.dedup();
-    Some(format!(
-        "frame {f:?} is in neither {tf_topic} nor {TF_STATIC_TOPIC} (frames: {})",
-        frames.join(", ")
-    ))
-}
-
-/// The frames from `from` up to the root, `from` first; both ends of the pair walk up until
-/// their chains meet.
-fn chain_to_root(edges: &BTreeMap<String, Edge>, from: &str) -> Vec<String> {
-    let mut out = vec![from.to_owned()];
-    while let Some(e) = edges.get(out[out.len() - 1].as_str()) {
-        if out.contains(&e.parent) {
-            break; // a loop in a broken tree: stop rather than spin
-        }
-        out.push(e.parent.clone());
-    }
-    out
-}
-
-/// The edges of a chain below the common ancestor: what composes into `common_from_frame`.
-fn edges_below(edges: &BTreeMap<String, Edge>, chain: &[String], common: &str) -> Vec<Edge> {
-    chain
-        .iter()
-        .take_while(|f| **f != common)
-        .filter_map(|f| edges.get(f.as_str()).cloned())
-        .collect()
-}
-
-/// `common_from_frame` at `t`: the product of `parent_from_child` up the chain, or `None` when
-/// a dynamic edge has no sample near enough to interpolate.
-fn common_from_frame(edges: &[Edge], t: f64) -> Option<Isometry3<f64>> {
-    let mut common_from_frame = Isometry3::identity();
-    for e in edges.iter().rev() {
-        let p = if e.is_static {
-            *e.samples.frame_from_body.last()?
-        } else {
-            interpolate_at(&e.samples, t, TF_MAX_GAP_S)?
-        };
-        common_from_frame *= p;
-    }
-    Some(common_from_frame)
-}
-
-/// `parent_from_child = common_from_parent⁻¹ · common_from_child` at each driver stamp; stamps
-/// where a side is unavailable are dropped and counted, not filled.
-fn parent_from_child_at(
-    name: &str,
-    stamps: &[f64],
-    child_edges: &[Edge],
-    parent_edges: &[Edge],
-) -> Trajectory {
+/// `parent_from_child` at each driver stamp; stamps where a side is unavailable are dropped and
+/// counted, not filled.
+fn parent_from_child_at(name: &str, stamps: &[f64], chain: &TfChain<'_>) -> Trajectory {
     let mut traj = Trajectory::new(name);
     let mut dropped = 0usize;
     for &t in stamps {
-        match (
-            common_from_frame(child_edges, t),
-            common_from_frame(parent_edges, t),
-        ) {
-            (Some(common_from_child), Some(common_from_parent)) => {
-                traj.push(t, common_from_parent.inverse() * common_from_child)
-            }
-            _ => dropped += 1,
+        match chain.at(t) {
+            Some(p) => traj.push(t, p),
+            None => dropped += 1,
         }
     }
     if dropped > 0 {

@@ -53,6 +53,7 @@ enum DeltaUnitArg {
 pub struct CompareArgs {
     /// Ground truth: a TUM file, BAG:TOPIC (PoseStamped, PoseWithCovarianceStamped, Odometry,
     /// TransformStamped, PointStamped) or BAG:/tf:PARENT.CHILD (e.g. out.mcap:/tf:field.robot_1).
+    /// A BallArray topic (skytrack's out.mcap:/balls) scores balls instead (--ball-* options).
     #[arg(long)]
     truth: String,
     /// Estimate(s), same forms as --truth; several give one table.
@@ -113,6 +114,13 @@ pub struct CompareArgs {
     /// Do not detect poses mirrored about the field centre (always off with --association evo).
     #[arg(long)]
     no_flips: bool,
+    /// A fixed transform added to every bag's TF tree, PARENT.CHILD=X,Y,YAW_DEG or
+    /// PARENT.CHILD=X,Y,Z,ROLL_DEG,PITCH_DEG,YAW_DEG (e.g. field.map=0.4,-0.3,8); a BAG:TOPIC
+    /// pose in CHILD is moved into PARENT (repeatable).
+    #[arg(long, allow_hyphen_values = true)]
+    fixed_tf: Vec<String>,
+    #[command(flatten)]
+    balls: crate::compare_balls_cmd::BallArgs,
     /// Write the results as JSON here (one object; a list for several estimates).
     #[arg(long)]
     json: Option<PathBuf>,
@@ -131,7 +139,19 @@ pub fn run(args: CompareArgs) -> Result<()> {
         .iter()
         .map(|t| FailIf::parse(t))
         .collect::<Result<Vec<_>, _>>()?;
-    let truth = Source::parse(&args.truth)?.read(&args.truth)?;
+    let fixed = skytrack_compare::FixedTf::parse_all(&args.fixed_tf)?;
+    if crate::compare_balls_cmd::is_ball_truth(&args.truth)? {
+        let json = args.json.as_deref();
+        return crate::compare_balls_cmd::run(
+            &args.truth,
+            &args.estimate,
+            &fixed,
+            &args.balls,
+            json,
+            &thresholds,
+        );
+    }
+    let truth = Source::parse(&args.truth)?.read_with(&args.truth, &fixed)?;
     let align = match (args.align, args.correct_scale, args.align_origin) {
         (_, _, true) => AlignMode::Origin,
         (Some(AlignArg::Se3), true, _) | (Some(AlignArg::Sim3), _, _) => AlignMode::Sim3,
@@ -151,7 +171,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     };
     let mut reports = Vec::new();
     for src in &args.estimate {
-        let estimate = Source::parse(src)?.read(src)?;
+        let estimate = Source::parse(src)?.read_with(src, &fixed)?;
         let relations = if args.pose_relation.is_empty() {
             if truth.has_orientation && estimate.has_orientation {
                 vec![PoseRelation::TransPart, PoseRelation::AngleDeg]

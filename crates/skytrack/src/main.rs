@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
+mod compare_balls_cmd;
 mod compare_cmd;
 mod eval_cmd;
 mod node_cmd;
