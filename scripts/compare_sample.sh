@@ -4,7 +4,8 @@
 # the robot's own localization from the ground truth (scripts/simulate_robot_estimate.py: noise,
 # latency, a flip window, in its own `map` frame offset from `field`), and scores it with
 # `skytrack compare --align se2 --estimate-offset` (table on stdout, OUT_DIR/compare.json), each
-# number found printed beside the one injected; then once more with the latency given
+# number found printed beside the one injected, and the sample report OUT_DIR/report/index.html
+# (charts over the field and over time, tables); then once more with the latency given
 # (`--t-offset`, OUT_DIR/compare_t_offset.json), to see what the offset search costs.
 #
 # Usage: scripts/compare_sample.sh [OUT_DIR]     (default target/compare_sample)
@@ -35,7 +36,7 @@ map_offset=(0.4 -0.3 8)   # field -> map: x m, y m, yaw deg (found by --align se
 flip=(1.0 1.2)      # s after the first stamp: the robot believes itself mirrored
 
 mkdir -p "$out"
-rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare*
+rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare* "$out/report"
 "$bin" synth --scene thesis --frames "$frames" --seed 1 --out "$out/thesis"
 "$bin" replay --config "$out/thesis/config.yaml" --input "$out/thesis" --output "$out/thesis.mcap"
 "$py" scripts/simulate_robot_estimate.py "$out/thesis" "$out/${robot}_estimate" --robot "$robot" \
@@ -67,7 +68,8 @@ EOF
 echo
 echo "== skytrack compare --align se2 --estimate-offset"
 "$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --estimate-offset \
-  --json "$out/compare.json" | tee "$out/compare.txt"
+  --json "$out/compare.json" --report "$out/report" --config "$out/thesis/config.yaml" \
+  | tee "$out/compare.txt"
 summary "$out/compare.json"
 
 # The same with the latency given by hand: what is left is the alignment's and the noise's.
@@ -76,4 +78,4 @@ echo "== skytrack compare --align se2 --t-offset -$latency (the latency given)"
 "$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --t-offset "-$latency" \
   --json "$out/compare_t_offset.json" | tee "$out/compare_t_offset.txt"
 summary "$out/compare_t_offset.json"
-echo "wrote $out/compare.json, $out/compare_t_offset.json and their tables (.txt)"
+echo "wrote $out/compare.json, $out/compare_t_offset.json, their tables (.txt) and the report $out/report/index.html"

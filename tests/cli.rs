@@ -341,6 +341,7 @@ fn eval_against_measured_positions_of_the_grid_scene() {
     let truth = dir.path().join("positions.yaml");
     std::fs::write(&truth, &yaml).unwrap();
     let json = dir.path().join("positions.json");
+    let report = dir.path().join("report");
     let (ok, text, err) = run(&[
         &os("eval"),
         &os("--truth"),
@@ -349,9 +350,30 @@ fn eval_against_measured_positions_of_the_grid_scene() {
         out_mcap.as_os_str(),
         &os("--json"),
         json.as_os_str(),
+        &os("--report"),
+        report.as_os_str(),
+        &os("--config"),
+        bag.join("config.yaml").as_os_str(),
     ]);
     assert!(ok, "eval --truth: {err}");
     println!("{text}");
+    // --report: the page holds every entry and the moved one's error, and shows the charts.
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    assert_eq!(
+        html.matches("<tr><td>").count(),
+        1 + 18,
+        "overall + 18 entries"
+    );
+    assert!(html.contains("<td>robot_9</td>") && html.contains("missing"));
+    for chart in [
+        "positions.png",
+        "error_2d_per_position.png",
+        "error_2d_histogram.png",
+    ] {
+        assert!(html.contains(&format!("<img src=\"{chart}\"")), "{chart}");
+        let png = std::fs::read(report.join(chart)).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "{chart}");
+    }
     let e: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let positions = e["positions"].as_array().unwrap();

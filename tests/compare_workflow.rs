@@ -175,15 +175,56 @@ fn compare_gives_back_the_simulated_robots_latency_flips_noise_and_map() {
     // 0.45 m long, and x/y follow the yaw error through the robot's 1.5 m from the centre).
     let est = dir.path().join("estimate_map");
     let sim = simulate(&bag, &est, 0.0, MAP);
+    let report = dir.path().join("report");
+    let config = bag.join("config.yaml");
     let r = compare(
         &truth,
         &est,
         &dir.path().join("b.json"),
-        &["--align", "se2"],
+        &[
+            "--align",
+            "se2",
+            "--report",
+            report.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+        ],
     );
     assert_alignment(&r, "map", 0.8, 0.018);
     assert_flips(&r, &sim, "map");
     assert_noise(&r, "map");
+    assert_report(&report, &r);
+}
+
+/// `--report DIR`: index.html names the estimate, shows its RMSE as the JSON has it, draws the
+/// thesis field of the config, and every chart it shows is a PNG of the charts' width.
+fn assert_report(dir: &Path, r: &Value) {
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    let rmse = format!("{:.6}", f(r, &["ape", "trans_part", "rmse"]));
+    assert!(html.contains(&format!("/{ROBOT}/pose")), "{html}");
+    assert!(html.contains(&rmse), "APE rmse {rmse} not in the page");
+    assert!(html.contains("field drawn: 5.48 x 3.94 m"), "{html}");
+    let charts: Vec<&str> = html
+        .split("<img src=\"")
+        .skip(1)
+        .filter_map(|s| s.split('"').next())
+        .collect();
+    for want in [
+        "trajectories.png",
+        "ape_trans_part_over_time.png",
+        "ape_angle_deg_over_time.png",
+        "rpe_trans_part_over_time.png",
+        "ape_trans_part_histogram.png",
+        "ape_trans_part_rmse.png",
+    ] {
+        assert!(charts.contains(&want), "{want} not in {charts:?}");
+    }
+    for c in &charts {
+        let png = std::fs::read(dir.join(c)).unwrap();
+        assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{c} is not a PNG");
+        let width = u32::from_be_bytes(png[16..20].try_into().unwrap());
+        assert_eq!(width, 1100, "{c}");
+    }
 }
 
 /// The whole robot at once: latency and a `map` offset from `field`, `--align se2

@@ -130,6 +130,9 @@ pub struct Flips {
     pub stamps: Vec<f64>,
     /// Position error against the mirrored truth (how well the flipped belief fits it).
     pub trans_part_to_mirror: Option<Stats>,
+    /// Where each flipped estimate put itself, x/y in the truth's frame (for plots).
+    #[serde(skip)]
+    pub positions_xy: Vec<[f64; 2]>,
 }
 
 /// The result for one estimate: the contract's `--json` object, and the arrays behind it.
@@ -376,9 +379,11 @@ fn exclude_flips(
     let mut keep = Vec::new();
     let mut stamps = Vec::new();
     let mut to_mirror = Vec::new();
+    let mut positions_xy = Vec::new();
     for (i, (t, e)) in assoc.truth.frame_from_body.iter().zip(seen).enumerate() {
         if is_flipped(t, e, f, orient) {
             stamps.push(assoc.estimate.stamps[i]);
+            positions_xy.push([e.translation.x, e.translation.y]);
             to_mirror.push((e.translation.vector - mirrored(t).translation.vector).norm());
         } else {
             keep.push(i);
@@ -391,6 +396,7 @@ fn exclude_flips(
         count: stamps.len(),
         stamps,
         trans_part_to_mirror: Stats::of(&to_mirror),
+        positions_xy,
     }
 }
 

@@ -20,6 +20,7 @@ pub mod balls;
 pub mod compare;
 /// [`CompareError`], what stops a comparison.
 pub mod error;
+pub mod html_report;
 pub mod metrics;
 pub mod offset;
 pub mod source;
@@ -35,6 +36,7 @@ pub use compare::{
     Errors, FailIf, FlipOptions, Flips, Metric, Options, Report, RpeOptions, compare, format_table,
 };
 pub use error::CompareError;
+pub use html_report::write_report;
 pub use metrics::{DeltaUnit, PoseRelation};
 pub use offset::{AlignmentFit, OffsetEstimate, estimate_offset, estimate_offset_aligned};
 pub use source::Source;

@@ -30,6 +30,7 @@
 /// [`EvalError`], what reading a bag for scoring fails on.
 pub mod error;
 pub mod positions;
+pub mod positions_report;
 pub mod report;
 
 use std::collections::{BTreeMap, HashMap};
@@ -45,6 +46,7 @@ use tracing::warn;
 
 pub use error::EvalError;
 pub use positions::{PositionsEvaluation, TruthError, TruthPositions, evaluate_positions_files};
+pub use positions_report::write_positions_report;
 
 /// Parent frame of every scored transform (contract).
 pub use skytrack_msgs::frames::FIELD_FRAME;

@@ -41,6 +41,24 @@ pub struct FieldLines {
     pub width_m: f64,
 }
 
+impl std::str::FromStr for FieldLines {
+    type Err = String;
+
+    /// `LENGTHxWIDTH` in metres, both positive (`9x6`, `5.48x3.94`).
+    fn from_str(text: &str) -> Result<Self, String> {
+        let bad = || format!("{text:?}: expected LENGTHxWIDTH in metres, e.g. 9x6 or 5.48x3.94");
+        let (l, w) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+        let (length_m, width_m) = (
+            l.trim().parse::<f64>().map_err(|_| bad())?,
+            w.trim().parse::<f64>().map_err(|_| bad())?,
+        );
+        if !(length_m > 0.0 && width_m > 0.0 && length_m.is_finite() && width_m.is_finite()) {
+            return Err(bad());
+        }
+        Ok(Self { length_m, width_m })
+    }
+}
+
 /// One robot (or object) on the field map: the truth as a line, the estimate as points coloured
 /// by their error, and marked points (e.g. poses found mirrored) as crosses.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -53,6 +71,8 @@ pub struct Track {
     pub estimate_xy_error: Vec<([f64; 2], f64)>,
     /// Drawn as red crosses (left out of the errors, e.g. flips).
     pub marked_xy: Vec<[f64; 2]>,
+    /// Single reference points (e.g. hand-measured positions), drawn as black rings.
+    pub reference_xy: Vec<[f64; 2]>,
 }
 
 /// A named line of (x, y) points, or for [`histogram`] a named set of values (y unused).
@@ -150,6 +170,7 @@ pub fn field_map(
             .iter()
             .chain(t.estimate_xy_error.iter().map(|(p, _)| p))
             .chain(&t.marked_xy)
+            .chain(&t.reference_xy)
             .map(|p| p[0])
     });
     let ys = tracks.iter().flat_map(|t| {
@@ -157,6 +178,7 @@ pub fn field_map(
             .iter()
             .chain(t.estimate_xy_error.iter().map(|(p, _)| p))
             .chain(&t.marked_xy)
+            .chain(&t.reference_xy)
             .map(|p| p[1])
     });
     let field_x = field.map(|f| f.length_m / 2.0 + 0.3);
@@ -222,9 +244,17 @@ pub fn field_map(
                         .map(|p| Cross::new((p[0], p[1]), 5, RED.stroke_width(2))),
                 )
                 .map_err(msg)?;
+            chart
+                .draw_series(
+                    t.reference_xy
+                        .iter()
+                        .map(|p| Circle::new((p[0], p[1]), 6, BLACK.stroke_width(2))),
+                )
+                .map_err(msg)?;
             if let Some(p) = t
                 .truth_xy
                 .first()
+                .or(t.reference_xy.first())
                 .or(t.estimate_xy_error.first().map(|(p, _)| p))
             {
                 chart
@@ -549,6 +579,7 @@ mod tests {
             truth_xy: vec![[0.0, 0.0], [1.0, 0.5]],
             estimate_xy_error: vec![([0.0, 0.02], 0.0), ([1.0, 0.52], 1.0)],
             marked_xy: vec![[-1.0, -0.5]],
+            reference_xy: vec![[2.0, 1.0]],
         };
         let field = FieldLines {
             length_m: 5.48,
@@ -612,6 +643,17 @@ mod tests {
         let e = field_map(&path, "t", None, &[], "m").unwrap_err();
         assert!(e.to_string().contains("empty.png"), "{e}");
         assert!(!path.exists());
+    }
+
+    #[test]
+    fn field_sizes_parse() {
+        let f: FieldLines = "5.48x3.94".parse().unwrap();
+        assert_eq!((f.length_m, f.width_m), (5.48, 3.94));
+        assert!("9X6".parse::<FieldLines>().is_ok());
+        for bad in ["9", "9x", "x6", "-9x6", "9x0", "nanx6", "9x6x2"] {
+            let e = bad.parse::<FieldLines>().unwrap_err();
+            assert!(e.contains(bad), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -9,6 +9,7 @@ use skytrack_compare::{
     AlignMode, Association, DeltaUnit, FailIf, FlipOptions, Metric, Options, PoseRelation,
     RpeOptions, Source,
 };
+use skytrack_plots::FieldLines;
 
 #[derive(Clone, Copy, ValueEnum)]
 enum MetricArg {
@@ -131,6 +132,16 @@ pub struct CompareArgs {
     /// Exit non-zero when a threshold is broken, e.g. 'ape.trans_part.rmse > 0.10' (repeatable).
     #[arg(long)]
     fail_if: Vec<String>,
+    /// Write charts (trajectories over the field coloured by error, error over time, histogram,
+    /// RMSE per estimate) and DIR/index.html with the tables.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// The field drawn in --report's map, LENGTHxWIDTH in metres (e.g. 9x6, 5.48x3.94).
+    #[arg(long, conflicts_with = "config")]
+    field: Option<FieldLines>,
+    /// A skytrack config whose `field:` --report draws.
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 pub fn run(args: CompareArgs) -> Result<()> {
@@ -236,6 +247,20 @@ pub fn run(args: CompareArgs) -> Result<()> {
             }
         }
     }
+    if let Some(dir) = &args.report {
+        let field = report_field(args.field, args.config.as_deref())?;
+        let command: Vec<String> = std::env::args().collect();
+        let intro = [format!("command: {}", command.join(" "))];
+        let written = skytrack_compare::write_report(dir, &reports, field, &intro)
+            .with_context(|| format!("writing the report into {}", dir.display()))?;
+        eprintln!(
+            "wrote {} files into {} (open {})",
+            written.len(),
+            dir.display(),
+            dir.join(skytrack_compare::html_report::files::INDEX)
+                .display()
+        );
+    }
     let mut broken = Vec::new();
     for r in &reports {
         for t in &thresholds {
@@ -248,4 +273,22 @@ pub fn run(args: CompareArgs) -> Result<()> {
         bail!("threshold broken: {}", broken.join("; "));
     }
     Ok(())
+}
+
+/// The field `--report` draws: `--field`, else the `field:` of `--config`, else none.
+pub(crate) fn report_field(
+    field: Option<FieldLines>,
+    config: Option<&std::path::Path>,
+) -> Result<Option<FieldLines>> {
+    Ok(match (field, config) {
+        (Some(f), _) => Some(f),
+        (None, Some(path)) => {
+            let c = skytrack_config::Config::load(path)?;
+            Some(FieldLines {
+                length_m: c.field.length,
+                width_m: c.field.width,
+            })
+        }
+        (None, None) => None,
+    })
 }

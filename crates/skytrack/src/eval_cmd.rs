@@ -24,6 +24,16 @@ pub struct EvalArgs {
     /// numbers and the overall ones) as JSON here.
     #[arg(long)]
     json: Option<PathBuf>,
+    /// With --truth: write charts (the field with each measured spot and its mean detection,
+    /// the error per position, their histogram) and DIR/index.html with the tables.
+    #[arg(long, requires = "truth")]
+    report: Option<PathBuf>,
+    /// The field drawn in --report's map, LENGTHxWIDTH in metres (e.g. 9x6, 5.48x3.94).
+    #[arg(long, conflicts_with = "config")]
+    field: Option<skytrack_plots::FieldLines>,
+    /// A skytrack config whose `field:` --report draws.
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 pub fn run(args: EvalArgs) -> Result<()> {
@@ -37,10 +47,24 @@ pub fn run(args: EvalArgs) -> Result<()> {
             args.estimate_topic
         );
         print!("{}", skytrack_eval::positions::table(&title, &evaluation));
-        return write_json(
+        write_json(
             args.json.as_deref(),
             serde_json::to_string_pretty(&evaluation),
-        );
+        )?;
+        if let Some(dir) = &args.report {
+            let field = crate::compare_cmd::report_field(args.field, args.config.as_deref())?;
+            let intro = [title];
+            let written = skytrack_eval::write_positions_report(dir, &evaluation, field, &intro)
+                .with_context(|| format!("writing the report into {}", dir.display()))?;
+            eprintln!(
+                "wrote {} files into {} (open {})",
+                written.len(),
+                dir.display(),
+                dir.join(skytrack_eval::positions_report::files::INDEX)
+                    .display()
+            );
+        }
+        return Ok(());
     }
     let Some(input) = &args.input else {
         anyhow::bail!("give --input BAG, or --truth POSITIONS.yaml --estimate BAG");
