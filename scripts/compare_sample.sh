@@ -2,7 +2,8 @@
 # The after-the-game workflow on synthetic data, end to end: renders a thesis scene (exact ground
 # truth), replays it through skytrack (its /tf is the truth a robot is scored against), simulates
 # the robot's own localization from the ground truth (scripts/simulate_robot_estimate.py: noise,
-# latency, a flip window, in its own `map` frame offset from `field`), and scores it with
+# latency, a flip window, in its own `map` frame offset from `field`, stating its noise as a
+# PoseWithCovarianceStamped covariance), and scores it with
 # `skytrack compare --align se2 --estimate-offset` (table on stdout, OUT_DIR/compare.json), each
 # number found printed beside the one injected, and the sample report OUT_DIR/report/index.html
 # (charts over the field and over time, tables); then once more with the latency given
@@ -41,7 +42,7 @@ rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare*
 "$bin" replay --config "$out/thesis/config.yaml" --input "$out/thesis" --output "$out/thesis.mcap"
 "$py" scripts/simulate_robot_estimate.py "$out/thesis" "$out/${robot}_estimate" --robot "$robot" \
   --rate 30 --seed 1 --latency "$latency" --noise-pos "$noise_pos" --noise-yaw-deg "$noise_yaw" \
-  --map-offset "${map_offset[@]}" --flip "${flip[@]}" | tee "$out/${robot}_estimate.json"
+  --map-offset "${map_offset[@]}" --flip "${flip[@]}" --covariance 1 | tee "$out/${robot}_estimate.json"
 echo
 echo "injected: latency $latency s (offset -$latency expected), noise $noise_pos m per axis, $noise_yaw deg," \
   "field -> map ${map_offset[*]}, flip window ${flip[*]} s"
@@ -62,6 +63,9 @@ print(f"field->map x    {a['translation'][0]:+10.4f}    {mx:+10.4f}  m")
 print(f"field->map y    {a['translation'][1]:+10.4f}    {my:+10.4f}  m")
 print(f"flips           {r['flips']['count']:10d}    {sim['flipped']:10d}")
 print(f"trans rmse m    {r['ape']['trans_part']['rmse']:10.4f}    {noise * math.sqrt(2):10.4f}  (sqrt(2) x noise)")
+n = r.get('nees')
+if n:
+    print(f"NEES mean       {n['mean']:10.3f}    {n['dof']:10d}  (dof; consistent in [{n['mean_interval_95'][0]:.2f}, {n['mean_interval_95'][1]:.2f}]: {n['consistent']})")
 EOF
 }
 

@@ -17,6 +17,8 @@ record it:
   map       the pose expressed in `map`, which lies at --map-offset X Y YAW_DEG in `field`
             (`field -> map`): estimate = inverse(field_from_map) * pose
   latency   the pose of time t stamped t + --latency seconds (header stamp and log time)
+  covariance  with --covariance K, PoseWithCovarianceStamped instead, stating K times the
+            injected noise (x, y, yaw) as its covariance, for `skytrack compare`'s NEES
 
 With --balls TOPIC it also writes the robot's ball estimates, for `skytrack compare`'s ball
 scoring against skytrack's /balls:
@@ -40,7 +42,7 @@ count, the offset and the stamps), so a test can check `skytrack compare` agains
 
 usage: simulate_robot_estimate.py BAG OUT [--robot robot_1] [--topic /robot_1/pose] [--frame map]
            [--rate 30] [--noise-pos 0.01] [--noise-yaw-deg 1.0] [--latency 0.05]
-           [--map-offset X Y YAW_DEG] [--flip FROM TO] [--phase S] [--seed 1]
+           [--map-offset X Y YAW_DEG] [--flip FROM TO] [--phase S] [--seed 1] [--covariance K]
            [--balls TOPIC [--ball-type BallArray|PointStamped] [--ball-frame base_footprint]
             [--ball-noise 0.02] [--ball-miss N] [--ball-false N]]
 """
@@ -82,6 +84,9 @@ def parse_args(argv):
                    help="the first pose's time after the truth's first stamp, seconds (default: drawn "
                         "from the seed in [0, 1/RATE): the robot's clock is not the camera's)")
     p.add_argument('--seed', type=int, default=1, help='noise seed (default 1)')
+    p.add_argument('--covariance', type=float, default=None, metavar='K',
+                   help='write PoseWithCovarianceStamped stating K times the injected noise as its '
+                        'covariance (1: honest, 0.5: overconfident); default: PoseStamped')
     p.add_argument('--balls', default=None, metavar='TOPIC',
                    help="also write the robot's ball estimates on TOPIC, and its pose on /tf "
                         "(default: no balls)")
@@ -315,18 +320,24 @@ def main(argv):
     with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         if a.balls:
             write_balls(a, writer, ts, T, header, poses, ball_msgs)
-        conn = writer.add_connection(a.topic, 'geometry_msgs/msg/PoseStamped', typestore=ts)
+        msgtype = ('geometry_msgs/msg/PoseWithCovarianceStamped' if a.covariance is not None
+                   else 'geometry_msgs/msg/PoseStamped')
+        conn = writer.add_connection(a.topic, msgtype, typestore=ts)
         for ns, p, q in poses:
-            msg = T['geometry_msgs/msg/PoseStamped'](
-                header=T['std_msgs/msg/Header'](
-                    stamp=T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000,
-                                                           nanosec=ns % 1_000_000_000),
-                    frame_id=a.frame),
-                pose=T['geometry_msgs/msg/Pose'](
-                    position=T['geometry_msgs/msg/Point'](x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                    orientation=T['geometry_msgs/msg/Quaternion'](
-                        x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3]))))
-            writer.write(conn, ns, ts.serialize_cdr(msg, 'geometry_msgs/msg/PoseStamped'))
+            pose = T['geometry_msgs/msg/Pose'](
+                position=T['geometry_msgs/msg/Point'](x=float(p[0]), y=float(p[1]), z=float(p[2])),
+                orientation=T['geometry_msgs/msg/Quaternion'](
+                    x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])))
+            hdr = T['std_msgs/msg/Header'](
+                stamp=T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000,
+                                                       nanosec=ns % 1_000_000_000),
+                frame_id=a.frame)
+            if a.covariance is not None:
+                msg = T[msgtype](header=hdr, pose=T['geometry_msgs/msg/PoseWithCovariance'](
+                    pose=pose, covariance=stated_covariance(a)))
+            else:
+                msg = T[msgtype](header=hdr, pose=pose)
+            writer.write(conn, ns, ts.serialize_cdr(msg, msgtype))
 
     print(json.dumps({
         'bag': str(out),
@@ -349,6 +360,17 @@ def main(argv):
         'seed': a.seed,
         **({'balls': ball_info} if a.balls else {}),
     }, indent=2))
+
+
+def stated_covariance(a):
+    """The 6x6 covariance the robot states, row-major: the injected noise times --covariance
+    (1: honest; below 1: overconfident) in x, y and yaw; z, roll and pitch 1e-6 (held)."""
+    k = a.covariance
+    c = np.zeros(36)
+    c[0] = c[7] = (k * a.noise_pos) ** 2
+    c[14] = c[21] = c[28] = 1e-6
+    c[35] = (k * math.radians(a.noise_yaw_deg)) ** 2
+    return c
 
 
 def write_balls(a, writer, ts, T, header, poses, ball_msgs):

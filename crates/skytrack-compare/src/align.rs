@@ -60,7 +60,8 @@ impl Alignment {
         }
     }
 
-    fn rotation_matrix(&self) -> Matrix3<f64> {
+    /// `R` as a matrix (poses and covariances are turned by it).
+    pub fn rotation_matrix(&self) -> Matrix3<f64> {
         Matrix3::from_fn(|i, j| self.rotation[i][j])
     }
 

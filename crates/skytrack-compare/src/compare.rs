@@ -11,6 +11,7 @@ use crate::align::{self, AlignMode, Alignment};
 use crate::associate::{Associated, Association, associate};
 use crate::error::CompareError;
 use crate::metrics::{self, DeltaUnit, PoseRelation, yaw_error};
+use crate::nees::{Nees, planar_nees};
 use crate::offset::{OffsetEstimate, estimate_offset, estimate_offset_aligned};
 use crate::stats::Stats;
 use crate::trajectory::Trajectory;
@@ -166,6 +167,9 @@ pub struct Report {
     pub flips: Option<Flips>,
     /// Index pairs RPE was computed over (0 without RPE).
     pub rpe_pairs: usize,
+    /// Covariance consistency, when the estimate states covariances (PoseWithCovarianceStamped,
+    /// Odometry).
+    pub nees: Option<Nees>,
     /// Every APE error per relation, for plots and exports (not in the JSON).
     #[serde(skip)]
     pub ape_errors: BTreeMap<PoseRelation, Errors>,
@@ -246,6 +250,26 @@ pub fn compare(
         },
         flips,
         rpe_pairs: 0,
+        nees: assoc
+            .estimate
+            .has_covariance()
+            .then(|| {
+                let (rotation, scale) = alignment
+                    .as_ref()
+                    .map_or((nalgebra::Matrix3::identity(), 1.0), |a| {
+                        (a.rotation_matrix(), a.scale)
+                    });
+                planar_nees(
+                    &truth_poses,
+                    &est_poses,
+                    &assoc.estimate.stamps,
+                    &assoc.estimate.covariance,
+                    &rotation,
+                    scale,
+                    truth.has_orientation && estimate.has_orientation,
+                )
+            })
+            .flatten(),
         ape_errors: BTreeMap::new(),
         rpe_errors: BTreeMap::new(),
         paired: (assoc.truth.clone(), {
@@ -572,6 +596,27 @@ pub fn format_table(reports: &[Report]) -> String {
                 let _ = write!(out, ", {:.4} m rmse to the mirrored truth", s.rmse);
             }
             let _ = writeln!(out);
+        }
+        if let Some(n) = &r.nees {
+            let _ = writeln!(
+                out,
+                "  NEES (x, y{}; dof {}): mean {:.3} (consistent in [{:.3}, {:.3}]: {}), median {:.3}, {:.1}% under chi2 95% {:.3}, n {}{}",
+                if n.dof == 3 { ", yaw" } else { "" },
+                n.dof,
+                n.mean,
+                n.mean_interval_95[0],
+                n.mean_interval_95[1],
+                if n.consistent { "yes" } else { "no" },
+                n.median,
+                100.0 * n.within_95,
+                n.chi2_95,
+                n.n,
+                if n.skipped > 0 {
+                    format!(" ({} skipped: covariance not positive definite)", n.skipped)
+                } else {
+                    String::new()
+                }
+            );
         }
         let _ = writeln!(
             out,

@@ -25,6 +25,8 @@ pub mod files {
     pub const APE_TRANS_HISTOGRAM: &str = "ape_trans_part_histogram.png";
     /// APE trans_part RMSE per estimate.
     pub const APE_TRANS_BARS: &str = "ape_trans_part_rmse.png";
+    /// NEES over time (when the estimate states covariances).
+    pub const NEES_OVER_TIME: &str = "nees_over_time.png";
     /// APE angle_deg RMSE per estimate (when computed).
     pub const APE_ANGLE_BARS: &str = "ape_angle_deg_rmse.png";
 }
@@ -131,6 +133,33 @@ pub fn write_report(
         let result =
             skytrack_plots::lines(&path, title, "time since the first pose (s)", unit, &series);
         chart(file, title, result)?;
+    }
+    let nees: Vec<Series> = reports
+        .iter()
+        .zip(&names)
+        .filter_map(|(r, name)| {
+            r.nees.as_ref().map(|n| Series {
+                name: format!("{name} (dof {})", n.dof),
+                points: over_time_points(
+                    &Errors {
+                        stamps: n.values.iter().map(|v| v.0).collect(),
+                        values: n.values.iter().map(|v| v.1).collect(),
+                    },
+                    t0,
+                ),
+            })
+        })
+        .collect();
+    if !nees.is_empty() {
+        let title = "NEES over time (mean = dof when the stated covariance is right)";
+        let result = skytrack_plots::lines(
+            &dir.join(files::NEES_OVER_TIME),
+            title,
+            "time since the first pose (s)",
+            "NEES",
+            &nees,
+        );
+        chart(files::NEES_OVER_TIME, title, result)?;
     }
     let histogram: Vec<Series> = reports
         .iter()
@@ -259,6 +288,7 @@ fn page(
             "APE trans max m",
             "APE angle rmse deg",
             "RPE trans rmse m",
+            "NEES mean (dof)",
         ]
         .map(String::from)
         .to_vec(),
@@ -281,6 +311,14 @@ fn page(
                     cell(r.ape.get("trans_part"), |s| s.max),
                     cell(r.ape.get("angle_deg"), |s| s.rmse),
                     cell(r.rpe.get("trans_part"), |s| s.rmse),
+                    r.nees.as_ref().map_or("-".into(), |n| {
+                        format!(
+                            "{:.3} ({}){}",
+                            n.mean,
+                            n.dof,
+                            if n.consistent { "" } else { " inconsistent" }
+                        )
+                    }),
                 ]
             })
             .collect(),
@@ -322,6 +360,26 @@ fn estimate_section(r: &Report, name: &str) -> Section {
         paragraphs.push(format!(
             "flipped (mirrored about the field centre, excluded from the statistics): {}{fit}",
             f.count
+        ));
+    }
+    if let Some(n) = &r.nees {
+        paragraphs.push(format!(
+            "NEES over x, y{} ({} dof, {} pairs with a covariance{}): mean {:.3}, consistent when in [{:.3}, {:.3}]: {}; median {:.3}; {:.1} % under the chi-square 95 % bound {:.3}",
+            if n.dof == 3 { ", yaw" } else { "" },
+            n.dof,
+            n.n,
+            if n.skipped > 0 {
+                format!(", {} skipped: not positive definite", n.skipped)
+            } else {
+                String::new()
+            },
+            n.mean,
+            n.mean_interval_95[0],
+            n.mean_interval_95[1],
+            if n.consistent { "yes" } else { "no" },
+            n.median,
+            100.0 * n.within_95,
+            n.chi2_95
         ));
     }
     let mut rows = Vec::new();

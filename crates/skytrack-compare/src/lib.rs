@@ -22,6 +22,7 @@ pub mod compare;
 pub mod error;
 pub mod html_report;
 pub mod metrics;
+pub mod nees;
 pub mod offset;
 pub mod source;
 pub mod stats;
@@ -38,6 +39,7 @@ pub use compare::{
 pub use error::CompareError;
 pub use html_report::write_report;
 pub use metrics::{DeltaUnit, PoseRelation};
+pub use nees::Nees;
 pub use offset::{AlignmentFit, OffsetEstimate, estimate_offset, estimate_offset_aligned};
 pub use source::Source;
 pub use stats::Stats;

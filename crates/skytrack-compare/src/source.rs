@@ -138,16 +138,30 @@ impl Source {
     }
 }
 
-/// Each pose whose frame is a fixed transform's CHILD becomes `PARENT_from_CHILD · pose`.
+/// Each pose whose frame is a fixed transform's CHILD becomes `PARENT_from_CHILD · pose`, its
+/// covariance rotated with it.
 fn move_into_fixed_parents(traj: &mut Trajectory, frames: &[String], fixed: &[FixedTf]) {
     if fixed.is_empty() {
         return;
     }
-    for (pose, frame) in traj.frame_from_body.iter_mut().zip(frames) {
+    for (i, frame) in frames.iter().enumerate().take(traj.len()) {
         if let Some(f) = fixed.iter().find(|f| f.child == *frame) {
-            *pose = f.parent_from_child * *pose;
+            traj.frame_from_body[i] = f.parent_from_child * traj.frame_from_body[i];
+            if let Some(c) = traj.covariance.get_mut(i).and_then(Option::as_mut) {
+                *c = crate::nees::rotate_covariance(
+                    c,
+                    f.parent_from_child.rotation.to_rotation_matrix().matrix(),
+                    1.0,
+                );
+            }
         }
     }
+}
+
+/// A covariance as the message states it, or None for the all-zero one ROS uses for "not
+/// given" (and for a non-finite one).
+fn stated_covariance(c: &[f64; 36]) -> Option<[f64; 36]> {
+    (c.iter().all(|v| v.is_finite()) && c.iter().any(|v| *v != 0.0)).then_some(*c)
 }
 
 fn bag_err(path: &Path) -> impl Fn(skytrack_bag::BagError) -> CompareError + '_ {
@@ -222,38 +236,41 @@ fn read_topic_frames(path: &Path, topic: &str) -> Result<(Trajectory, Vec<String
     let mut skipped = 0usize;
     let mut frames: HashSet<String> = HashSet::new();
     let mut pose_frames: Vec<String> = Vec::new();
-    let decode = |m: &RawMessage| -> Result<Option<(f64, Isometry3<f64>, String)>, CompareError> {
+    type Decoded = (f64, Isometry3<f64>, String, Option<[f64; 36]>);
+    let decode = |m: &RawMessage| -> Result<Option<Decoded>, CompareError> {
         let e = bag_err(path);
         Ok(match m.type_name.as_str() {
             t if t == PoseStamped::TYPE_NAME => {
                 let v: PoseStamped = m.decode().map_err(e)?;
-                pose_of(&v.pose).map(|p| (stamp(&v.header), p, v.header.frame_id))
+                pose_of(&v.pose).map(|p| (stamp(&v.header), p, v.header.frame_id, None))
             }
             t if t == PoseWithCovarianceStamped::TYPE_NAME => {
                 let v: PoseWithCovarianceStamped = m.decode().map_err(e)?;
-                pose_of(&v.pose.pose).map(|p| (stamp(&v.header), p, v.header.frame_id))
+                let cov = stated_covariance(&v.pose.covariance);
+                pose_of(&v.pose.pose).map(|p| (stamp(&v.header), p, v.header.frame_id, cov))
             }
             t if t == Odometry::TYPE_NAME => {
                 let v: Odometry = m.decode().map_err(e)?;
-                pose_of(&v.pose.pose).map(|p| (stamp(&v.header), p, v.header.frame_id))
+                let cov = stated_covariance(&v.pose.covariance);
+                pose_of(&v.pose.pose).map(|p| (stamp(&v.header), p, v.header.frame_id, cov))
             }
             t if t == TransformStamped::TYPE_NAME => {
                 let v: TransformStamped = m.decode().map_err(e)?;
-                transform_of(&v).map(|p| (stamp(&v.header), p, v.header.frame_id))
+                transform_of(&v).map(|p| (stamp(&v.header), p, v.header.frame_id, None))
             }
             _ => {
                 let v: PointStamped = m.decode().map_err(e)?;
                 let p = v.point;
                 pose_from_parts([p.x, p.y, p.z], [0.0, 0.0, 0.0, 1.0])
-                    .map(|pose| (stamp(&v.header), pose, v.header.frame_id))
+                    .map(|pose| (stamp(&v.header), pose, v.header.frame_id, None))
             }
         })
     };
     for m in reader.messages(Some(&[topic])).map_err(bag_err(path))? {
         let m = m.map_err(bag_err(path))?;
         match decode(&m)? {
-            Some((t, pose, frame)) => {
-                traj.push(t, pose);
+            Some((t, pose, frame, cov)) => {
+                traj.push_with_covariance(t, pose, cov);
                 if !frames.contains(&frame) {
                     frames.insert(frame.clone());
                 }

@@ -17,6 +17,10 @@ pub struct Trajectory {
     /// False when the source carries positions only (PointStamped): orientations are identity
     /// and relations that need them are refused.
     pub has_orientation: bool,
+    /// Per pose, the row-major 6x6 covariance over (x, y, z, rotation about x, y, z) in the
+    /// fixed frame, as ROS's PoseWithCovariance; None where the source gives none. As long as
+    /// `stamps`.
+    pub covariance: Vec<Option<[f64; 36]>>,
 }
 
 impl Trajectory {
@@ -27,6 +31,7 @@ impl Trajectory {
             stamps: Vec::new(),
             frame_from_body: Vec::new(),
             has_orientation: true,
+            covariance: Vec::new(),
         }
     }
 
@@ -43,8 +48,24 @@ impl Trajectory {
     /// Appends a pose at `stamp` (s) without re-sorting; call [`Self::sort`] after out-of-order
     /// pushes.
     pub fn push(&mut self, stamp: f64, pose: Isometry3<f64>) {
+        self.push_with_covariance(stamp, pose, None);
+    }
+
+    /// [`Self::push`] with the pose's covariance (see [`Self::covariance`]).
+    pub fn push_with_covariance(
+        &mut self,
+        stamp: f64,
+        pose: Isometry3<f64>,
+        covariance: Option<[f64; 36]>,
+    ) {
         self.stamps.push(stamp);
         self.frame_from_body.push(pose);
+        self.covariance.push(covariance);
+    }
+
+    /// Whether any pose carries a covariance.
+    pub fn has_covariance(&self) -> bool {
+        self.covariance.iter().any(Option::is_some)
     }
 
     /// Sorts by stamp (stable: messages with equal stamps keep their order).
@@ -53,6 +74,13 @@ impl Trajectory {
         idx.sort_by(|&a, &b| self.stamps[a].total_cmp(&self.stamps[b]));
         self.stamps = idx.iter().map(|&i| self.stamps[i]).collect();
         self.frame_from_body = idx.iter().map(|&i| self.frame_from_body[i]).collect();
+        self.covariance = idx.iter().map(|&i| self.covariance_at(i)).collect();
+    }
+
+    /// The covariance of pose `i` (None also past the end, for trajectories whose fields were
+    /// filled by hand).
+    pub fn covariance_at(&self, i: usize) -> Option<[f64; 36]> {
+        self.covariance.get(i).copied().flatten()
     }
 
     /// The subset at `ids`, in that order.
@@ -62,6 +90,7 @@ impl Trajectory {
             stamps: ids.iter().map(|&i| self.stamps[i]).collect(),
             frame_from_body: ids.iter().map(|&i| self.frame_from_body[i]).collect(),
             has_orientation: self.has_orientation,
+            covariance: ids.iter().map(|&i| self.covariance_at(i)).collect(),
         }
     }
 

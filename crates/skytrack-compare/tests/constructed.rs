@@ -376,3 +376,107 @@ fn bag_sources_agree_and_bad_ones_name_the_problem() {
     let e = err("/no/such/file.txt".into());
     assert!(e.contains("/no/such/file.txt"), "{e}");
 }
+
+/// NEES end to end: a robot bag's PoseWithCovarianceStamped in `map`, turned 90° and shifted
+/// from `field` (`--fixed-tf field.map=...`), with noise drawn from the covariance it states
+/// (5 cm along map x, 1 cm along map y, 2° yaw). Read with the fixed transform, the poses and
+/// the covariances turn into `field` together and the NEES is consistent; the same robot stating
+/// half its noise is not; Odometry with ROS's all-zero "no covariance" gives no NEES at all.
+#[test]
+fn nees_of_a_covariance_topic_in_a_turned_map() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    use skytrack_compare::FixedTf;
+    use skytrack_msgs::geometry_msgs::{PoseWithCovariance, PoseWithCovarianceStamped};
+
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("robot.mcap");
+    let fixed = FixedTf::parse("field.map=0.4,-0.3,90").unwrap();
+    let map_from_field = fixed.parent_from_child.inverse();
+    let (sx, sy, syaw) = (0.05, 0.01, 2f64.to_radians());
+    let stated = |scale: f64| {
+        let mut c = [0.0; 36];
+        c[0] = (scale * sx).powi(2);
+        c[7] = (scale * sy).powi(2);
+        c[14] = 1e-4;
+        c[21] = 1e-4;
+        c[28] = 1e-4;
+        c[35] = (scale * syaw).powi(2);
+        c
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut truth = Trajectory::new("truth");
+    let mut w = BagWriter::create(&bag, WriterOptions::default()).unwrap();
+    for i in 0..1500 {
+        let t = 1.0 + i as f64 / 30.0;
+        let field_from_base = robot(t);
+        truth.push(t, field_from_base);
+        let map_from_base = map_from_field * field_from_base;
+        let noisy = Isometry3::from_parts(
+            Translation3::new(
+                map_from_base.translation.x + Normal::new(0.0, sx).unwrap().sample(&mut rng),
+                map_from_base.translation.y + Normal::new(0.0, sy).unwrap().sample(&mut rng),
+                map_from_base.translation.z,
+            ),
+            UnitQuaternion::from_axis_angle(
+                &Vector3::z_axis(),
+                Normal::new(0.0, syaw).unwrap().sample(&mut rng),
+            ) * map_from_base.rotation,
+        );
+        let ns = (t * 1e9).round() as u64;
+        for (topic, scale) in [("/pose", 1.0), ("/overconfident", 0.5)] {
+            let msg = PoseWithCovarianceStamped {
+                header: header(t, "map"),
+                pose: PoseWithCovariance {
+                    pose: pose_msg(&noisy),
+                    covariance: stated(scale),
+                },
+            };
+            w.write(topic, ns, &msg).unwrap();
+        }
+        let mut odom = Odometry {
+            header: header(t, "map"),
+            child_frame_id: "base".into(),
+            ..Odometry::default()
+        };
+        odom.pose.pose = pose_msg(&noisy);
+        w.write("/odom", ns, &odom).unwrap();
+    }
+    w.finish().unwrap();
+    let b = bag.display().to_string();
+    let fixed = [fixed];
+    let read = |topic: &str| {
+        let s = format!("{b}:{topic}");
+        Source::parse(&s).unwrap().read_with(&s, &fixed).unwrap()
+    };
+    let est = read("/pose");
+    assert_eq!(est.covariance.iter().flatten().count(), 1500);
+    // The truth's last stamp rounds a hair before the estimate's: 1499 of 1500 pairs.
+    let summary = |n: &skytrack_compare::Nees| {
+        format!(
+            "dof {} n {} mean {:.4} in {:?}: {}, within 95% {:.4}",
+            n.dof, n.n, n.mean, n.mean_interval_95, n.consistent, n.within_95
+        )
+    };
+    let r = compare(&truth, &est, &ape_only()).unwrap();
+    let n = r.nees.as_ref().unwrap();
+    println!("consistent: {}", summary(n));
+    assert!(n.dof == 3 && n.n >= 1498, "{}", summary(n));
+    assert!(
+        n.consistent && (n.mean - 3.0).abs() < 0.25,
+        "{}",
+        summary(n)
+    );
+    assert!((n.within_95 - 0.95).abs() < 0.02, "{}", summary(n));
+    let over = compare(&truth, &read("/overconfident"), &ape_only()).unwrap();
+    let n = over.nees.as_ref().unwrap();
+    println!("overconfident: {}", summary(n));
+    assert!(
+        !n.consistent && (n.mean - 12.0).abs() < 1.0,
+        "{}",
+        summary(n)
+    );
+    let odom = read("/odom");
+    assert!(!odom.has_covariance());
+    assert_eq!(compare(&truth, &odom, &ape_only()).unwrap().nees, None);
+}
