@@ -181,7 +181,7 @@ pub enum DeltaUnit {
 /// the last one reaches δ; with `all_pairs`, from every pose the later pose whose path distance
 /// from it is nearest δ, kept when within `tol · δ` of it (evo's `--delta_tol` is relative).
 /// Degrees/radians: as metres without `all_pairs`, with the angle turned between consecutive
-/// poses in place of the distance (all pairs by angle are not implemented yet).
+/// poses in place of the distance (all pairs: the direct angle between the two poses, as evo).
 pub fn rpe_pairs(
     poses: &[Isometry3<f64>],
     delta: f64,
@@ -211,26 +211,69 @@ pub fn rpe_pairs(
                     "--delta {delta} with an angle unit: a positive angle is needed"
                 )));
             }
-            if all_pairs {
-                return Err(CompareError::Invalid(
-                    "--all-pairs with --delta-unit d or r is not implemented yet".into(),
-                ));
-            }
             let to_unit = if unit == DeltaUnit::Degrees {
                 f64::to_degrees
             } else {
                 |a: f64| a
             };
+            let half_turn = to_unit(std::f64::consts::PI);
+            if delta > half_turn {
+                return Err(CompareError::Invalid(format!(
+                    "--delta {delta} with an angle unit: a rotation angle lies in [0, {half_turn}]"
+                )));
+            }
+            if all_pairs {
+                return nonempty(
+                    all_pairs_by_angle(poses, delta, tol, to_unit),
+                    n,
+                    delta,
+                    unit,
+                );
+            }
             let turns = poses
                 .windows(2)
                 .map(|w| to_unit(angle_rad(&(w[0].inverse() * w[1]))));
             segment_pairs(turns, delta)
         }
     };
+    nonempty(pairs, n, delta, unit)
+}
+
+/// `pairs`, or the error saying which knob to turn when there is none.
+fn nonempty(
+    pairs: Vec<(usize, usize)>,
+    n: usize,
+    delta: f64,
+    unit: DeltaUnit,
+) -> Result<Vec<(usize, usize)>, CompareError> {
     if pairs.is_empty() {
         return Err(no_pairs_error(n, delta, unit));
     }
     Ok(pairs)
+}
+
+/// Every pair (i, j > i) whose direct rotation between the two poses (not the angle turned on
+/// the way) lies within δ ± `tol · δ` (δ in the unit `to_unit` gives; the tolerance relative, as
+/// for distances and as evo's). O(n²) angle evaluations.
+fn all_pairs_by_angle(
+    poses: &[Isometry3<f64>],
+    delta: f64,
+    tol: f64,
+    to_unit: fn(f64) -> f64,
+) -> Vec<(usize, usize)> {
+    let (lo, hi) = (delta - tol * delta, delta + tol * delta);
+    let mut out = Vec::new();
+    for (i, pi) in poses.iter().enumerate() {
+        let inv = pi.rotation.inverse();
+        for (j, pj) in poses.iter().enumerate().skip(i + 1) {
+            let q = (inv * pj.rotation).into_inner();
+            let a = to_unit(2.0 * q.imag().norm().atan2(q.w.abs()));
+            if (lo..=hi).contains(&a) {
+                out.push((i, j));
+            }
+        }
+    }
+    out
 }
 
 /// Frame deltas must be whole: a fractional step has no pose to land on.

@@ -1,7 +1,7 @@
 //! Equality with evo itself: the same TUM files through `evo_ape`/`evo_rpe` (the pinned PyPI
 //! package in the test venv) and through skytrack-compare, every statistic and every element of
-//! the error arrays compared, for every pose relation, each alignment, delta units f and m,
-//! `--all_pairs`, `--t_offset` and `--t_max_diff`, on trajectories with noise, gaps and
+//! the error arrays compared, for every pose relation, each alignment, delta units f, m, d and
+//! r, `--all_pairs` (by frames, distance and angle), `--t_offset` and `--t_max_diff`, on trajectories with noise, gaps and
 //! unequal rates. A missing venv or evo fails the test; it never skips.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
@@ -229,6 +229,18 @@ fn cases() -> Vec<Case> {
     for r in [TransPart, AngleDeg] {
         add("rpe", r, 0, &["-d", "10", "-u", "d"]);
         add("rpe", r, 1, &["-d", "0.3", "-u", "r", "-a"]);
+        add(
+            "rpe",
+            r,
+            0,
+            &["-d", "20", "-u", "d", "--all_pairs", "-t", "0.05"],
+        );
+        add(
+            "rpe",
+            r,
+            1,
+            &["-d", "0.2", "-u", "r", "--all_pairs", "-t", "0.1", "-a"],
+        );
     }
     for r in [Full, PointDistance, AngleRad] {
         add(

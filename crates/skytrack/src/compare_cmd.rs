@@ -103,7 +103,8 @@ pub struct CompareArgs {
     delta: f64,
     #[arg(long, value_enum, default_value = "f")]
     delta_unit: DeltaUnitArg,
-    /// RPE with --all-pairs and metres: how far from --delta a pair may be.
+    /// RPE with --all-pairs (m, d, r): how far from --delta a pair may be, relative to it
+    /// (0.1: 10 %).
     #[arg(long, default_value_t = 0.1)]
     delta_tol: f64,
     /// RPE: every pose starts a pair (overlapping pairs).
