@@ -7,7 +7,8 @@
 # `skytrack compare --align se2 --estimate-offset` (table on stdout, OUT_DIR/compare.json), each
 # number found printed beside the one injected, and the sample report OUT_DIR/report/index.html
 # (charts over the field and over time, tables); then once more with the latency given
-# (`--t-offset`, OUT_DIR/compare_t_offset.json), to see what the offset search costs.
+# (`--t-offset`, OUT_DIR/compare_t_offset.json), to see what the offset search costs; and the
+# robot's ball estimates against skytrack's /balls (OUT_DIR/report_balls/index.html).
 #
 # Usage: scripts/compare_sample.sh [OUT_DIR]     (default target/compare_sample)
 #   FRAMES=N      (environment) frames to render (default 60: 3 s at 20 fps)
@@ -35,14 +36,19 @@ noise_pos=0.01      # m, per axis x and y: APE trans_part rmse about sqrt(2) * 0
 noise_yaw=1.0       # deg
 map_offset=(0.4 -0.3 8)   # field -> map: x m, y m, yaw deg (found by --align se2)
 flip=(1.0 1.2)      # s after the first stamp: the robot believes itself mirrored
+ball_noise=0.02     # m, per axis: the robot's ball estimates (in base_footprint)
+ball_miss=3         # balls the robot misses
+ball_false=3        # false ball reports
 
 mkdir -p "$out"
-rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare* "$out/report"
+rm -rf "$out/thesis" "$out/thesis.mcap" "$out/${robot}_estimate" "$out"/compare* "$out/report" "$out/report_balls"
 "$bin" synth --scene thesis --frames "$frames" --seed 1 --out "$out/thesis"
 "$bin" replay --config "$out/thesis/config.yaml" --input "$out/thesis" --output "$out/thesis.mcap"
 "$py" scripts/simulate_robot_estimate.py "$out/thesis" "$out/${robot}_estimate" --robot "$robot" \
   --rate 30 --seed 1 --latency "$latency" --noise-pos "$noise_pos" --noise-yaw-deg "$noise_yaw" \
-  --map-offset "${map_offset[@]}" --flip "${flip[@]}" --covariance 1 | tee "$out/${robot}_estimate.json"
+  --map-offset "${map_offset[@]}" --flip "${flip[@]}" --covariance 1 \
+  --balls "/$robot/balls" --ball-noise "$ball_noise" --ball-miss "$ball_miss" --ball-false "$ball_false" \
+  | tee "$out/${robot}_estimate.json"
 echo
 echo "injected: latency $latency s (offset -$latency expected), noise $noise_pos m per axis, $noise_yaw deg," \
   "field -> map ${map_offset[*]}, flip window ${flip[*]} s"
@@ -82,4 +88,13 @@ echo "== skytrack compare --align se2 --t-offset -$latency (the latency given)"
 "$bin" compare --truth "$truth" --estimate "$estimate" --align se2 --t-offset "-$latency" \
   --json "$out/compare_t_offset.json" | tee "$out/compare_t_offset.txt"
 summary "$out/compare_t_offset.json"
-echo "wrote $out/compare.json, $out/compare_t_offset.json, their tables (.txt) and the report $out/report/index.html"
+# Balls: skytrack's /balls against the robot's ball estimates, resolved into field through the
+# robot's own map -> base_footprint and the field -> map found above (here: the injected one).
+echo
+echo "== skytrack compare balls (/balls against /$robot/balls; injected $ball_miss misses, $ball_false false reports, $ball_noise m noise per axis)"
+"$bin" compare --truth "$out/thesis.mcap:/balls" --estimate "$out/${robot}_estimate:/$robot/balls" \
+  --fixed-tf "field.map=${map_offset[0]},${map_offset[1]},${map_offset[2]}" --robot-frame "$robot" \
+  --json "$out/compare_balls.json" --report "$out/report_balls" --config "$out/thesis/config.yaml" \
+  | tee "$out/compare_balls.txt"
+echo "wrote $out/compare.json, $out/compare_t_offset.json, $out/compare_balls.json, their tables (.txt)" \
+  "and the reports $out/report/index.html, $out/report_balls/index.html"

@@ -311,7 +311,10 @@ fn compare_scores_the_simulated_robots_balls() {
         &fixed,
     ];
     args.extend_from_slice(&["--robot-frame", ROBOT, "--json", json.to_str().unwrap()]);
-    println!("{}", skytrack(&args));
+    let report = dir.path().join("ball_report");
+    let mut with_report = args.clone();
+    with_report.extend_from_slice(&["--report", report.to_str().unwrap(), "--field", "5.48x3.94"]);
+    println!("{}", skytrack(&with_report));
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let n = |v: &Value| v.as_u64().unwrap();
     let messages = n(&injected["messages"]);
@@ -357,6 +360,24 @@ fn compare_scores_the_simulated_robots_balls() {
         .map(|b| n(&b["true_positives"]) + n(&b["false_reports"]) + n(&b["misses"]))
         .sum();
     assert_eq!(binned, truth_balls + falses, "bins");
+    // --report: the page's summary row holds the counts as the JSON has them, and the charts
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    let row = format!(
+        "<td>{}</td><td>{}</td><td>{}</td>",
+        b["true_positives"], b["false_reports"], b["misses"]
+    );
+    assert!(html.contains(&row), "{row} not in {html}");
+    for chart in [
+        "balls_over_the_field.png",
+        "ball_error_over_time.png",
+        "ball_error_histogram.png",
+        "ball_recall_by_distance.png",
+        "ball_precision_by_distance.png",
+    ] {
+        assert!(html.contains(&format!("<img src=\"{chart}\"")), "{chart}");
+        let png = std::fs::read(report.join(chart)).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "{chart}");
+    }
     // --fail-if on a ball report
     let fail = Command::new(env!("CARGO_BIN_EXE_skytrack"))
         .args(&args)

@@ -224,6 +224,12 @@ pub struct BallReport {
     /// Every true positive (not in the JSON).
     #[serde(skip)]
     pub matches: Vec<BallMatch>,
+    /// Each false report's x, y in `field` (m), for plots (not in the JSON).
+    #[serde(skip)]
+    pub false_xy: Vec<[f64; 2]>,
+    /// Each missed truth ball's x, y in `field` (m), for plots (not in the JSON).
+    #[serde(skip)]
+    pub missed_xy: Vec<[f64; 2]>,
 }
 
 /// Whether the truth argument names a BallArray topic (then `skytrack compare` scores balls).
@@ -512,6 +518,7 @@ pub fn score_balls(
 ) -> BallReport {
     let mut outcomes: Vec<(Kind, Option<f64>)> = Vec::new();
     let mut matches = Vec::new();
+    let (mut false_xy, mut missed_xy) = (Vec::new(), Vec::new());
     let (mut covered, mut uncovered) = (0usize, 0usize);
     let xy = |v: &Vector3<f64>| Vector2::new(v.x, v.y);
     for e in estimate {
@@ -540,11 +547,13 @@ pub fn score_balls(
         for (i, b) in e.balls.iter().enumerate() {
             if !est_used[i] {
                 outcomes.push((Kind::False, dist_to_robot(b)));
+                false_xy.push([b.x, b.y]);
             }
         }
         for (j, b) in t.balls.iter().enumerate() {
             if !truth_used[j] {
                 outcomes.push((Kind::Miss, dist_to_robot(b)));
+                missed_xy.push([b.x, b.y]);
             }
         }
     }
@@ -593,6 +602,8 @@ pub fn score_balls(
         bins,
         unbinned: outcomes.iter().filter(|(_, d)| d.is_none()).count(),
         matches,
+        false_xy,
+        missed_xy,
     }
 }
 

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use skytrack_plots::{Bar, FieldLines, Page, PlotError, Section, Series, Table, Track};
 
+use crate::balls::{BallReport, BallScores};
 use crate::compare::{Errors, Report};
 use crate::metrics::PoseRelation;
 use crate::stats::Stats;
@@ -29,6 +30,22 @@ pub mod files {
     pub const NEES_OVER_TIME: &str = "nees_over_time.png";
     /// APE angle_deg RMSE per estimate (when computed).
     pub const APE_ANGLE_BARS: &str = "ape_angle_deg_rmse.png";
+}
+
+/// The ball report's file names (`--report DIR` with a BallArray truth).
+pub mod ball_files {
+    /// The page.
+    pub const INDEX: &str = "index.html";
+    /// Matched estimate balls coloured by error, false reports and misses, over the field.
+    pub const MAP: &str = "balls_over_the_field.png";
+    /// Matched ball error over time.
+    pub const ERROR_OVER_TIME: &str = "ball_error_over_time.png";
+    /// Histogram of the matched ball errors.
+    pub const ERROR_HISTOGRAM: &str = "ball_error_histogram.png";
+    /// Recall per distance bin.
+    pub const RECALL_BY_DISTANCE: &str = "ball_recall_by_distance.png";
+    /// Precision per distance bin.
+    pub const PRECISION_BY_DISTANCE: &str = "ball_precision_by_distance.png";
 }
 
 /// A short label for an estimate source: the child frame of `BAG:/tf:PARENT.CHILD`, the topic
@@ -206,6 +223,244 @@ pub fn write_report(
     page.write(&index)?;
     written.push(index);
     Ok(written)
+}
+
+/// [`write_report`] for ball comparisons: the field with every matched estimate ball coloured
+/// by its error, false reports as crosses and misses as rings; error over time and its
+/// histogram; recall and precision per distance from the robot; and the tables.
+pub fn write_ball_report(
+    dir: &Path,
+    reports: &[BallReport],
+    field: Option<FieldLines>,
+    intro: &[String],
+) -> Result<Vec<PathBuf>, PlotError> {
+    std::fs::create_dir_all(dir).map_err(|source| PlotError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let names: Vec<String> = reports.iter().map(|r| short_name(&r.estimate)).collect();
+    let t0 = reports
+        .iter()
+        .filter_map(|r| r.matches.first().map(|m| m.stamp))
+        .reduce(f64::min)
+        .unwrap_or(0.0);
+    let mut written = Vec::new();
+    let mut charts: Vec<(String, String)> = Vec::new();
+    let mut chart = |file: &str, alt: &str, result: Result<(), PlotError>| match result {
+        Ok(()) => {
+            written.push(dir.join(file));
+            charts.push((file.to_owned(), alt.to_owned()));
+            Ok(())
+        }
+        Err(PlotError::Empty { .. }) => Ok(()),
+        Err(e) => Err(e),
+    };
+    let tracks: Vec<Track> = reports
+        .iter()
+        .zip(&names)
+        .map(|(r, name)| Track {
+            name: name.clone(),
+            truth_xy: Vec::new(),
+            estimate_xy_error: r.matches.iter().map(|m| (m.estimate, m.error)).collect(),
+            marked_xy: r.false_xy.clone(),
+            reference_xy: r.missed_xy.clone(),
+        })
+        .collect();
+    chart(
+        ball_files::MAP,
+        "matched ball estimates coloured by error, false reports (x), misses (o)",
+        skytrack_plots::field_map(
+            &dir.join(ball_files::MAP),
+            "ball estimates coloured by error; x: false report, o: missed ball",
+            field,
+            &tracks,
+            "ball error (m)",
+        ),
+    )?;
+    let errors = |r: &BallReport| -> Vec<[f64; 2]> {
+        let e = Errors {
+            stamps: r.matches.iter().map(|m| m.stamp).collect(),
+            values: r.matches.iter().map(|m| m.error).collect(),
+        };
+        over_time_points(&e, t0)
+    };
+    let series: Vec<Series> = reports
+        .iter()
+        .zip(&names)
+        .map(|(r, name)| Series {
+            name: name.clone(),
+            points: errors(r),
+        })
+        .collect();
+    let title = "matched ball error over time";
+    let path = dir.join(ball_files::ERROR_OVER_TIME);
+    let result =
+        skytrack_plots::lines(&path, title, "time since the first match (s)", "m", &series);
+    chart(ball_files::ERROR_OVER_TIME, title, result)?;
+    let values: Vec<Series> = reports
+        .iter()
+        .zip(&names)
+        .map(|(r, name)| Series {
+            name: name.clone(),
+            points: r.matches.iter().map(|m| [m.error, 0.0]).collect(),
+        })
+        .collect();
+    let path = dir.join(ball_files::ERROR_HISTOGRAM);
+    let result = skytrack_plots::histogram(&path, "matched ball error", "m", &values, 30);
+    chart(
+        ball_files::ERROR_HISTOGRAM,
+        "histogram of the ball errors",
+        result,
+    )?;
+    for (file, what, pick) in [
+        (
+            ball_files::RECALL_BY_DISTANCE,
+            "recall",
+            (|s: &BallScores| s.recall) as fn(&BallScores) -> Option<f64>,
+        ),
+        (
+            ball_files::PRECISION_BY_DISTANCE,
+            "precision",
+            |s: &BallScores| s.precision,
+        ),
+    ] {
+        let bars: Vec<Bar> = reports
+            .iter()
+            .zip(&names)
+            .flat_map(|(r, name)| {
+                r.bins.iter().filter_map(move |b| {
+                    pick(&b.scores).map(|v| Bar {
+                        label: if reports.len() > 1 {
+                            format!("{name} {}", b.label())
+                        } else {
+                            b.label()
+                        },
+                        value: v,
+                    })
+                })
+            })
+            .collect();
+        let title = format!("{what} by distance from the robot");
+        let result = skytrack_plots::bars(&dir.join(file), &title, what, &bars);
+        chart(file, &title, result)?;
+    }
+    let page = ball_page(reports, &names, field, intro, charts);
+    let index = dir.join(ball_files::INDEX);
+    page.write(&index)?;
+    written.push(index);
+    Ok(written)
+}
+
+/// Counts, rates and error of one set of balls as table cells.
+fn ball_cells(s: &BallScores) -> Vec<String> {
+    let rate = |v: Option<f64>| v.map_or_else(|| "-".into(), |v| format!("{v:.4}"));
+    vec![
+        s.true_positives.to_string(),
+        s.false_reports.to_string(),
+        s.misses.to_string(),
+        rate(s.precision),
+        rate(s.recall),
+        cell(s.error.as_ref(), |e| e.rmse),
+        cell(s.error.as_ref(), |e| e.mean),
+        cell(s.error.as_ref(), |e| e.max),
+    ]
+}
+
+const BALL_HEADER: [&str; 8] = [
+    "true positives",
+    "false reports",
+    "misses",
+    "precision",
+    "recall",
+    "error rmse m",
+    "error mean m",
+    "error max m",
+];
+
+fn ball_page(
+    reports: &[BallReport],
+    names: &[String],
+    field: Option<FieldLines>,
+    intro: &[String],
+    charts: Vec<(String, String)>,
+) -> Page {
+    let mut intro = intro.to_vec();
+    if let Some(r) = reports.first() {
+        intro.push(format!(
+            "truth: {} (gate {} m, stamps within {} s)",
+            r.truth, r.gate_m, r.t_max_diff_s
+        ));
+    }
+    intro.push(match field {
+        Some(f) => format!("field drawn: {} x {} m", f.length_m, f.width_m),
+        None => "field not drawn (give --field LENGTHxWIDTH or --config)".into(),
+    });
+    let mut header: Vec<String> = ["estimate", "messages", "uncovered", "no TF", "coverage %"]
+        .map(String::from)
+        .to_vec();
+    header.extend(BALL_HEADER.map(String::from));
+    let summary = Table {
+        caption: "one row per estimate".into(),
+        header,
+        rows: reports
+            .iter()
+            .zip(names)
+            .map(|(r, name)| {
+                let mut row = vec![
+                    name.clone(),
+                    r.messages.to_string(),
+                    r.uncovered.to_string(),
+                    r.no_tf.to_string(),
+                    format!("{:.1}", 100.0 * r.coverage),
+                ];
+                row.extend(ball_cells(&r.balls));
+                row
+            })
+            .collect(),
+    };
+    let mut sections = vec![Section {
+        heading: "Balls".into(),
+        paragraphs: vec![],
+        tables: vec![summary],
+        images: charts,
+    }];
+    for (r, name) in reports.iter().zip(names) {
+        let mut header: Vec<String> = vec!["distance from the robot".into()];
+        header.extend(BALL_HEADER.map(String::from));
+        let paragraphs = vec![
+            format!("source: {}", r.estimate),
+            match &r.robot_position {
+                Some(from) => format!(
+                    "robot position from {from}; {} balls without one at their stamp",
+                    r.unbinned
+                ),
+                None => "no robot position: not binned by distance".into(),
+            },
+        ];
+        sections.push(Section {
+            heading: name.clone(),
+            paragraphs,
+            tables: vec![Table {
+                caption: String::new(),
+                header,
+                rows: r
+                    .bins
+                    .iter()
+                    .map(|b| {
+                        let mut row = vec![b.label()];
+                        row.extend(ball_cells(&b.scores));
+                        row
+                    })
+                    .collect(),
+            }],
+            images: vec![],
+        });
+    }
+    Page {
+        title: "skytrack compare: balls".into(),
+        intro,
+        sections,
+    }
 }
 
 /// The truth at the scored stamps as a line, the aligned estimate as points coloured by APE

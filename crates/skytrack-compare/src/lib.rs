@@ -37,7 +37,7 @@ pub use compare::{
     Errors, FailIf, FlipOptions, Flips, Metric, Options, Report, RpeOptions, compare, format_table,
 };
 pub use error::CompareError;
-pub use html_report::write_report;
+pub use html_report::{write_ball_report, write_report};
 pub use metrics::{DeltaUnit, PoseRelation};
 pub use nees::Nees;
 pub use offset::{AlignmentFit, OffsetEstimate, estimate_offset, estimate_offset_aligned};

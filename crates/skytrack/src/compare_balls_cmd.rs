@@ -26,20 +26,30 @@ pub struct BallArgs {
     pub ball_t_max_diff: f64,
 }
 
+/// Where the results go besides stdout.
+pub struct Outputs<'a> {
+    /// `--json`.
+    pub json: Option<&'a Path>,
+    /// `--report DIR`.
+    pub report: Option<&'a Path>,
+    /// The field the report draws.
+    pub field: Option<skytrack_plots::FieldLines>,
+}
+
 /// Whether `truth` is a BallArray topic: then `skytrack compare` scores balls.
 pub fn is_ball_truth(truth: &str) -> Result<bool> {
     let src = Source::parse(truth)?;
     Ok(skytrack_compare::balls::is_ball_truth(&src)?)
 }
 
-/// Scores every estimate against the ball truth, prints the table, writes `json` (one object,
-/// a list for several estimates) and fails on a broken threshold.
+/// Scores every estimate against the ball truth, prints the table, writes `--json` (one object,
+/// a list for several estimates) and `--report`, and fails on a broken threshold.
 pub fn run(
     truth: &str,
     estimates: &[String],
     fixed: &[FixedTf],
     args: &BallArgs,
-    json: Option<&Path>,
+    outputs: &Outputs<'_>,
     thresholds: &[FailIf],
 ) -> Result<()> {
     let options = BallOptions {
@@ -58,7 +68,7 @@ pub fn run(
         reports.push(report);
     }
     print!("{}", format_ball_table(&reports));
-    if let Some(path) = json {
+    if let Some(path) = outputs.json {
         let text = if reports.len() == 1 {
             serde_json::to_string_pretty(&reports[0])
         } else {
@@ -66,6 +76,18 @@ pub fn run(
         }
         .context("cannot serialize the results")?;
         std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    if let Some(dir) = outputs.report {
+        let intro = [crate::compare_cmd::command_line()];
+        let written = skytrack_compare::write_ball_report(dir, &reports, outputs.field, &intro)
+            .with_context(|| format!("writing the report into {}", dir.display()))?;
+        eprintln!(
+            "wrote {} files into {} (open {})",
+            written.len(),
+            dir.display(),
+            dir.join(skytrack_compare::html_report::ball_files::INDEX)
+                .display()
+        );
     }
     let mut broken = Vec::new();
     for r in &reports {

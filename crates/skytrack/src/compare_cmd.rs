@@ -153,13 +153,17 @@ pub fn run(args: CompareArgs) -> Result<()> {
         .collect::<Result<Vec<_>, _>>()?;
     let fixed = skytrack_compare::FixedTf::parse_all(&args.fixed_tf)?;
     if crate::compare_balls_cmd::is_ball_truth(&args.truth)? {
-        let json = args.json.as_deref();
+        let outputs = crate::compare_balls_cmd::Outputs {
+            json: args.json.as_deref(),
+            report: args.report.as_deref(),
+            field: report_field(args.field, args.config.as_deref())?,
+        };
         return crate::compare_balls_cmd::run(
             &args.truth,
             &args.estimate,
             &fixed,
             &args.balls,
-            json,
+            &outputs,
             &thresholds,
         );
     }
@@ -250,8 +254,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     }
     if let Some(dir) = &args.report {
         let field = report_field(args.field, args.config.as_deref())?;
-        let command: Vec<String> = std::env::args().collect();
-        let intro = [format!("command: {}", command.join(" "))];
+        let intro = [command_line()];
         let written = skytrack_compare::write_report(dir, &reports, field, &intro)
             .with_context(|| format!("writing the report into {}", dir.display()))?;
         eprintln!(
@@ -292,4 +295,10 @@ pub(crate) fn report_field(
         }
         (None, None) => None,
     })
+}
+
+/// `command: skytrack compare ...`, the first line of a report page.
+pub(crate) fn command_line() -> String {
+    let command: Vec<String> = std::env::args().collect();
+    format!("command: {}", command.join(" "))
 }
