@@ -1091,25 +1091,23 @@ mod tests {
 
     #[test]
     fn an_empty_ball_topic_is_named() {
-        // skytrack-bag's writer cannot declare a topic without a message; rosbags declares it
-        // in metadata.yaml but writes no MCAP channel for it, so it reads as absent: the error
-        // names the bag and the topic either way (a recorder that writes the channel gives
-        // "no ball messages")
+        // skytrack-bag's writer and rosbags write no MCAP channel for a topic without a message;
+        // the `mcap` package (the independent peer) declares one, as a recorder that saw the
+        // topic but no message does
         let dir = tempfile::tempdir().unwrap();
-        let bag = dir.path().join("empty");
-        let code = "import sys\nfrom pathlib import Path\nfrom rosbags.rosbag2 import StoragePlugin, Writer\nfrom rosbags.typesys import Stores, get_typestore\nts = get_typestore(Stores.ROS2_JAZZY)\nwith Writer(Path(sys.argv[1]), version=9, storage_plugin=StoragePlugin.MCAP) as w:\n    w.add_connection('/robot_3/ball', 'geometry_msgs/msg/PointStamped', typestore=ts)\n";
+        let bag = dir.path().join("empty.mcap");
+        let code = "import sys\nfrom mcap.writer import Writer\nwith open(sys.argv[1], 'wb') as f:\n    w = Writer(f)\n    w.start(profile='ros2', library='test')\n    s = w.register_schema(name='geometry_msgs/msg/PointStamped', encoding='ros2msg', data=b'std_msgs/Header header\\ngeometry_msgs/Point point\\n')\n    w.register_channel(topic='/robot_3/ball', message_encoding='cdr', schema_id=s)\n    w.finish()\n";
         let o = std::process::Command::new(skytrack_pypeer::python())
             .args(["-c", code])
             .arg(&bag)
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let e = read_balls(&bag, "/robot_3/ball", "empty:/robot_3/ball")
+        let e = read_balls(&bag, "/robot_3/ball", "empty.mcap:/robot_3/ball")
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("/robot_3/ball")
-                && (e.contains("no ball messages") || e.contains("empty has no topic")),
+            e.contains("empty.mcap:/robot_3/ball") && e.contains("no ball messages"),
             "{e}"
         );
     }

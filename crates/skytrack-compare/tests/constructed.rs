@@ -480,3 +480,38 @@ fn nees_of_a_covariance_topic_in_a_turned_map() {
     assert!(!odom.has_covariance());
     assert_eq!(compare(&truth, &odom, &ape_only()).unwrap().nees, None);
 }
+
+/// A topic declared with no message at all (an MCAP channel and schema, no message, written by
+/// the `mcap` package, the independent peer; our writer and rosbags cannot write one): named as
+/// empty, for a pose topic and through the TF path.
+#[test]
+fn a_declared_topic_without_messages_is_named_empty() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("declared.mcap");
+    let code = "import sys\nfrom mcap.writer import Writer\nwith open(sys.argv[1], 'wb') as f:\n    w = Writer(f)\n    w.start(profile='ros2', library='test')\n    s = w.register_schema(name='geometry_msgs/msg/PoseStamped', encoding='ros2msg', data=b'std_msgs/Header header\\ngeometry_msgs/Pose pose\\n')\n    w.register_channel(topic='/robot_1/pose', message_encoding='cdr', schema_id=s)\n    t = w.register_schema(name='tf2_msgs/msg/TFMessage', encoding='ros2msg', data=b'geometry_msgs/TransformStamped[] transforms\\n')\n    w.register_channel(topic='/tf', message_encoding='cdr', schema_id=t)\n    w.finish()\n";
+    let o = std::process::Command::new(skytrack_pypeer::python())
+        .args(["-c", code])
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = bag.display().to_string();
+    for (src, needles) in [
+        (
+            format!("{b}:/robot_1/pose"),
+            vec!["declared.mcap:/robot_1/pose", "no poses"],
+        ),
+        (
+            format!("{b}:/tf:field.robot_1"),
+            vec!["declared.mcap", "robot_1"],
+        ),
+    ] {
+        let e = Source::parse(&src)
+            .and_then(|s| s.read(&src))
+            .unwrap_err()
+            .to_string();
+        for n in needles {
+            assert!(e.contains(n), "{src}: {n:?} not in {e}");
+        }
+    }
+}
