@@ -251,19 +251,27 @@ fn replay_of_the_bundled_bag_tracks_every_robot() {
     }
     assert!(seen >= 6, "balls reported in only {seen} of 8 frames");
 
-    // Against the bag's ground truth (measured: 8/8 ball-frames, 6.6 mm mean, 10.4 mm max;
-    // robots 1.7 mm mean): the issues' goals are 99 % recall (not reached by the current model on
-    // harder scenes, see docs/bench/balls.md) and <= 25 mm rolling; this scene's ball rolls.
+    // Against the bag's ground truth, README's example numbers (measured 2026-12-25: balls 8/8,
+    // 0.58 mm mean, 0.96 mm max; robots 32/32, 1.73 mm mean, 4.85 mm max). Bounds at 1.5x,
+    // counts exact, so a 2x regression of any README example number fails.
     let e = skytrack_eval::evaluate_bag(&out_path, &skytrack_eval::EvalOptions::default()).unwrap();
     assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
     let balls = e.score(skytrack_eval::ObjectClass::Ball).unwrap();
-    assert!(balls.recall().unwrap() >= 7.0 / 8.0, "{balls:?}");
-    let err = balls.error_3d_mm.as_ref().unwrap();
-    assert!(err.mean <= 10.0 && err.max <= 25.0, "{err:?}");
     let robots = e.score(skytrack_eval::ObjectClass::Robot).unwrap();
+    eprintln!(
+        "bundled bag: balls recall {:?} 3D mm {:?}; robots recall {:?} 3D mm {:?}",
+        balls.recall(),
+        balls.error_3d_mm,
+        robots.recall(),
+        robots.error_3d_mm
+    );
+    assert_eq!(balls.recall(), Some(1.0), "{balls:?}");
+    let err = balls.error_3d_mm.as_ref().unwrap();
+    assert!(err.n == 8 && err.mean <= 0.87 && err.max <= 1.45, "{err:?}");
     assert_eq!(robots.recall(), Some(1.0));
+    let err = robots.error_3d_mm.as_ref().unwrap();
     assert!(
-        robots.error_3d_mm.as_ref().unwrap().mean <= 2.5,
+        err.n == 32 && err.mean <= 2.6 && err.max <= 7.3,
         "{robots:?}"
     );
 }

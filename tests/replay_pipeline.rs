@@ -88,21 +88,29 @@ fn fullfield_two_cameras_merge_robots_and_number_balls_once() {
         "{summary}"
     );
 
-    // Accuracy against ground truth (20-frame run: robots 1.75 / 5.1 / 18.0 mm mean/p95/max,
-    // recall 98.8 %; balls 3.1 / 5.8 / 11.3 mm). A robot reported once per camera would be a
-    // duplicate, i.e. a false report.
+    // Accuracy against ground truth, measured on this 4-frame run: robots recall 0.9375 (30/32),
+    // 3D 1.86 mm mean, 5.67 mm max; balls recall 1.0 (8/8), 1.20 mm mean, 2.31 mm max. Bounds
+    // at 1.5x (recall: as measured), so a 2x regression fails. A robot reported once per camera
+    // would be a duplicate, i.e. a false report.
     let e = evaluate_bag(&out, &EvalOptions::default()).unwrap();
     assert_eq!(e.stamps, frames as usize);
     assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
     assert_eq!(e.flips(), 0);
     let robots = e.score(ObjectClass::Robot).unwrap();
-    assert!(robots.recall().unwrap() >= 0.9, "{robots:?}");
-    let p = robots.error_3d_mm.as_ref().unwrap();
-    assert!(p.mean <= 4.0 && p.max <= 30.0, "robot 3D error {p:?}");
     let balls = e.score(ObjectClass::Ball).unwrap();
-    assert!(balls.recall().unwrap() >= 0.9, "{balls:?}");
+    eprintln!(
+        "robots: recall {:?}, 3D mm {:?}; balls: recall {:?}, 3D mm {:?}",
+        robots.recall(),
+        robots.error_3d_mm,
+        balls.recall(),
+        balls.error_3d_mm
+    );
+    assert!(robots.recall().unwrap() >= 0.93, "{robots:?}");
+    let p = robots.error_3d_mm.as_ref().unwrap();
+    assert!(p.mean <= 2.8 && p.max <= 8.5, "robot 3D error {p:?}");
+    assert_eq!(balls.recall(), Some(1.0), "{balls:?}");
     let b = balls.error_3d_mm.as_ref().unwrap();
-    assert!(b.mean <= 10.0 && b.max <= 30.0, "ball 3D error {b:?}");
+    assert!(b.mean <= 1.8 && b.max <= 3.5, "ball 3D error {b:?}");
 
     // Robots seen by both cameras: the same tag in both cameras' /detections at one stamp, and
     // one transform for its robot on /tf.

@@ -1,6 +1,9 @@
 //! End to end: `skytrack synth` -> `skytrack replay` -> `skytrack-eval`, on short versions of
 //! the accuracy benchmark's scenes, asserting the accuracy the benchmark measured
-//! (docs/bench/tags-accuracy.md) with the margins noted at each bound.
+//! (docs/bench/tags-accuracy.md). Each bound is 1.5x what this exact run measures (printed by
+//! the test; 2026-12-25: grid 0.338 / 1.447 mm, 0.058 / 0.432 deg; tilt 0.664 / 3.623 mm,
+//! 0.325 / 3.359 deg; thesis 1.650 / 5.815 mm, 0.109 / 0.294 deg; remap 0.314 / 1.115 mm,
+//! 0.093 / 0.436 deg, as mean / max), so a 2x regression of any of them fails.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::path::{Path, PathBuf};
@@ -56,6 +59,10 @@ fn synth_replay_eval(dir: &Path, scene: &str, frames: u32) -> (PathBuf, Evaluati
 /// within the bounds.
 fn assert_errors_within(s: &ClassScore, scene: &str, mm: (f64, f64), deg: (f64, f64)) {
     let (p, o) = (s.error_3d_mm.unwrap(), s.orientation_error_deg.unwrap());
+    eprintln!(
+        "{scene}: 3D mean {:.3} max {:.3} mm, orientation mean {:.4} max {:.4} deg",
+        p.mean, p.max, o.mean, o.max
+    );
     assert!(p.mean <= mm.0 && p.max <= mm.1, "{scene} 3D error {p:?}");
     assert!(
         o.mean <= deg.0 && o.max <= deg.1,
@@ -68,11 +75,11 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     let dir = tempfile::tempdir().unwrap();
 
     // grid: one flat tag at 15 places across the image, clean sensor. Benchmark: mean 0.34 mm,
-    // max 1.45 mm, orientation mean 0.058 deg, max 0.43 deg; the mean bounds are the goals.
+    // max 1.45 mm, orientation mean 0.058 deg, max 0.43 deg; bounds at 1.5x.
     let (out, e) = synth_replay_eval(dir.path(), "grid", 15);
     let s = e.score(ObjectClass::FreeTag).unwrap();
     assert_eq!(s.recall(), Some(1.0), "grid recall {s:?}");
-    assert_errors_within(s, "grid", (1.0, 2.0), (0.1, 0.6));
+    assert_errors_within(s, "grid", (0.5, 2.2), (0.087, 0.65));
 
     // The CLI prints the same numbers.
     let text = skytrack(&["eval", "--input", out.to_str().unwrap()]);
@@ -97,18 +104,18 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     let max_tilt = centre.iter().map(|r| r.tilt_deg).fold(0.0, f64::max);
     assert!((max_tilt - 70.0).abs() < 1e-6, "{max_tilt}");
     let s = e.score(ObjectClass::FreeTag).unwrap();
-    assert_errors_within(s, "tilt", (1.0, 4.5), (0.45, 4.0));
+    assert_errors_within(s, "tilt", (1.0, 5.4), (0.49, 5.0));
 
     // thesis: 4 walking robots, realistic sensor, 4 frames. Benchmark (40 frames): mean 1.41 mm,
     // max 6.5 mm, orientation mean 0.088 deg, max 0.51 deg.
     let (_, e) = synth_replay_eval(dir.path(), "thesis", 4);
     let s = e.score(ObjectClass::Robot).unwrap();
     assert_eq!(s.recall(), Some(1.0), "thesis recall {s:?}");
-    assert_errors_within(s, "thesis", (2.0, 7.0), (0.15, 0.6));
+    assert_errors_within(s, "thesis", (2.5, 8.7), (0.16, 0.44));
 }
 
 /// The same `grid` frames through the `remap` undistort mode (detection on rectified images):
-/// measured 0.31 mm mean / 1.1 mm max, 0.093 deg mean; bounded by the goals.
+/// measured 0.31 mm mean / 1.1 mm max, 0.093 deg mean; bounds at 1.5x.
 #[test]
 fn grid_in_remap_mode_reaches_the_goals() {
     let dir = tempfile::tempdir().unwrap();
@@ -125,5 +132,5 @@ fn grid_in_remap_mode_reaches_the_goals() {
     assert!(e.false_reports.is_empty(), "{:?}", e.false_reports);
     let s = e.score(ObjectClass::FreeTag).unwrap();
     assert_eq!(s.recall(), Some(1.0), "remap recall {s:?}");
-    assert_errors_within(s, "remap", (1.0, 2.0), (0.1, 0.6));
+    assert_errors_within(s, "remap", (0.47, 1.7), (0.14, 0.65));
 }

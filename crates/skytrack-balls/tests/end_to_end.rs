@@ -76,12 +76,18 @@ fn match_scene_recall_error_and_numbering() {
     );
     let recall = found as f64 / visible as f64;
     let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let max = errors.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "recall {recall:.3} ({found}/{visible}), mean error {:.1} mm, {false_reports} false",
-        mean * 1e3
+        "recall {recall:.3} ({found}/{visible}), mean error {:.2} mm, max {:.2} mm, {false_reports} false",
+        mean * 1e3,
+        max * 1e3
     );
-    assert!(recall >= 0.9, "recall {recall} ({found}/{visible})");
-    assert!(mean <= 0.025, "mean error {mean} m");
+    // Bounds near what this exact run measures (13/13 found, mean 3.08 mm, max 6.83 mm; the
+    // README's 1200-frame figures are on other scenes), so a 2x regression fails: every ball
+    // found, mean and max within 1.5x.
+    assert_eq!(found, visible, "recall {recall} ({found}/{visible})");
+    assert!(mean <= 0.0045, "mean error {mean} m (measured 3.08 mm)");
+    assert!(max <= 0.010, "max error {max} m (measured 6.83 mm)");
     assert_eq!(false_reports, 0, "reports more than 0.3 m from any ball");
     // Replay is deterministic: the whole-frame pass runs on its own thread, but its proposals
     // are used a fixed number of frames later, so a second run (here with the caller slowed

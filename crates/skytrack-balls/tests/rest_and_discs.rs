@@ -1,5 +1,6 @@
-//! Two of the goals on short renders: balls at rest are placed within 10 mm on average,
-//! and no ball is reported on a flat disc or sticker of a ball's colour lying beside real balls.
+//! Two of the goals on short renders: balls at rest are placed to a fraction of a
+//! millimetre (bounds near the measured values), and no ball is reported on a flat disc or
+//! sticker of a ball's colour lying beside real balls.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use skytrack_balls::{
@@ -83,7 +84,7 @@ fn score(frames: &Frames) -> (usize, usize, Vec<f64>, Vec<BallReport>) {
 }
 
 #[test]
-fn balls_at_rest_are_placed_within_10_mm() {
+fn balls_at_rest_are_placed_within_half_a_millimetre() {
     let mut scene = skytrack_synth::build_scene("balls_rest", 3, Some(4)).unwrap();
     scene.fps = 36.0;
     assert!(scene.balls.iter().all(|b| !b.field_from_ball.is_moving()));
@@ -91,13 +92,24 @@ fn balls_at_rest_are_placed_within_10_mm() {
     let frames = run(&scene, &render(&scene), config);
     let (found, visible, errors, false_reports) = score(&frames);
     let mean = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    let max = errors.iter().copied().fold(0.0, f64::max);
     eprintln!(
-        "at rest: {found}/{visible} found, mean error {:.1} mm",
-        mean * 1e3
+        "at rest: {found}/{visible} found, mean error {:.2} mm, max {:.2} mm",
+        mean * 1e3,
+        max * 1e3
     );
+    // Measured on this run: 16/16 found, mean 0.30 mm, max 0.61 mm; bounds at 1.5x so that a
+    // 2x regression fails.
     assert!(visible >= 8, "too few visible balls: {visible}");
-    assert!(found as f64 >= 0.9 * visible as f64, "{found}/{visible}");
-    assert!(mean <= 0.010, "mean error at rest {mean} m");
+    assert_eq!(found, visible, "{found}/{visible}");
+    assert!(
+        mean <= 0.00045,
+        "mean error at rest {mean} m (measured 0.30 mm)"
+    );
+    assert!(
+        max <= 0.0009,
+        "max error at rest {max} m (measured 0.61 mm)"
+    );
     assert!(false_reports.is_empty(), "{false_reports:?}");
 }
 
@@ -120,7 +132,10 @@ fn no_ball_is_reported_on_a_flat_disc() {
         false_reports.len()
     );
     assert!(visible >= 5, "too few visible balls: {visible}");
-    assert!(found as f64 >= 0.9 * visible as f64, "{found}/{visible}");
+    assert_eq!(
+        found, visible,
+        "every real ball beside the discs (measured 10/10)"
+    );
     assert!(
         false_reports.is_empty(),
         "reports away from every ball (on discs?): {false_reports:?}"
