@@ -164,28 +164,50 @@ fn run() -> Result<(), String> {
         }
     }
     if a.python {
+        // Like for like with the rows above: as many passes, the best shown; the reference
+        // searches every frame, so its row compares with "runtime, full frame", not tracking.
+        // Its wall time includes interpreter start-up and its own bag reading and writing (ours
+        // includes bag reading and writing); the reference's own count of the detection and
+        // pose work alone (no decoding, no I/O) is shown beside it.
         let ref_out = out_dir.join("reference");
-        let _ = std::fs::remove_dir_all(&ref_out);
-        let t0 = Instant::now();
-        let status = Command::new(skytrack_pypeer::python())
-            .arg(skytrack_pypeer::script("eval_reference.py"))
-            .arg(&a.input)
-            .arg(&config_path)
-            .arg(&ref_out)
-            .status()
-            .map_err(|e| format!("eval_reference.py: {e}"))?;
-        if !status.success() {
-            return Err(format!("eval_reference.py failed: {status}"));
+        let mut best: Option<(f64, Option<f64>)> = None;
+        for _ in 0..a.passes {
+            let _ = std::fs::remove_dir_all(&ref_out);
+            let t0 = Instant::now();
+            let out = Command::new(skytrack_pypeer::python())
+                .arg(skytrack_pypeer::script("eval_reference.py"))
+                .arg(&a.input)
+                .arg(&config_path)
+                .arg(&ref_out)
+                .output()
+                .map_err(|e| format!("eval_reference.py: {e}"))?;
+            if !out.status.success() {
+                return Err(format!(
+                    "eval_reference.py failed: {}: {}",
+                    out.status,
+                    String::from_utf8_lossy(&out.stderr)
+                ));
+            }
+            let seconds = t0.elapsed().as_secs_f64();
+            let detect_ms = reference_detect_ms(&String::from_utf8_lossy(&out.stdout));
+            if best.is_none_or(|b| seconds < b.0) {
+                best = Some((seconds, detect_ms));
+            }
         }
-        let seconds = t0.elapsed().as_secs_f64();
         let frames = rows.first().map_or(0, |(_, (s, _, _))| s.frames);
-        println!(
-            "{:<28} {:>8} {:>10.1} {:>7}   (tags only, no balls; interpreter start included)",
-            "python reference (tags)",
-            frames,
-            frames as f64 / seconds,
-            0
-        );
+        if let Some((seconds, detect_ms)) = best {
+            println!(
+                "{:<28} {:>8} {:>10.1} {:>14} {:>7} {:>13}   (full frame, tags only; best of {}; interpreter start included; detection + pose alone {} ms/frame)",
+                "python reference (tags)",
+                frames,
+                frames as f64 / seconds,
+                "-",
+                0,
+                "-",
+                a.passes,
+                detect_ms.map_or_else(|| "?".into(), |m| format!("{m:.1}"))
+            );
+        }
     }
     for (name, (s, _, output)) in &rows {
         println!();
@@ -264,4 +286,12 @@ fn sequential(config: &Config, input: &PathBuf) -> Result<(u64, f64), String> {
         }
     }
     Ok((frames, t0.elapsed().as_secs_f64()))
+}
+
+/// The reference's own "ms/frame" of detection and pose work, from its last stdout line
+/// (`reference: N frames, M poses, X ms/frame -> DIR`).
+fn reference_detect_ms(stdout: &str) -> Option<f64> {
+    let line = stdout.lines().rev().find(|l| l.starts_with("reference:"))?;
+    let before = line.split(" ms/frame").next()?;
+    before.rsplit(' ').next()?.parse().ok()
 }
