@@ -9,8 +9,9 @@ its pixel centres are at +0.5, OpenCV's at integers), cv2.undistortPoints (cv2.f
 equidistant model) to normalized coordinates, cv2.solvePnP(SOLVEPNP_IPPE_SQUARE) with K = I (OpenCV
 returns the lower-reprojection-error of the two IPPE solutions), chained with the camera pose
 of CONFIG and, for robots, their tag_to_robot. The detector uses CONFIG's tags parameters
-(family, quad_decimate, quad_sigma, refine_edges, decode_sharpening, max_hamming); every
-detection is reported, as a plain user of the library would.
+(family, quad_decimate, quad_sigma, refine_edges, decode_sharpening, max_hamming), and keeps a
+detection as skytrack's tag stage does: at most max_hamming bit errors and a decision margin of
+at least tags.min_decision_margin (default 40), so the two are compared with the same filters.
 
 OUT_DIR (created; must not exist) becomes a rosbag2 directory (MCAP storage, rosbags writer)
 holding /tf (tf2_msgs/TFMessage, parent `field`, children named as the skytrack contract names
@@ -143,6 +144,8 @@ def main():
         decode_sharpening=float(tags.get('decode_sharpening', 0.25)),
     )
     max_hamming = int(tags.get('max_hamming', 1))
+    # The same filters as skytrack's tag stage (like for like): bit errors and decision margin.
+    min_margin = float(tags.get('min_decision_margin', 40.0))
     digits = family_digits(family)
 
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -181,7 +184,7 @@ def main():
             found = detector.detect(gray)
             transforms = []
             for d in found:
-                if d.hamming > max_hamming:
+                if d.hamming > max_hamming or d.decision_margin < min_margin:
                     continue
                 if d.tag_id in robots:
                     name, size, tag_to_robot = robots[d.tag_id]
