@@ -53,6 +53,10 @@ pub struct BallOptions {
     pub robot_frame: Option<String>,
     /// The frame balls are scored in.
     pub field_frame: String,
+    /// Added to the estimate's stamps to put them on the truth's clock (`--t-offset`; e.g. the
+    /// offset the pose comparison found for the same robot). The estimate's own TF is still
+    /// looked up at its own stamps.
+    pub t_offset: f64,
 }
 
 impl Default for BallOptions {
@@ -63,6 +67,7 @@ impl Default for BallOptions {
             bins: vec![1.0, 2.0, 3.0, 4.5],
             robot_frame: None,
             field_frame: skytrack_msgs::frames::FIELD_FRAME.to_owned(),
+            t_offset: 0.0,
         }
     }
 }
@@ -81,6 +86,12 @@ impl BallOptions {
             return Err(CompareError::Invalid(format!(
                 "--ball-t-max-diff {}: must be a non-negative number of seconds",
                 self.t_max_diff
+            )));
+        }
+        if !self.t_offset.is_finite() {
+            return Err(CompareError::Invalid(format!(
+                "--t-offset {}: must be a number of seconds",
+                self.t_offset
             )));
         }
         let ok = self.bins.iter().all(|b| b.is_finite() && *b > 0.0)
@@ -203,6 +214,8 @@ pub struct BallReport {
     pub gate_m: f64,
     /// The stamp tolerance (s).
     pub t_max_diff_s: f64,
+    /// Added to the estimate's stamps (s).
+    pub t_offset_s: f64,
     /// Where the robot's position for the bins came from; null: no binning.
     pub robot_position: Option<String>,
     /// Estimate messages read.
@@ -350,11 +363,14 @@ enum Robot<'a> {
 
 /// The messages put in `field` through `tree` (read only when a frame needs it), with the robot
 /// position `robot` gives; the second value counts messages TF could not give at their stamp.
+/// `t_offset` moves the stamps onto the truth's clock: `tree` is read at a message's own
+/// stamp, the truth's robot position and the output at the moved one.
 fn to_field(
     messages: &[BallMessage],
     tree: &TfTree,
     field: &str,
     robot: &Robot<'_>,
+    t_offset: f64,
 ) -> Result<(Vec<FieldBalls>, usize), CompareError> {
     let mut chains = HashMap::new();
     let mut out = Vec::with_capacity(messages.len());
@@ -369,12 +385,12 @@ fn to_field(
             continue;
         };
         let robot = match robot {
-            Robot::Truth(c) => c.at(m.stamp).map(|p| p.translation.vector),
+            Robot::Truth(c) => c.at(m.stamp + t_offset).map(|p| p.translation.vector),
             Robot::EstimateFrame if !chain.is_static() => Some(field_from_frame.translation.vector),
             _ => None,
         };
         out.push(FieldBalls {
-            stamp: m.stamp,
+            stamp: m.stamp + t_offset,
             balls: m
                 .balls
                 .iter()
@@ -469,8 +485,8 @@ pub fn compare_balls(
             }
         }
     };
-    let (truth_field, _) = to_field(&truth_msgs, &truth_tree, field, &Robot::None)?;
-    let (est_field, no_tf) = to_field(&est_msgs, &est_tree, field, &robot)?;
+    let (truth_field, _) = to_field(&truth_msgs, &truth_tree, field, &Robot::None, 0.0)?;
+    let (est_field, no_tf) = to_field(&est_msgs, &est_tree, field, &robot, options.t_offset)?;
     let mut report = score_balls(&truth_field, &est_field, options);
     report.truth = truth_name.to_owned();
     report.estimate = estimate_name.to_owned();
@@ -588,6 +604,7 @@ pub fn score_balls(
         estimate: String::new(),
         gate_m: options.gate_m,
         t_max_diff_s: options.t_max_diff,
+        t_offset_s: options.t_offset,
         robot_position: None,
         messages: estimate.len(),
         covered,
@@ -788,6 +805,56 @@ mod tests {
         assert!((e.min - 0.1).abs() < 1e-9, "z is not used: {e:?}");
         assert!(r.bins.is_empty(), "no robot position, no bins");
         assert_eq!((r.covered, r.uncovered, r.unbinned), (20, 0, 40));
+    }
+
+    /// A robot stamping its balls 50 ms late (the ball of time t stamped t + 0.05) on rolling
+    /// balls: scored as stamped, every ball is off by its travel in 50 ms; with `t_offset`
+    /// -0.05 the stamps return to the truth's clock and the error vanishes.
+    #[test]
+    fn t_offset_puts_a_late_robot_back_on_the_truths_clock() {
+        let truth = field_balls(truth_balls, None);
+        let late: Vec<BallMessage> = stamps()
+            .into_iter()
+            .map(|t| BallMessage {
+                stamp: t + 0.05,
+                frame_id: "field".into(),
+                balls: truth_balls(t),
+            })
+            .collect();
+        let tree = TfTree::new("none");
+        let score = |t_offset: f64| {
+            let (est, no_tf) = to_field(&late, &tree, "field", &Robot::None, t_offset).unwrap();
+            assert_eq!(no_tf, 0);
+            let options = BallOptions {
+                t_offset,
+                ..BallOptions::default()
+            };
+            options.validate().unwrap();
+            score_balls(&truth, &est, &options)
+        };
+        let as_stamped = score(0.0);
+        let e = as_stamped.balls.error.unwrap();
+        // 0.2 and 0.3 m/s for 50 ms: 10 and 15 mm (the last message pairs with the truth's last
+        // one, 50 ms before it, which happens to be its own time: 0 there)
+        assert!(
+            (e.max - 0.015).abs() < 1e-9 && (e.median - 0.010).abs() < 1e-9 && e.mean > 0.011,
+            "{e:?}"
+        );
+        assert_eq!(as_stamped.uncovered, 0);
+        let shifted = score(-0.05);
+        let e = shifted.balls.error.unwrap();
+        assert!(e.max < 1e-9, "{e:?}");
+        assert_eq!((shifted.covered, shifted.balls.true_positives), (20, 40));
+        let bad = BallOptions {
+            t_offset: f64::NAN,
+            ..BallOptions::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("--t-offset")
+        );
     }
 
     #[test]

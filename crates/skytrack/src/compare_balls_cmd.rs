@@ -26,7 +26,7 @@ pub struct BallArgs {
     pub ball_t_max_diff: f64,
 }
 
-/// Where the results go besides stdout.
+/// Where the results go besides stdout, and the shared `--t-offset`.
 pub struct Outputs<'a> {
     /// `--json`.
     pub json: Option<&'a Path>,
@@ -34,6 +34,8 @@ pub struct Outputs<'a> {
     pub report: Option<&'a Path>,
     /// The field the report draws.
     pub field: Option<skytrack_plots::FieldLines>,
+    /// `--t-offset`: added to the estimate's stamps.
+    pub t_offset: f64,
 }
 
 /// Whether `truth` is a BallArray topic: then `skytrack compare` scores balls.
@@ -57,6 +59,7 @@ pub fn run(
         t_max_diff: args.ball_t_max_diff,
         bins: args.ball_bins.clone(),
         robot_frame: args.robot_frame.clone(),
+        t_offset: outputs.t_offset,
         ..BallOptions::default()
     };
     let truth_src = Source::parse(truth)?;

@@ -157,6 +157,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
             json: args.json.as_deref(),
             report: args.report.as_deref(),
             field: report_field(args.field, args.config.as_deref())?,
+            t_offset: args.t_offset,
         };
         return crate::compare_balls_cmd::run(
             &args.truth,
