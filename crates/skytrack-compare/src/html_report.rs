@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use skytrack_plots::{Bar, FieldLines, Page, PlotError, Section, Series, Table, Track};
+use skytrack_plots::{Bar, FieldLines, Page, PlotError, ReportDir, Section, Series, Table, Track};
 
 use crate::balls::{BallReport, BallScores};
 use crate::compare::{Errors, Report};
@@ -73,34 +73,20 @@ pub fn write_report(
     field: Option<FieldLines>,
     intro: &[String],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Write {
-        path: dir.to_path_buf(),
-        source,
-    })?;
     let names: Vec<String> = reports.iter().map(|r| short_name(&r.estimate)).collect();
     let t0 = reports
         .iter()
         .filter_map(|r| r.paired.1.stamps.first().copied())
         .reduce(f64::min)
         .unwrap_or(0.0);
-    let mut written = Vec::new();
-    let mut charts: Vec<(String, String)> = Vec::new();
-    let mut chart = |file: &str, alt: &str, result: Result<(), PlotError>| match result {
-        Ok(()) => {
-            written.push(dir.join(file));
-            charts.push((file.to_owned(), alt.to_owned()));
-            Ok(())
-        }
-        Err(PlotError::Empty { .. }) => Ok(()),
-        Err(e) => Err(e),
-    };
+    let mut report = ReportDir::create(dir)?;
 
     let tracks: Vec<Track> = reports
         .iter()
         .zip(&names)
         .map(|(r, name)| track(r, name))
         .collect();
-    chart(
+    report.chart(
         files::TRAJECTORIES,
         "truth (grey) and estimate over the field, coloured by APE trans_part",
         skytrack_plots::field_map(
@@ -149,7 +135,7 @@ pub fn write_report(
         let path = dir.join(file);
         let result =
             skytrack_plots::lines(&path, title, "time since the first pose (s)", unit, &series);
-        chart(file, title, result)?;
+        report.chart(file, title, result)?;
     }
     let nees: Vec<Series> = reports
         .iter()
@@ -176,7 +162,7 @@ pub fn write_report(
             "NEES",
             &nees,
         );
-        chart(files::NEES_OVER_TIME, title, result)?;
+        report.chart(files::NEES_OVER_TIME, title, result)?;
     }
     let histogram: Vec<Series> = reports
         .iter()
@@ -188,7 +174,7 @@ pub fn write_report(
             })
         })
         .collect();
-    chart(
+    report.chart(
         files::APE_TRANS_HISTOGRAM,
         "histogram of APE trans_part",
         skytrack_plots::histogram(
@@ -215,14 +201,11 @@ pub fn write_report(
             .collect();
         let title = format!("APE {relation} RMSE per estimate");
         let result = skytrack_plots::bars(&dir.join(file), &title, unit, &entries);
-        chart(file, &title, result)?;
+        report.chart(file, &title, result)?;
     }
 
-    let page = page(reports, &names, field, intro, charts);
-    let index = dir.join(files::INDEX);
-    page.write(&index)?;
-    written.push(index);
-    Ok(written)
+    let page = page(reports, &names, field, intro, report.take_charts());
+    report.finish(&page, files::INDEX)
 }
 
 /// [`write_report`] for ball comparisons: the field with every matched estimate ball coloured
@@ -234,27 +217,13 @@ pub fn write_ball_report(
     field: Option<FieldLines>,
     intro: &[String],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Write {
-        path: dir.to_path_buf(),
-        source,
-    })?;
     let names: Vec<String> = reports.iter().map(|r| short_name(&r.estimate)).collect();
     let t0 = reports
         .iter()
         .filter_map(|r| r.matches.first().map(|m| m.stamp))
         .reduce(f64::min)
         .unwrap_or(0.0);
-    let mut written = Vec::new();
-    let mut charts: Vec<(String, String)> = Vec::new();
-    let mut chart = |file: &str, alt: &str, result: Result<(), PlotError>| match result {
-        Ok(()) => {
-            written.push(dir.join(file));
-            charts.push((file.to_owned(), alt.to_owned()));
-            Ok(())
-        }
-        Err(PlotError::Empty { .. }) => Ok(()),
-        Err(e) => Err(e),
-    };
+    let mut report = ReportDir::create(dir)?;
     let tracks: Vec<Track> = reports
         .iter()
         .zip(&names)
@@ -266,7 +235,7 @@ pub fn write_ball_report(
             reference_xy: r.missed_xy.clone(),
         })
         .collect();
-    chart(
+    report.chart(
         ball_files::MAP,
         "matched ball estimates coloured by error, false reports (x), misses (o)",
         skytrack_plots::field_map(
@@ -296,7 +265,7 @@ pub fn write_ball_report(
     let path = dir.join(ball_files::ERROR_OVER_TIME);
     let result =
         skytrack_plots::lines(&path, title, "time since the first match (s)", "m", &series);
-    chart(ball_files::ERROR_OVER_TIME, title, result)?;
+    report.chart(ball_files::ERROR_OVER_TIME, title, result)?;
     let values: Vec<Series> = reports
         .iter()
         .zip(&names)
@@ -307,7 +276,7 @@ pub fn write_ball_report(
         .collect();
     let path = dir.join(ball_files::ERROR_HISTOGRAM);
     let result = skytrack_plots::histogram(&path, "matched ball error", "m", &values, 30);
-    chart(
+    report.chart(
         ball_files::ERROR_HISTOGRAM,
         "histogram of the ball errors",
         result,
@@ -342,13 +311,10 @@ pub fn write_ball_report(
             .collect();
         let title = format!("{what} by distance from the robot");
         let result = skytrack_plots::bars(&dir.join(file), &title, what, &bars);
-        chart(file, &title, result)?;
+        report.chart(file, &title, result)?;
     }
-    let page = ball_page(reports, &names, field, intro, charts);
-    let index = dir.join(ball_files::INDEX);
-    page.write(&index)?;
-    written.push(index);
-    Ok(written)
+    let page = ball_page(reports, &names, field, intro, report.take_charts());
+    report.finish(&page, ball_files::INDEX)
 }
 
 /// Counts, rates and error of one set of balls as table cells.

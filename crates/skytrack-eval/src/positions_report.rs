@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use skytrack_plots::{Bar, FieldLines, Page, PlotError, Section, Series, Table, Track};
+use skytrack_plots::{Bar, FieldLines, Page, PlotError, ReportDir, Section, Series, Table, Track};
 
 use crate::positions::PositionsEvaluation;
 
@@ -32,21 +32,7 @@ pub fn write_positions_report(
     field: Option<FieldLines>,
     intro: &[String],
 ) -> Result<Vec<PathBuf>, PlotError> {
-    std::fs::create_dir_all(dir).map_err(|source| PlotError::Write {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    let mut written = Vec::new();
-    let mut images = Vec::new();
-    let mut chart = |file: &str, alt: &str, result: Result<(), PlotError>| match result {
-        Ok(()) => {
-            written.push(dir.join(file));
-            images.push((file.to_owned(), alt.to_owned()));
-            Ok(())
-        }
-        Err(PlotError::Empty { .. }) => Ok(()),
-        Err(e) => Err(e),
-    };
+    let mut report = ReportDir::create(dir)?;
     let label = |index: usize, object: &str| format!("#{index} {object}");
     let tracks: Vec<Track> = e
         .positions
@@ -65,7 +51,7 @@ pub fn write_positions_report(
             })
         })
         .collect();
-    chart(
+    report.chart(
         files::POSITIONS,
         "measured positions and the mean of their detections",
         skytrack_plots::field_map(
@@ -86,7 +72,7 @@ pub fn write_positions_report(
             })
         })
         .collect();
-    chart(
+    report.chart(
         files::ERROR_BARS,
         "2D error of the mean per position",
         skytrack_plots::bars(
@@ -100,7 +86,7 @@ pub fn write_positions_report(
         name: "positions".into(),
         points: bars.iter().map(|b| [b.value, 0.0]).collect(),
     };
-    chart(
+    report.chart(
         files::ERROR_HISTOGRAM,
         "histogram of the 2D errors",
         skytrack_plots::histogram(
@@ -111,11 +97,8 @@ pub fn write_positions_report(
             15,
         ),
     )?;
-    let page = page(e, field, intro, images);
-    let index = dir.join(files::INDEX);
-    page.write(&index)?;
-    written.push(index);
-    Ok(written)
+    let page = page(e, field, intro, report.take_charts());
+    report.finish(&page, files::INDEX)
 }
 
 fn page(

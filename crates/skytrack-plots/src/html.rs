@@ -1,7 +1,7 @@
 //! One self-contained HTML page: headings, paragraphs, tables and the charts beside it.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::PlotError;
 
@@ -98,6 +98,61 @@ impl Page {
             path: path.to_path_buf(),
             source,
         })
+    }
+}
+
+/// A report folder being filled: the files written so far and the charts the page shows.
+#[derive(Debug)]
+pub struct ReportDir {
+    dir: PathBuf,
+    written: Vec<PathBuf>,
+    charts: Vec<(String, String)>,
+}
+
+impl ReportDir {
+    /// Creates `dir` when missing.
+    pub fn create(dir: &Path) -> Result<Self, PlotError> {
+        std::fs::create_dir_all(dir).map_err(|source| PlotError::Write {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            written: Vec::new(),
+            charts: Vec::new(),
+        })
+    }
+
+    /// Records the outcome of drawing `file`: a chart with nothing to draw is left out of the
+    /// page, not an error; any other failure is returned.
+    pub fn chart(
+        &mut self,
+        file: &str,
+        alt: &str,
+        result: Result<(), PlotError>,
+    ) -> Result<(), PlotError> {
+        match result {
+            Ok(()) => {
+                self.written.push(self.dir.join(file));
+                self.charts.push((file.to_owned(), alt.to_owned()));
+                Ok(())
+            }
+            Err(PlotError::Empty { .. }) => Ok(()),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The charts drawn so far (file, alt text), for the page's images; taken once.
+    pub fn take_charts(&mut self) -> Vec<(String, String)> {
+        std::mem::take(&mut self.charts)
+    }
+
+    /// Writes `page` as `index` in the folder; returns every file written.
+    pub fn finish(mut self, page: &Page, index: &str) -> Result<Vec<PathBuf>, PlotError> {
+        let path = self.dir.join(index);
+        page.write(&path)?;
+        self.written.push(path);
+        Ok(self.written)
     }
 }
 

@@ -19,4 +19,4 @@ pub use chart::{Bar, FieldLines, Series, Track, bars, field_map, histogram, line
 pub use colour::error_colour;
 pub use error::PlotError;
 pub use font::ensure_font;
-pub use html::{Page, Section, Table, escape};
+pub use html::{Page, ReportDir, Section, Table, escape};
