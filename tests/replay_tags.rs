@@ -81,6 +81,38 @@ fn grid_tilt_and_thesis_reach_the_benchmark_accuracy() {
     assert_eq!(s.recall(), Some(1.0), "grid recall {s:?}");
     assert_errors_within(s, "grid", (0.5, 2.2), (0.087, 0.65));
 
+    // README's "beats the reference": the Python reference pipeline (pupil_apriltags,
+    // cv2.undistortPoints, cv2.solvePnP IPPE_SQUARE, the same filters) on the same bag, scored
+    // by the same code. Measured 2026-12-25: reference 2.626 mm / 0.4264 deg mean, ours 7.8x /
+    // 7.4x better; the bounds (5.2x / 4.9x) sit at 1.5x below, so that losing half our lead, or
+    // a reference that stops detecting, fails.
+    let bag = dir.path().join("grid");
+    let ref_out = dir.path().join("grid_reference");
+    skytrack_pypeer::run(
+        "eval_reference.py",
+        &[
+            bag.to_str().unwrap(),
+            bag.join("config.yaml").to_str().unwrap(),
+            ref_out.to_str().unwrap(),
+        ],
+    );
+    let reference = evaluate_bag(&ref_out, &EvalOptions::default()).unwrap();
+    let r = reference.score(ObjectClass::FreeTag).unwrap();
+    assert_eq!(r.recall(), Some(1.0), "reference grid recall {r:?}");
+    let lead = |ours: f64, theirs: f64| theirs / ours;
+    let (mm, deg) = (
+        lead(s.error_3d_mm.unwrap().mean, r.error_3d_mm.unwrap().mean),
+        lead(
+            s.orientation_error_deg.unwrap().mean,
+            r.orientation_error_deg.unwrap().mean,
+        ),
+    );
+    eprintln!("grid: reference's mean 3D / orientation error is {mm:.2}x / {deg:.2}x ours");
+    assert!(
+        mm >= 5.2 && deg >= 4.9,
+        "grid lead over the reference {mm:.2}x / {deg:.2}x"
+    );
+
     // The CLI prints the same numbers.
     let text = skytrack(&["eval", "--input", out.to_str().unwrap()]);
     assert!(

@@ -1,7 +1,11 @@
 """Ball benchmark, Python side: AP and precision-recall curve of skytrack's detections on the
-held-out tiles, and a naive colour-threshold baseline (HSV + contours, OpenCV) on the same scene
-frames skytrack processed, printed side by side. Called by
-crates/skytrack-balls/examples/bench_balls.rs: balls_bench.py HELDOUT_DIR OUT_DIR."""
+held-out tiles, and two colour-threshold baselines on the same scene frames skytrack processed,
+printed side by side with it: the naive one (HSV + contours, OpenCV, each frame on its own) and
+the same HSV blobs run through skytrack's own ball tracker with the stage's defaults and
+still-ball averaging (bench_balls does that part, in Rust, with the stage's code). Called by
+crates/skytrack-balls/examples/bench_balls.rs, twice: `balls_bench.py --hsv-measurements OUT_DIR`
+writes the blobs (hsv_measurements.json), then `balls_bench.py HELDOUT_DIR OUT_DIR` reads them
+and bench_balls' hsv_tracked.json and prints the tables."""
 
 import json
 import os
@@ -24,16 +28,14 @@ def quat_to_matrix(q):
     ])
 
 
-def hsv_baseline(image, cam, radius):
-    """Saturated ball colours and bright white blobs of ball size, off the green carpet."""
+def hsv_blobs(image):
+    """The naive baseline's blobs: saturated ball colours and bright white blobs of ball size, off
+    the green carpet, each as (centre x, centre y, radius) of its enclosing circle in pixels and
+    its fill (contour area over that circle's), 0..1."""
     hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
     coloured = cv2.inRange(hsv, (0, 120, 90), (35, 255, 255)) | cv2.inRange(hsv, (140, 80, 90), (180, 255, 255))
     white = cv2.inRange(hsv, (0, 0, 170), (180, 50, 255))
     out = []
-    k = np.array([[cam["k"][0], 0, cam["k"][2]], [0, cam["k"][1], cam["k"][3]], [0, 0, 1]])
-    d = np.array(cam["d"])
-    r_fc = quat_to_matrix(cam["q"])
-    t = np.array(cam["t"])
     for mask in (coloured, white):
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
@@ -42,13 +44,51 @@ def hsv_baseline(image, cam, radius):
             if area < 200 or area > 4000:
                 continue
             (cx, cy), rr = cv2.minEnclosingCircle(c)
-            if area / (np.pi * rr * rr) < 0.6:
+            fill = area / (np.pi * rr * rr)
+            if fill < 0.6:
                 continue
-            n = cv2.undistortPoints(np.array([[[cx, cy]]], np.float64), k, d)[0, 0]
-            ray = r_fc @ np.array([n[0], n[1], 1.0])
-            s = (radius - t[2]) / ray[2]
-            out.append(t + ray * s)
+            out.append((float(cx), float(cy), float(rr), float(min(fill, 1.0))))
     return out
+
+
+def hsv_place(blobs, cam, radius):
+    """The naive baseline's placement: each blob's centre undistorted and cut with the plane
+    z = radius, one frame at a time."""
+    k = np.array([[cam["k"][0], 0, cam["k"][2]], [0, cam["k"][1], cam["k"][3]], [0, 0, 1]])
+    d = np.array(cam["d"])
+    r_fc = quat_to_matrix(cam["q"])
+    t = np.array(cam["t"])
+    out = []
+    for cx, cy, _, _ in blobs:
+        n = cv2.undistortPoints(np.array([[[cx, cy]]], np.float64), k, d)[0, 0]
+        ray = r_fc @ np.array([n[0], n[1], 1.0])
+        s = (radius - t[2]) / ray[2]
+        out.append(t + ray * s)
+    return out
+
+
+def write_hsv_measurements(out):
+    """`--hsv-measurements OUT_DIR`: the HSV blobs of every scene frame (pixel centre, radius,
+    fill as the score) for bench_balls to run through the ball stage's tracker, and the naive
+    baseline's own reports of the same blobs, to hsv_measurements.json."""
+    scenes = json.load(open(os.path.join(out, "scenes.json")))
+    result = {}
+    for name, sc in scenes.items():
+        blobs_of, naive_of, t_blobs, t_place = [], [], 0.0, 0.0
+        for i in range(len(sc["frames"])):
+            img = cv2.imread(os.path.join(out, sc["frames_dir"], f"{i:03d}.png"))
+            t0 = time.perf_counter()
+            blobs = hsv_blobs(img)
+            t1 = time.perf_counter()
+            naive = hsv_place(blobs, sc["camera"], sc["radius"])
+            t_blobs += t1 - t0
+            t_place += time.perf_counter() - t1
+            blobs_of.append([[round(v, 4) for v in b] for b in blobs])
+            naive_of.append([[float(v) for v in p] for p in naive])
+        result[name] = {"blobs": blobs_of, "naive": naive_of, "blob_ms": 1e3 * t_blobs, "place_ms": 1e3 * t_place}
+        print(f"{name}: HSV blobs of {len(blobs_of)} frames", file=sys.stderr)
+    with open(os.path.join(out, "hsv_measurements.json"), "w") as f:
+        json.dump(result, f)
 
 
 def score_scene(frames, reports_of, discs):
@@ -99,25 +139,32 @@ def stats(e):
     return (1e3 * np.mean(e), 1e3 * np.percentile(e, 95)) if e else (float("nan"), float("nan"))
 
 
-def print_table(title, ours, base):
+COLUMNS = ("skytrack", "HSV naive", "HSV + tracker")
+
+
+def print_table(title, methods):
+    """Ours, the naive HSV baseline and the HSV blobs through our tracker, side by side."""
     print(title)
-    print(f"  {'':30s}{'skytrack':>14s}{'HSV baseline':>16s}")
+    w = 17
+    print(f"  {'':30s}" + "".join(f"{c:>{w}s}" for c in COLUMNS))
+    row = lambda label, cells, note="": print(f"  {label:30s}" + "".join(f"{c:>{w}s}" for c in cells) + note)
+    pair = lambda v, fmt: f"{v[0]:{fmt}} /{v[1]:{fmt}}"
     for label, key in (("mean / p95 error at rest mm", "rest"), ("mean / p95 error rolling mm", "rolling")):
-        o, b = stats(ours[key]), stats(base[key])
-        print(f"  {label:30s}{o[0]:7.1f} /{o[1]:5.1f}{b[0]:9.1f} /{b[1]:5.1f}   ({len(ours[key])} / {len(base[key])} ball-frames)")
-    common = set(ours["by_ball"]) & set(base["by_ball"])
+        row(label, [pair(stats(m[key]), "6.1f") for m in methods],
+            f"   ({' / '.join(str(len(m[key])) for m in methods)} ball-frames)")
+    common = set.intersection(*(set(m["by_ball"]) for m in methods))
     for label, rest in (("  same balls, at rest mm", True), ("  same balls, rolling mm", False)):
-        keys = [k for k in common if ours["by_ball"][k][0] == rest]
-        o = stats([ours["by_ball"][k][1] for k in keys])
-        b = stats([base["by_ball"][k][1] for k in keys])
-        print(f"  {label:30s}{o[0]:7.2f} /{o[1]:5.2f}{b[0]:9.2f} /{b[1]:5.2f}   ({len(keys)} ball-frames both found)")
-    rec = lambda s: f"{s['found'] / max(s['visible'], 1):.3f} ({s['found']}/{s['visible']})"
-    prec = lambda s: f"{s['good'] / max(s['reports'], 1):.3f} ({s['good']}/{s['reports']})"
-    far = lambda s: f"{1 - s['far_frames'] / max(s['frames'], 1):.3f} ({s['frames'] - s['far_frames']}/{s['frames']})"
-    print(f"  {'recall (visible >= 0.5)':30s}{rec(ours):>14s}{rec(base):>16s}")
-    print(f"  {'precision':30s}{prec(ours):>14s}{prec(base):>16s}")
-    print(f"  {'frames, no report >0.3 m off':30s}{far(ours):>14s}{far(base):>16s}")
-    print(f"  {'reports on flat discs':30s}{ours['disc_reports']:14d}{base['disc_reports']:16d}")
+        keys = [k for k in common if methods[0]["by_ball"][k][0] == rest]
+        row(label, [pair(stats([m["by_ball"][k][1] for k in keys]), "6.2f") for m in methods],
+            f"   ({len(keys)} ball-frames all three found)")
+    worst = lambda m: f"{1e3 * max(m['rest'] + m['rolling']):.1f}" if m["rest"] + m["rolling"] else "nan"
+    row("max error mm", [worst(m) for m in methods])
+    row("recall (visible >= 0.5)", [f"{m['found'] / max(m['visible'], 1):.3f} ({m['found']}/{m['visible']})" for m in methods])
+    row("precision", [f"{m['good'] / max(m['reports'], 1):.3f} ({m['good']}/{m['reports']})" for m in methods])
+    row("false reports per frame", [f"{(m['reports'] - m['good']) / max(m['frames'], 1):.3f}" for m in methods])
+    row("frames, no report >0.3 m off",
+        [f"{1 - m['far_frames'] / max(m['frames'], 1):.3f} ({m['frames'] - m['far_frames']}/{m['frames']})" for m in methods])
+    row("reports on flat discs", [str(m["disc_reports"]) for m in methods])
 
 
 def heldout_breakdown(dets, boxes, threshold=0.35):
@@ -145,6 +192,9 @@ def heldout_breakdown(dets, boxes, threshold=0.35):
 
 
 def main():
+    if sys.argv[1] == "--hsv-measurements":
+        write_hsv_measurements(sys.argv[2])
+        return
     heldout, out = sys.argv[1], sys.argv[2]
     labels = [json.loads(l) for l in open(os.path.join(heldout, "labels.jsonl"))]
     boxes = [l["boxes"] for l in labels]
@@ -167,24 +217,29 @@ def main():
     plt.title("skytrack ball detector, held-out tiles")
     plt.tight_layout(); plt.savefig(os.path.join(out, "balls_pr.png"), dpi=100)
     scenes = json.load(open(os.path.join(out, "scenes.json")))
-    total_ours = total_base = None
+    hsv = json.load(open(os.path.join(out, "hsv_measurements.json")))
+    tracked = json.load(open(os.path.join(out, "hsv_tracked.json")))
+    seeds = ", ".join(f"{name} {sc['seed']}" for name, sc in scenes.items())
+    print()
+    print(f"Seed set: {tracked['seed_set']} ({seeds})")
+    totals = None
     all_frame_ms, all_tracking_ms, all_ball_ms, core_total = [], [], [], []
     for name, sc in scenes.items():
         frames = sc["frames"]
         for fr in frames:
             fr["scene"] = name
         ours = score_scene(frames, [[r["p"] for r in fr["reports"]] for fr in frames], sc["discs"])
-        base_reports, t_base = [], 0.0
-        for i in range(len(frames)):
-            img = cv2.imread(os.path.join(out, "frames", f"{name}_{i:03d}.png"))
-            t0 = time.perf_counter()
-            base_reports.append(hsv_baseline(img, sc["camera"], sc["radius"]))
-            t_base += time.perf_counter() - t0
-        base = score_scene(frames, base_reports, sc["discs"])
-        total_ours = ours if total_ours is None else merge(total_ours, ours)
-        total_base = base if total_base is None else merge(total_base, base)
+        naive = score_scene(frames, hsv[name]["naive"], sc["discs"])
+        hsv_tracked = tracked["scenes"][name]
+        with_tracker = score_scene(frames, [[r["p"] for r in reps] for reps in hsv_tracked["reports"]], sc["discs"])
+        methods = (ours, naive, with_tracker)
+        totals = methods if totals is None else tuple(merge(a, b) for a, b in zip(totals, methods))
         print()
-        print_table(f"Scene {name}: {len(frames)} frames at 2048x1536, 36 frames/s, {len(sc['discs'])} flat discs", ours, base)
+        print_table(f"Scene {name} (seed {sc['seed']}, {sc['balls']} balls): {len(frames)} frames at 2048x1536, "
+                    f"36 frames/s, {len(sc['discs'])} flat discs", methods)
+        n = len(frames)
+        ms_naive = (hsv[name]["blob_ms"] + hsv[name]["place_ms"]) / n
+        ms_tracked = (hsv[name]["blob_ms"] + hsv_tracked["ms"]) / n
         tm = sc["timings"]
         frame_ms = [t["frame_ms"] for t in tm]
         tracking_ms = [t["tracking_frame_ms"] for t in tm]
@@ -195,7 +250,7 @@ def main():
         all_ball_ms += ball_ms[1:]
         full = [t["full_ms"] for t in tm if t["full_ms"] is not None]
         p = lambda v, q: np.percentile(v, q) if v else float("nan")
-        print(f"  {'ms/frame (mean)':30s}{np.mean(ball_ms):14.1f}{1e3 * t_base / len(frames):16.1f}")
+        print(f"  {'ms/frame (mean)':30s}{np.mean(ball_ms):17.1f}{ms_naive:17.1f}{ms_tracked:17.1f}")
         print(f"  skytrack ball stage, caller's thread: p50 {p(ball_ms[1:], 50):.1f} ms, p99 {p(ball_ms[1:], 99):.1f} ms "
               f"(frame 0, waiting for its own whole-frame pass: {ball_ms[0]:.1f} ms)")
         print(f"  whole-frame pass on the worker: {np.mean(full):.1f} ms mean over {len(full)} passes "
@@ -220,7 +275,7 @@ def main():
               f"p99 {p(tracking_ms[1:], 99):.1f} ms per frame (tags found per frame "
               f"{np.mean([t['tags'] for t in tm]):.2f} whole-frame, {np.mean([t['tracked_tags'] for t in tm]):.2f} tracked)")
     print()
-    print_table(f"All scenes: {total_ours['frames']} frames", total_ours, total_base)
+    print_table(f"All scenes ({tracked['seed_set']} seeds): {totals[0]['frames']} frames", totals)
     print(f"  ball stage, caller's thread: p50 {np.percentile(all_ball_ms, 50):.1f} ms, p99 {np.percentile(all_ball_ms, 99):.1f} ms, "
           f"mean {np.mean(all_ball_ms):.1f} ms")
     core_ms = sum(c[0] for c in core_total) / sum(c[2] for c in core_total)

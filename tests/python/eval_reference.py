@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """The reference tag pipeline that skytrack's accuracy is measured against.
 
-usage: eval_reference.py BAG CONFIG.yaml OUT_DIR
+usage: eval_reference.py [--corners CORNERS.jsonl] BAG CONFIG.yaml OUT_DIR
 
-BAG: a rosbag2 directory or bare .mcap with the camera topics of CONFIG and the ground truth of
+BAG: a rosbag2 directory or bare .mcap with the camera topics of CONFIG (the image topic raw, or
+else its /compressed twin, decoded by cv2.imdecode inside the timed part) and the ground truth of
 `skytrack synth`. For every image: AprilTag C library corners from pupil_apriltags (minus 0.5 px:
 its pixel centres are at +0.5, OpenCV's at integers), cv2.undistortPoints (cv2.fisheye for the
 equidistant model) to normalized coordinates, cv2.solvePnP(SOLVEPNP_IPPE_SQUARE) with K = I (OpenCV
@@ -12,6 +13,13 @@ of CONFIG and, for robots, their tag_to_robot. The detector uses CONFIG's tags p
 (family, quad_decimate, quad_sigma, refine_edges, decode_sharpening, max_hamming), and keeps a
 detection as skytrack's tag stage does: at most max_hamming bit errors and a decision margin of
 at least tags.min_decision_margin (default 40), so the two are compared with the same filters.
+
+--corners CORNERS.jsonl replaces pupil_apriltags by the detections of another build of the C
+library (skytrack's own, written by `bench_tag_accuracy`): one JSON object per image,
+{"stamp_ns": header stamp, "detections": [{"id", "hamming", "decision_margin", "corners":
+[[x, y] x 4]}]}, corners in OpenCV pixels (centres at integers) in the C library's order. Every
+image of BAG must have its line; the same filters apply. Everything after the corners (undistortion,
+IPPE, the chaining) is unchanged, so the two reference runs differ only in the library build.
 
 OUT_DIR (created; must not exist) becomes a rosbag2 directory (MCAP storage, rosbags writer)
 holding /tf (tf2_msgs/TFMessage, parent `field`, children named as the skytrack contract names
@@ -87,6 +95,11 @@ def family_digits(family):
 
 
 def to_gray(msg):
+    if hasattr(msg, 'format'):  # sensor_msgs/CompressedImage (JPEG or PNG), as image_transport sends
+        img = cv2.imdecode(np.frombuffer(bytes(msg.data), dtype=np.uint8), cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            fail(f'compressed image ({msg.format!r}, {len(msg.data)} bytes) does not decode')
+        return img
     h, w, step, enc = msg.height, msg.width, msg.step, msg.encoding
     data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
     channels = {'mono8': 1, 'bgr8': 3, 'rgb8': 3, 'bgra8': 4, 'rgba8': 4}
@@ -115,10 +128,51 @@ def undistort(pixels, info):
     return cv2.undistortPoints(pts, k, d if d.size else None).reshape(-1, 2)
 
 
+class Found:
+    """One detection from a corners file, shaped as pupil_apriltags returns them."""
+
+    def __init__(self, d, where):
+        try:
+            self.tag_id = int(d['id'])
+            self.hamming = int(d['hamming'])
+            self.decision_margin = float(d['decision_margin'])
+            # Back to the C library's pixel convention (centres at +0.5), as pupil returns them.
+            self.corners = np.asarray(d['corners'], dtype=np.float64).reshape(4, 2) + 0.5
+        except (KeyError, TypeError, ValueError) as e:
+            fail(f'{where}: bad detection {d!r}: {e}')
+
+
+def load_corners(path):
+    """stamp_ns -> [Found] of a corners file (see the module doc)."""
+    import json
+    by_stamp = {}
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as e:
+        fail(f'cannot read {path}: {e}')
+    for n, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        where = f'{path}:{n}'
+        try:
+            entry = json.loads(line)
+            stamp = int(entry['stamp_ns'])
+            dets = entry['detections']
+        except (ValueError, KeyError, TypeError) as e:
+            fail(f'{where}: expected {{"stamp_ns", "detections"}}: {e}')
+        by_stamp[stamp] = [Found(d, where) for d in dets]
+    return by_stamp
+
+
 def main():
-    if len(sys.argv) != 4:
-        fail('usage: eval_reference.py BAG CONFIG.yaml OUT_DIR')
-    bag, config_path, out_dir = Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3])
+    args = sys.argv[1:]
+    corners_file = None
+    if len(args) >= 2 and args[0] == '--corners':
+        corners_file, args = Path(args[1]), args[2:]
+    if len(args) != 3:
+        fail('usage: eval_reference.py [--corners CORNERS.jsonl] BAG CONFIG.yaml OUT_DIR')
+    bag, config_path, out_dir = Path(args[0]), Path(args[1]), Path(args[2])
+    given = load_corners(corners_file) if corners_file else None
     cfg = YAML(typ='safe').load(config_path.read_text())
     cam = cfg.get('camera', {})
     image_topic = cam.get('image_topic', '/camera/image_raw')
@@ -162,6 +216,11 @@ def main():
     with AnyReader([bag], default_typestore=store) as reader, \
             Writer(out_dir, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conns = [c for c in reader.connections if c.topic in (image_topic, info_topic) + GT_TOPICS]
+        compressed = image_topic + '/compressed'
+        if not any(c.topic == image_topic for c in conns) and any(
+                c.topic == compressed for c in reader.connections):
+            image_topic = compressed
+            conns = [c for c in reader.connections if c.topic in (image_topic, info_topic) + GT_TOPICS]
         if not any(c.topic == image_topic for c in conns):
             fail(f'{bag} has no {image_topic}; topics: {sorted({c.topic for c in reader.connections})}')
         out_conns = {}
@@ -179,9 +238,14 @@ def main():
                 continue
             if info is None:
                 fail(f'image at {t} before any CameraInfo on {info_topic}')
-            gray = to_gray(msg)
             start = time.perf_counter()
-            found = detector.detect(gray)
+            if given is None:
+                found = detector.detect(to_gray(msg))
+            else:
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if stamp not in given:
+                    fail(f'{corners_file} has no line for the image stamped {stamp} ns')
+                found = given[stamp]
             transforms = []
             for d in found:
                 if d.hamming > max_hamming or d.decision_margin < min_margin:
@@ -219,7 +283,10 @@ def main():
             writer.write(tf_conn, t, store.serialize_cdr(TFMessage(transforms=transforms), 'tf2_msgs/msg/TFMessage'))
     if frames == 0:
         fail(f'no images on {image_topic} in {bag}')
+    # bench_pipeline parses this line; the corners' source goes on a line of its own.
     print(f'reference: {frames} frames, {detections} poses, {seconds / frames * 1000:.1f} ms/frame -> {out_dir}')
+    if given is not None:
+        print(f'reference corners: {corners_file} (detection time not included above)')
     sys.stdout.flush()
     # pupil_apriltags 1.0.4 corrupts the heap when a tag16h5 detector is freed ("malloc():
     # mismatching next->prev_size" at exit); everything is written and closed by now.

@@ -1,7 +1,9 @@
 //! The camera model against OpenCV (Python `opencv-python-headless`, through
 //! `tests/python/camera_opencv.py`): projectPoints, undistortPoints, initUndistortRectifyMap and
 //! getOptimalNewCameraMatrix, on a dense grid over the whole image, for each distortion model.
-//! Agreement is asserted within 1e-3 px; the worst difference is printed.
+//! Agreement is asserted within 4.6e-5 px, 1.5x README's 3.05e-5 px (the equidistant
+//! initUndistortRectifyMap, whose map OpenCV keeps in float32; every other difference is below
+//! 1.2e-7 px), so that twice README's number fails; the worst difference is printed.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::fmt::Write as _;
@@ -9,7 +11,7 @@ use std::fmt::Write as _;
 use nalgebra::{Matrix3, Point2, Vector3};
 use skytrack_camera::{CameraModel, Distortion};
 
-const TOLERANCE_PX: f64 = 1e-3;
+const TOLERANCE_PX: f64 = 4.6e-5;
 
 /// Minimal `.npy` I/O (little-endian f64 / f32, C order), enough to trade arrays with numpy.
 mod npy {

@@ -1,12 +1,18 @@
 //! AprilTag accuracy benchmark: our replay against the Python reference pipeline
-//! (`tests/python/eval_reference.py`: pupil_apriltags corners, cv2.undistortPoints,
-//! cv2.solvePnP IPPE_SQUARE) on the synthetic scenes, both scored by `skytrack-eval`.
+//! (`tests/python/eval_reference.py`: C library corners, cv2.undistortPoints, cv2.solvePnP
+//! IPPE_SQUARE) on the synthetic scenes, all scored by `skytrack-eval`. The reference runs twice:
+//! on pupil_apriltags' bundled (older) C library, and on the corners of the very C library build
+//! skytrack links (`apriltag-sys`, whole frame at the configured decimation, the same decision
+//! margin and Hamming filters), so "beats the reference" separates our work (pose solve, corner
+//! refinement, priors) from the library's version.
 //!
 //! ```text
 //! cargo build --release -p skytrack
 //! cargo run --release -p skytrack-eval --example bench_tag_accuracy -- \
-//!     [--scenes grid,tilt,thesis,match,decoys] [--match-frames 40] [--set tags.KEY=VALUE]...
+//!     [--scenes grid,tilt,thesis,match,decoys] [--match-frames 40] [--seed N] [--set tags.KEY=VALUE]...
 //! ```
+//! Seeds: 1 is the tuning set (every detector default and threshold was chosen looking at it);
+//! 101 is the report set, rendered after the choices (docs/bench/seeds.md).
 //! Bags are rendered into `bags/cache/` when missing. Both pipelines get the same config: the
 //! bag's camera and robots, `TagsConfig::default()` for every detector parameter (so the current
 //! defaults are what is measured), then `--set` overrides. For `tilt` it also writes the error
@@ -33,6 +39,9 @@ struct Args {
     /// `match` is shortened to this many frames (bags/cache/match_<N>).
     #[arg(long, default_value_t = 40)]
     match_frames: u32,
+    /// The scenes' seed: 1 = the tuning set, 101 = the report set (docs/bench/seeds.md).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Config overrides, e.g. `tags.quad_decimate=1` (value parsed as YAML).
     #[arg(long = "set")]
     sets: Vec<String>,
@@ -75,11 +84,15 @@ fn skytrack_bin() -> Result<PathBuf> {
 }
 
 /// The cached bag of a scene, rendered when missing.
-fn bag(scene: &str, frames: Option<u32>) -> Result<PathBuf> {
-    let name = match frames {
+fn bag(scene: &str, frames: Option<u32>, seed: u64) -> Result<PathBuf> {
+    let mut name = match frames {
         Some(n) => format!("{scene}_{n}"),
         None => scene.to_string(),
     };
+    // Seed 1's bags keep their old names, shared with scripts/make_bags.sh.
+    if seed != 1 {
+        name.push_str(&format!("_s{seed}"));
+    }
     let dir = root().join("bags/cache").join(&name);
     if dir.join("metadata.yaml").exists() && dir.join("config.yaml").exists() {
         return Ok(dir);
@@ -90,8 +103,15 @@ fn bag(scene: &str, frames: Option<u32>) -> Result<PathBuf> {
     }
     eprintln!("rendering {}", dir.display());
     let mut cmd = Command::new(skytrack_bin()?);
-    cmd.args(["synth", "--scene", scene, "--seed", "1", "--out"])
-        .arg(&dir);
+    cmd.args([
+        "synth",
+        "--scene",
+        scene,
+        "--seed",
+        &seed.to_string(),
+        "--out",
+    ])
+    .arg(&dir);
     if let Some(n) = frames {
         cmd.args(["--frames", &n.to_string()]);
     }
@@ -142,8 +162,76 @@ fn effective_config(bag: &Path, sets: &[String], family: Option<&str>) -> Result
 struct Outcome {
     ours: Evaluation,
     reference: Evaluation,
+    /// The reference pipeline on our C library build's corners.
+    reference_ours_c: Evaluation,
     ours_s: f64,
     reference_s: f64,
+    /// Whole-frame detection by our C library build, ms per frame.
+    ours_c_detect_ms: f64,
+}
+
+/// Every image's detections by the C library build skytrack links, whole frame at the config's
+/// decimation, as `eval_reference.py --corners` reads them: one JSON line per image,
+/// `{"stamp_ns", "detections": [{"id", "hamming", "decision_margin", "corners"}]}`, corners in
+/// OpenCV pixels (centres at integers) in the C library's order. Returns ms per frame.
+fn c_library_corners(bag: &Path, cfg: &Value, out: &Path) -> Result<f64> {
+    use std::io::Write as _;
+    if cfg.get("cameras").is_some() {
+        bail!(
+            "{}: multi-camera configs are not benchmarked here",
+            bag.display()
+        );
+    }
+    let topic = cfg["camera"]["image_topic"]
+        .as_str()
+        .unwrap_or("/camera/image_raw")
+        .to_string();
+    let tags: skytrack_tags::TagsConfig = serde_yaml::from_value(cfg["tags"].clone())
+        .with_context(|| format!("{}: tags section", bag.display()))?;
+    let mut detector = skytrack_tags::TagDetector::new(tags.detector_config())?;
+    let reader = skytrack_bag::BagReader::open(bag)?;
+    let mut file = std::io::BufWriter::new(
+        std::fs::File::create(out).with_context(|| format!("cannot create {}", out.display()))?,
+    );
+    let (mut frames, mut seconds) = (0usize, 0.0f64);
+    for m in reader.messages(Some(&[topic.as_str()]))? {
+        let m = m?;
+        let msg: skytrack_msgs::sensor_msgs::Image = m
+            .decode()
+            .with_context(|| format!("{}: {topic}: not a sensor_msgs/Image", bag.display()))?;
+        let gray = skytrack_image::decode_image(&msg, &topic, skytrack_image::Target::Gray)?;
+        let view = skytrack_tags::GrayView::new(
+            gray.data(),
+            gray.width() as usize,
+            gray.height() as usize,
+            gray.stride(),
+        )?;
+        let start = Instant::now();
+        let found = detector.detect(&view)?;
+        seconds += start.elapsed().as_secs_f64();
+        frames += 1;
+        let detections: Vec<serde_json::Value> = found
+            .iter()
+            .map(|d| {
+                serde_json::json!({
+                    "id": d.id,
+                    "hamming": d.hamming,
+                    "decision_margin": d.decision_margin,
+                    "corners": d.corners.iter().map(|c| [c.x, c.y]).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        let line = serde_json::json!({
+            "stamp_ns": msg.header.stamp.as_nanos(),
+            "detections": detections,
+        });
+        writeln!(file, "{line}")?;
+    }
+    file.flush()?;
+    if frames == 0 {
+        bail!("{}: no images on {topic}", bag.display());
+    }
+    Ok(seconds * 1e3 / frames as f64)
 }
 
 fn compare(bag: &Path, cfg: &Value, dir: &Path) -> Result<Outcome> {
@@ -178,12 +266,30 @@ fn compare(bag: &Path, cfg: &Value, dir: &Path) -> Result<Outcome> {
         "eval_reference.py",
     )?;
     let reference_s = start.elapsed().as_secs_f64();
+    let corners = dir.join("ours_c_corners.jsonl");
+    let ours_c_detect_ms = c_library_corners(bag, cfg, &corners)?;
+    let ref_c_out = dir.join("reference_ours_c");
+    if ref_c_out.exists() {
+        std::fs::remove_dir_all(&ref_c_out)?;
+    }
+    run(
+        Command::new(skytrack_pypeer::python())
+            .arg(skytrack_pypeer::script("eval_reference.py"))
+            .arg("--corners")
+            .arg(&corners)
+            .arg(bag)
+            .arg(&config)
+            .arg(&ref_c_out),
+        "eval_reference.py --corners",
+    )?;
     let options = EvalOptions::default();
     Ok(Outcome {
         ours: evaluate_bag(&ours_out, &options)?,
         reference: evaluate_bag(&ref_out, &options)?,
+        reference_ours_c: evaluate_bag(&ref_c_out, &options)?,
         ours_s,
         reference_s,
+        ours_c_detect_ms,
     })
 }
 
@@ -229,7 +335,7 @@ fn main() -> Result<()> {
         .unwrap_or_else(|| root().join("target/bench_tag_accuracy"));
     for scene in &args.scenes {
         let frames = (scene == "match").then_some(args.match_frames);
-        let bag = bag(scene, frames)?;
+        let bag = bag(scene, frames, args.seed)?;
         let cfg = effective_config(&bag, &args.sets, None)?;
         let dir = out_dir.join(scene);
         let o = compare(&bag, &cfg, &dir)?;
@@ -238,10 +344,15 @@ fn main() -> Result<()> {
             "{}",
             report::side_by_side(
                 &format!(
-                    "## {scene} ({frames} frames; ours {:.1} s, reference {:.1} s incl. bag I/O)",
-                    o.ours_s, o.reference_s
+                    "## {scene}, seed {} ({frames} frames; ours {:.1} s, reference {:.1} s incl. \
+                     bag I/O; our C library build detects in {:.1} ms/frame)",
+                    args.seed, o.ours_s, o.reference_s, o.ours_c_detect_ms
                 ),
-                &[("ours", &o.ours), ("reference", &o.reference)],
+                &[
+                    ("ours", &o.ours),
+                    ("reference", &o.reference),
+                    ("ref. on our C lib", &o.reference_ours_c),
+                ],
             )
         );
         if scene == "tilt" {
@@ -290,9 +401,11 @@ fn main() -> Result<()> {
                         .count()
                 };
                 println!(
-                    "decoys with family {family}: false tag reports ours {}, reference {}\n",
+                    "decoys with family {family}: false tag reports ours {}, reference {}, \
+                     reference on our C library {}\n",
                     count(&o.ours),
-                    count(&o.reference)
+                    count(&o.reference),
+                    count(&o.reference_ours_c)
                 );
             }
         }

@@ -10,10 +10,13 @@
 //! applies to it, stamped like the image. [`Pacer`] replays a recorded timeline at its own speed
 //! (or a multiple of it); live sources are never paced.
 //!
-//! There is no camera on the machines this is built and tested on: the V4L2 format conversion
-//! (YUYV, GREY with row padding, MJPEG), a missing device and a file that is no device are
-//! tested; format negotiation, streaming and the JPEGs of a real UVC camera (some omit the
-//! Huffman tables) are not.
+//! There is no camera on the machines this is built and tested on, and they cannot load `vivid`
+//! or `v4l2loopback`. [`V4l2Camera`] reaches the kernel only through [`CaptureDevice`];
+//! [`RecordedDevice`] replays a session file (written by [`SessionWriter`], or recorded from a
+//! real camera by [`record_session`]) through that seam, so format choice, negotiation, the
+//! calibration check, conversion, stamping and the skipping of corrupt and short buffers are
+//! tested by the camera's own code. The kernel side (ioctls, poll, mmap) and the JPEGs of a real
+//! UVC camera (some omit the Huffman tables) are tested only where a device is present.
 //!
 //! V4L2 goes through `linuxvideo` (pure Rust ioctls) rather than the `v4l` crate: `v4l` generates
 //! its kernel bindings with bindgen at build time, which needs libclang on every build machine,
@@ -26,6 +29,8 @@ mod files;
 #[cfg(all(target_os = "linux", feature = "v4l2"))]
 mod v4l2;
 mod v4l2_format;
+#[cfg(all(target_os = "linux", feature = "v4l2"))]
+mod v4l2_session;
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -36,8 +41,15 @@ use skytrack_msgs::sensor_msgs::CameraInfo;
 pub use bag::{BagSource, BagSourceOptions};
 pub use files::{FileStamps, ImageFiles, ImageFilesOptions};
 #[cfg(all(target_os = "linux", feature = "v4l2"))]
-pub use v4l2::{V4l2Camera, V4l2Options};
+pub use v4l2::{
+    CaptureDevice, CapturedBuffer, DeviceFault, NegotiatedFormat, Polled, V4l2Camera, V4l2Options,
+};
 pub use v4l2_format::{V4l2Pixels, frame_from_v4l2};
+#[cfg(all(target_os = "linux", feature = "v4l2"))]
+pub use v4l2_session::{
+    MAX_BUFFER_BYTES, RecordSummary, RecordedDevice, SESSION_MAGIC, SESSION_VERSION, SessionError,
+    SessionHeader, SessionWriter, record_session, record_session_at,
+};
 
 /// Why a frame source could not be opened or could not deliver a frame.
 #[derive(Debug, thiserror::Error)]
@@ -140,6 +152,11 @@ pub enum IngestError {
         /// Bytes needed: row pitch times height (1 for MJPEG).
         need: usize,
     },
+    /// A recorded V4L2 session file could not be written or replayed; names the file and, for
+    /// a bad file, the byte offset and record.
+    #[cfg(all(target_os = "linux", feature = "v4l2"))]
+    #[error(transparent)]
+    Session(#[from] SessionError),
 }
 
 pub use skytrack_image::ImageMessage;

@@ -8,9 +8,11 @@
 
 use std::time::Instant;
 
-use nalgebra::Matrix3;
-use skytrack_camera::{CameraModel, Distortion};
 use skytrack_undistort::{UndistortMode, Undistorter};
+
+#[path = "../tests/support/remap_bench_input.rs"]
+mod remap_bench_input;
+use remap_bench_input::{frame, thesis_camera, time_ours};
 
 /// Median and minimum: the median is the headline, the minimum shows the undisturbed speed
 /// when other processes share the machine.
@@ -19,43 +21,13 @@ fn median_min(mut v: Vec<f64>) -> (f64, f64) {
     (v[v.len() / 2], v[0])
 }
 
-/// A deterministic textured frame: checkerboard, gradients and hashed noise, so that
-/// interpolation differences would show.
-fn frame(width: usize, height: usize, channels: usize) -> Vec<u8> {
-    let mut data = vec![0u8; width * height * channels];
-    for y in 0..height {
-        for x in 0..width {
-            let checker = if ((x / 64) + (y / 64)) % 2 == 0 {
-                160u32
-            } else {
-                40
-            };
-            for k in 0..channels {
-                let hash = ((x as u32).wrapping_mul(73_856_093)
-                    ^ (y as u32).wrapping_mul(19_349_663)
-                    ^ (k as u32 * 83_492_791))
-                    % 61;
-                let v = checker + hash + ((x + 2 * y + 50 * k) % 37) as u32;
-                data[(y * width + x) * channels + k] = v.min(255) as u8;
-            }
-        }
-    }
-    data
-}
-
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let iterations: usize = std::env::args()
         .nth(1)
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(30);
-    let k = Matrix3::new(1160.57, 0.0, 1053.60, 0.0, 1161.45, 754.44, 0.0, 0.0, 1.0);
-    let camera = CameraModel::new(
-        2048,
-        1536,
-        k,
-        Distortion::PlumbBob([-0.255462, 0.051890, 0.001081, 0.002213, 0.0]),
-    );
+    let camera = thesis_camera();
     let (w, h) = (camera.width() as usize, camera.height() as usize);
 
     let t0 = Instant::now();
@@ -100,14 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (enc, image) in &images {
         let mut results = Vec::new();
         for (label, s) in [("serial", &stage), ("rayon", &parallel)] {
-            let mut times = Vec::with_capacity(iterations);
-            let mut out = None;
-            for _ in 0..iterations {
-                let t = Instant::now();
-                let (o, _) = s.process(image)?;
-                times.push(t.elapsed().as_secs_f64() * 1e3);
-                out = Some(o);
-            }
+            let (times, out) = time_ours(s, image, iterations)?;
             results.push((label, median_min(times), out.ok_or("no iterations")?));
         }
         let theirs = std::fs::read(dir.path().join(format!("out_{enc}.u8")))?;
