@@ -12,34 +12,15 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test/example stops with its message
 
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
 use std::time::Instant;
 
 use skytrack_bag::{BagReader, BagWriter, Compression, ReaderOptions, WriterOptions};
 use skytrack_msgs::sensor_msgs::Image;
 use skytrack_msgs::std_msgs::Header;
 
-const W: u32 = 2048;
-const H: u32 = 1536;
-
-/// A camera-like frame: smooth gradients plus sensor noise in the low bits, so zstd gets the
-/// ratio it gets on real images (about 2:1), not the 1000:1 of a constant frame.
-fn frame(i: u32) -> Vec<u8> {
-    let mut state = 0x9e37_79b9u32 ^ i;
-    let mut data = Vec::with_capacity((W * H * 3) as usize);
-    for y in 0..H {
-        for x in 0..W {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            let noise = (state & 7) as u8;
-            data.push(((x / 8 + i) as u8).wrapping_add(noise));
-            data.push(((y / 6) as u8).wrapping_add(noise));
-            data.push((((x + y) / 16) as u8).wrapping_add(noise));
-        }
-    }
-    data
-}
+#[path = "../tests/support/read_bench_input.rs"]
+mod read_bench_input;
+use read_bench_input::{H, W, chunk_payloads, frame};
 
 /// CPU time a thread has run, from `/proc/<..>/schedstat` (ns, not 10 ms ticks); 0 where
 /// the kernel does not say.
@@ -100,27 +81,6 @@ fn read_all(path: &std::path::Path, verify_crc: bool, threads: usize) -> (u64, f
         .fold(0.0, f64::max);
     drop(messages);
     (payload, helper_cpu)
-}
-
-/// The compressed data of every chunk (offset in the file, bytes, uncompressed size), read
-/// through the summary's chunk indexes.
-fn chunk_payloads(path: &std::path::Path) -> Vec<(u64, Vec<u8>, usize)> {
-    let bytes = std::fs::read(path).expect("read bag");
-    let summary = mcap::Summary::read(&bytes)
-        .expect("summary")
-        .expect("bag has a summary");
-    let mut file = File::open(path).expect("open");
-    summary
-        .chunk_indexes
-        .iter()
-        .map(|ci| {
-            let offset = ci.compressed_data_offset().expect("offset");
-            let mut buf = vec![0u8; ci.compressed_size as usize];
-            file.seek(SeekFrom::Start(offset)).expect("seek");
-            file.read_exact(&mut buf).expect("read chunk");
-            (offset, buf, ci.uncompressed_size as usize)
-        })
-        .collect()
 }
 
 fn main() {
