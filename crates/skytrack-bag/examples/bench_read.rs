@@ -14,13 +14,11 @@
 use std::fs::File;
 use std::time::Instant;
 
-use skytrack_bag::{BagReader, BagWriter, Compression, ReaderOptions, WriterOptions};
-use skytrack_msgs::sensor_msgs::Image;
-use skytrack_msgs::std_msgs::Header;
+use skytrack_bag::{BagReader, Compression, ReaderOptions};
 
 #[path = "../tests/support/read_bench_input.rs"]
 mod read_bench_input;
-use read_bench_input::{H, W, chunk_payloads, frame};
+use read_bench_input::{H, W, chunk_payloads, write_image_bag};
 
 /// CPU time a thread has run, from `/proc/<..>/schedstat` (ns, not 10 ms ticks); 0 where
 /// the kernel does not say.
@@ -91,36 +89,11 @@ fn main() {
     let dir = tempfile::tempdir().expect("tempdir");
     let raw_path = dir.path().join("raw.mcap");
     let zstd_path = dir.path().join("zstd.mcap");
-    let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
     for (path, compression) in [
         (&raw_path, Compression::None),
         (&zstd_path, Compression::Zstd),
     ] {
-        let mut w = BagWriter::create(
-            path,
-            WriterOptions {
-                compression,
-                ..Default::default()
-            },
-        )
-        .expect("create");
-        let mut img = Image {
-            header: Header::default(),
-            height: H,
-            width: W,
-            encoding: "bgr8".into(),
-            is_bigendian: 0,
-            step: W * 3,
-            data: Vec::new(),
-        };
-        for i in 0..n {
-            img.header.stamp =
-                skytrack_msgs::builtin_interfaces::Time::from_nanos(u64::from(i) * 33_000_000);
-            img.data.clone_from(&frames[(i % 4) as usize]);
-            w.write("/camera/image_raw", u64::from(i) * 33_000_000, &img)
-                .expect("write");
-        }
-        w.finish().expect("finish");
+        write_image_bag(path, compression, n);
     }
     let raw_size = std::fs::metadata(&raw_path).expect("stat").len();
     let zstd_size = std::fs::metadata(&zstd_path).expect("stat").len();

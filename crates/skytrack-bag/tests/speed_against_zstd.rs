@@ -11,10 +11,8 @@ mod read_bench_input;
 
 use std::time::Instant;
 
-use read_bench_input::{H, W, chunk_payloads, frame};
-use skytrack_bag::{BagReader, BagWriter, Compression, ReaderOptions, WriterOptions};
-use skytrack_msgs::sensor_msgs::Image;
-use skytrack_msgs::std_msgs::Header;
+use read_bench_input::{H, W, chunk_payloads, write_image_bag};
+use skytrack_bag::{BagReader, Compression, ReaderOptions};
 
 const FRAMES: u32 = 12;
 const ROUNDS: usize = 4;
@@ -28,31 +26,7 @@ const MIN_RATIO: f64 = 0.61;
 fn inline_zstd_read_keeps_the_zstd_crates_speed() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("zstd.mcap");
-    let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
-    let mut writer = BagWriter::create(
-        &path,
-        WriterOptions {
-            compression: Compression::Zstd,
-            ..Default::default()
-        },
-    )
-    .unwrap();
-    let mut img = Image {
-        header: Header::default(),
-        height: H,
-        width: W,
-        encoding: "bgr8".into(),
-        is_bigendian: 0,
-        step: W * 3,
-        data: Vec::new(),
-    };
-    for i in 0..FRAMES {
-        let t = u64::from(i) * 33_000_000;
-        img.header.stamp = skytrack_msgs::builtin_interfaces::Time::from_nanos(t);
-        img.data.clone_from(&frames[(i % 4) as usize]);
-        writer.write("/camera/image_raw", t, &img).unwrap();
-    }
-    writer.finish().unwrap();
+    write_image_bag(&path, Compression::Zstd, FRAMES);
 
     let read = || {
         let options = ReaderOptions {

@@ -4,6 +4,10 @@
 use std::fs::File;
 use std::io::{Read, Seek, SeekFrom};
 
+use skytrack_bag::{BagWriter, Compression, WriterOptions};
+use skytrack_msgs::sensor_msgs::Image;
+use skytrack_msgs::std_msgs::Header;
+
 /// Frame width, px.
 pub const W: u32 = 2048;
 /// Frame height, px.
@@ -47,4 +51,34 @@ pub fn chunk_payloads(path: &std::path::Path) -> Vec<(u64, Vec<u8>, usize)> {
             (offset, buf, ci.uncompressed_size as usize)
         })
         .collect()
+}
+
+/// Writes a bag of `n` bgr8 camera frames at 30 Hz (four distinct [`frame`]s in turn) with
+/// `compression`.
+pub fn write_image_bag(path: &std::path::Path, compression: Compression, n: u32) {
+    let frames: Vec<Vec<u8>> = (0..4).map(frame).collect();
+    let mut w = BagWriter::create(
+        path,
+        WriterOptions {
+            compression,
+            ..Default::default()
+        },
+    )
+    .expect("create");
+    let mut img = Image {
+        header: Header::default(),
+        height: H,
+        width: W,
+        encoding: "bgr8".into(),
+        is_bigendian: 0,
+        step: W * 3,
+        data: Vec::new(),
+    };
+    for i in 0..n {
+        let t = u64::from(i) * 33_000_000;
+        img.header.stamp = skytrack_msgs::builtin_interfaces::Time::from_nanos(t);
+        img.data.clone_from(&frames[(i % 4) as usize]);
+        w.write("/camera/image_raw", t, &img).expect("write");
+    }
+    w.finish().expect("finish");
 }
